@@ -1,0 +1,1 @@
+//! Over-segmentation heuristics: zero-velocity, curvature, velocity extrema, low velocity.

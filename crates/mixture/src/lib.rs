@@ -1,0 +1,1 @@
+//! Weighted EM for Gaussian mixtures, Anderson-Darling normality test and G-means.

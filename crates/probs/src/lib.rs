@@ -1,0 +1,1 @@
+//! Probabilistic Segmentation (ProbS): learn movement primitive libraries from unlabeled demonstrations.

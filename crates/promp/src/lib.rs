@@ -1,0 +1,1 @@
+//! Probabilistic Movement Primitives: basis functions, ridge projection, likelihood, conditioning, sampling.
