@@ -1,1 +1,5 @@
-//! Evaluation of movement primitive libraries: encoding length, LOOCV, baselines (EM-GMM, BP-AR-HMM) and ground-truth metrics.
+//! Evaluation of movement primitive libraries: encoding length, leave-one-out cross-validation,
+//! the EM-GMM and BP-AR-HMM baselines, and ground-truth segmentation metrics.
+
+pub mod bparhmm;
+pub mod metrics;

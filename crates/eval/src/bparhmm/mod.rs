@@ -1,0 +1,1 @@
+//! The Beta Process Autoregressive HMM baseline (Fox et al. 2009/2014).

@@ -1,0 +1,1 @@
+//! Ground-truth segmentation metrics and encoding lengths.
