@@ -1,0 +1,7 @@
+//! Placeholder: the crate's benchmark lands with its issue.
+use criterion::{Criterion, criterion_group, criterion_main};
+
+fn placeholder(_c: &mut Criterion) {}
+
+criterion_group!(benches, placeholder);
+criterion_main!(benches);
