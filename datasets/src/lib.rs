@@ -1,1 +1,138 @@
-//! Built-in tasks (seeded generators mimicking the ProbS paper's experiments) and loaders for real motion data.
+//! Built-in tasks (seeded generators mimicking the ProbS paper's experiments) and loaders for
+//! real motion data.
+//!
+//! A trajectory is a `faer::Mat<f64>` with one row per time step and one column per dimension.
+//! A [`Task`] is a set of [`Demonstration`]s sharing their columns, with optional ground truth:
+//! the true cuts (interior sample indices where a new segment starts) and one label per true
+//! segment.
+//!
+//! Generators (section "Experiments" of Lioutikov et al., *Learning Movement Primitive
+//! Libraries through Probabilistic Segmentation*):
+//! - [`writing`]: the 27 three-letter words over `a`, `u`, `y`, each one continuous 2-D pen path
+//!   ("Setup of the Real Robot Writing Task"), with the context effects the paper reports;
+//! - [`chair_assembly`]: 6 demonstrations of 4 phases in 7-D (position + unit quaternion);
+//! - [`table_tennis`]: 16 demonstrations, 7 joints at 100 Hz, 20 forehand and 26 backhand swings
+//!   between waiting periods.
+//!
+//! Loaders for the real data sets in `shared/datasets` (see [`default_data_dir`]):
+//! [`character_trajectories`] (UCI letters), [`real_letter_words`] (the 27 words composed of
+//! real letters, with true cuts), [`mocap6`] (CMU exercise routines with action labels),
+//! [`fda`] (Ramsay's cursive "fda"), [`idiap_letters`] (Idiap 2-D capital letters).
+//!
+//! ```
+//! let task = datasets::writing(7);
+//! assert_eq!(task.demonstrations.len(), 27);
+//! let word = &task.demonstrations[0];
+//! assert_eq!(word.name, "aaa");
+//! assert_eq!(word.data.ncols(), 2);
+//! let cuts = word.true_cuts.as_ref().unwrap();
+//! assert_eq!(cuts.len(), 2); // two letter joins
+//! let labels = word.sample_labels().unwrap();
+//! assert_eq!(labels.len(), word.data.nrows());
+//! assert_eq!(task.label_names[labels[0]], "a");
+//! ```
+
+mod error;
+mod loaders;
+mod synthetic;
+
+use std::path::PathBuf;
+
+use faer::Mat;
+
+pub use error::{Error, Result};
+pub use loaders::{
+    CHARACTER_TRAJECTORIES_DT, Letter, character_trajectories, fda, idiap_letters, mocap6,
+    mocap6_120hz, real_letter_words, real_letter_words_with,
+};
+pub use synthetic::{CHAIR_DT, TENNIS_DT, WRITING_DT, chair_assembly, table_tennis, writing};
+
+/// One recorded (or generated) demonstration.
+#[derive(Clone, Debug)]
+pub struct Demonstration {
+    /// Identifier (word, file stem, ...).
+    pub name: String,
+    /// Column names, one per column of `data`.
+    pub columns: Vec<String>,
+    /// The trajectory: `T` rows (time) × `D` columns.
+    pub data: Mat<f64>,
+    /// Sampling interval in seconds.
+    pub dt: f64,
+    /// Ground-truth boundaries, if known: sample indices where a new segment starts, strictly
+    /// increasing and strictly inside `(0, T-1)`. `Some(vec![])` means "one segment".
+    pub true_cuts: Option<Vec<usize>>,
+    /// One label per true segment (`true_cuts.len() + 1` of them), indices into
+    /// [`Task::label_names`]. Consecutive segments may share a label (e.g. the word "aaa").
+    pub segment_labels: Option<Vec<usize>>,
+}
+
+impl Demonstration {
+    /// Number of samples `T`.
+    pub fn len(&self) -> usize {
+        self.data.nrows()
+    }
+
+    /// `true` if the demonstration has no samples.
+    pub fn is_empty(&self) -> bool {
+        self.data.nrows() == 0
+    }
+
+    /// The true segments as half-open row ranges `start..end` (they tile `0..T`), if the true
+    /// cuts are known.
+    pub fn true_segments(&self) -> Option<Vec<std::ops::Range<usize>>> {
+        let cuts = self.true_cuts.as_ref()?;
+        let mut bounds = Vec::with_capacity(cuts.len() + 2);
+        bounds.push(0);
+        bounds.extend(cuts.iter().copied());
+        bounds.push(self.len());
+        Some(bounds.windows(2).map(|pair| pair[0]..pair[1]).collect())
+    }
+
+    /// Per-sample ground-truth label: row `t` gets the label of the true segment containing it
+    /// (segment `i` covers rows `c_i .. c_{i+1}` with `c_0 = 0` and the last ending at `T`).
+    /// `None` if cuts or labels are unknown or their counts disagree.
+    ///
+    /// Note that `boundaries_from_labels(sample_labels)` recovers `true_cuts` only where
+    /// neighbouring segments have different labels.
+    pub fn sample_labels(&self) -> Option<Vec<usize>> {
+        let labels = self.segment_labels.as_ref()?;
+        let segments = self.true_segments()?;
+        if labels.len() != segments.len() {
+            return None;
+        }
+        let mut per_sample = Vec::with_capacity(self.len());
+        for (range, &label) in segments.iter().zip(labels) {
+            per_sample.extend(std::iter::repeat_n(label, range.len()));
+        }
+        Some(per_sample)
+    }
+}
+
+/// A set of demonstrations of one task, with the names of the ground-truth labels.
+#[derive(Clone, Debug)]
+pub struct Task {
+    /// Task name.
+    pub name: String,
+    /// The demonstrations (all with the same columns).
+    pub demonstrations: Vec<Demonstration>,
+    /// Names of the ground-truth segment labels (empty if there is no ground truth).
+    pub label_names: Vec<String>,
+}
+
+/// The real data directory `shared/datasets`: the environment variable `PROBS_DATASETS` if it
+/// names an existing directory, otherwise `CARGO_MANIFEST_DIR/../../shared/datasets` (that is,
+/// `../shared/datasets` relative to the workspace root) if it exists, otherwise `None`.
+pub fn default_data_dir() -> Option<PathBuf> {
+    let from_environment = std::env::var_os("PROBS_DATASETS")
+        .map(PathBuf::from)
+        .filter(|dir| dir.is_dir());
+    if from_environment.is_some() {
+        return from_environment;
+    }
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join("..")
+        .join("shared")
+        .join("datasets");
+    dir.is_dir().then_some(dir)
+}

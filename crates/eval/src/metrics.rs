@@ -1,1 +1,920 @@
 //! Ground-truth segmentation metrics and encoding lengths.
+//!
+//! - [`encoding_bits`]: the paper's encoding length (section "Encoding Lengths of the Different
+//!   Segmentations"), `N_τ = |S_τ| · ⌈log₂ |M|⌉`.
+//! - [`hungarian`]: exact rectangular minimum-cost assignment (shortest augmenting paths with
+//!   potentials, `O(n² m)`).
+//! - [`hamming_distance`]: fraction of mislabelled samples after optimal one-to-one label
+//!   matching (the BP-HMM literature's convention, NPBayesHMM `calcHammingDistance`).
+//! - [`boundary_scores`]: boundary precision / recall / F1 within a tolerance, greedy one-to-one
+//!   matching.
+//! - [`normalized_mutual_information`] (arithmetic normalisation) and [`adjusted_rand_index`].
+//!
+//! All of them follow the reference script `shared/fixtures/metrics/seg_metrics.py` (and
+//! scikit-learn's `normalized_mutual_info_score` / `adjusted_rand_score` for the last two),
+//! including their conventions for degenerate inputs.
+//!
+//! ```
+//! use eval::metrics::{boundaries_from_labels, boundary_scores, hamming_distance};
+//! let truth = [0, 0, 0, 1, 1, 1, 2, 2];
+//! let estimate = [7, 7, 7, 7, 3, 3, 9, 9];
+//! // One sample (index 3) is mislabelled after matching 7→0, 3→1, 9→2.
+//! assert!((hamming_distance(&truth, &estimate).unwrap() - 1.0 / 8.0).abs() < 1e-12);
+//! let scores = boundary_scores(&boundaries_from_labels(&truth), &boundaries_from_labels(&estimate), 1);
+//! assert_eq!((scores.precision, scores.recall), (1.0, 1.0));
+//! ```
+
+use std::collections::BTreeMap;
+
+/// Errors of the metrics module.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MetricsError {
+    /// The two label sequences differ in length.
+    #[error("label sequences differ in length: truth has {truth} samples, estimate has {estimate}")]
+    LengthMismatch {
+        /// Length of the first (ground-truth) sequence.
+        truth: usize,
+        /// Length of the second (estimated) sequence.
+        estimate: usize,
+    },
+    /// A metric was asked for on empty input.
+    #[error("empty input: {what}")]
+    Empty {
+        /// What was empty.
+        what: &'static str,
+    },
+    /// A cost matrix row has a different length from the first row.
+    #[error("cost matrix row {row} has {found} columns, row 0 has {expected}")]
+    RaggedMatrix {
+        /// Index of the offending row.
+        row: usize,
+        /// Number of columns of row 0.
+        expected: usize,
+        /// Number of columns of the offending row.
+        found: usize,
+    },
+    /// A cost matrix entry is NaN or infinite.
+    #[error("cost matrix entry ({row}, {column}) is not finite: {value}")]
+    NonFinite {
+        /// Row of the entry.
+        row: usize,
+        /// Column of the entry.
+        column: usize,
+        /// The offending value.
+        value: f64,
+    },
+}
+
+/// Result type of the metrics module.
+pub type Result<T> = std::result::Result<T, MetricsError>;
+
+/// Number of bits needed to name one of `library_size` primitives uniquely:
+/// `N_M = ⌈log₂ |M|⌉`, computed exactly in integers.
+///
+/// `|M| = 1` needs 0 bits (there is nothing to distinguish); `|M| = 0` is treated like
+/// `|M| = 1`.
+pub fn bits_per_primitive(library_size: usize) -> u32 {
+    if library_size <= 1 {
+        0
+    } else {
+        usize::BITS - (library_size - 1).leading_zeros()
+    }
+}
+
+/// Encoding length of one trajectory (paper, "Encoding Lengths of the Different
+/// Segmentations"): `N_τ = |S_τ| · N_M` with `N_M = ⌈log₂ |M|⌉`, where `|S_τ|` = `segments` is
+/// the number of segments of the learned segmentation of `τ` and `|M|` = `library_size` the
+/// number of primitives in the library.
+///
+/// The paper's formula is followed literally: with a single primitive (`|M| = 1`) every
+/// segment costs `⌈log₂ 1⌉ = 0` bits, so the encoding length is 0 whatever the number of
+/// segments (the segment count is then not charged at all). An empty library (`|M| = 0`) is
+/// treated like `|M| = 1`.
+///
+/// ```
+/// use eval::metrics::encoding_bits;
+/// assert_eq!(encoding_bits(4, 6), 12.0); // 4 segments, 6 primitives: 4 · 3 bits
+/// assert_eq!(encoding_bits(12, 8), 36.0);
+/// assert_eq!(encoding_bits(5, 1), 0.0);
+/// ```
+pub fn encoding_bits(segments: usize, library_size: usize) -> f64 {
+    segments as f64 * f64::from(bits_per_primitive(library_size))
+}
+
+/// Marker in the output of [`hungarian`] for a row left without a column (only when there are
+/// more rows than columns).
+pub const UNASSIGNED: usize = usize::MAX;
+
+/// Exact rectangular minimum-cost assignment: `result[row]` is the column assigned to `row`;
+/// assigned columns are distinct and the total cost `Σ cost[row][result[row]]` is minimal.
+///
+/// With `rows ≤ columns` every row is assigned. With `rows > columns` exactly `columns` rows
+/// are assigned (the set of rows that minimises the total) and the others get [`UNASSIGNED`].
+/// An empty matrix gives an empty vector.
+///
+/// This function never fails: entries that are NaN or `+∞` are treated as forbidden (replaced by
+/// a penalty larger than any total of finite entries, so they are used only when no assignment
+/// avoids them), `-∞` is clamped to the most negative finite cost, and missing entries of
+/// ragged rows are forbidden. Use [`try_hungarian`] to reject such input instead.
+///
+/// ```
+/// use eval::metrics::hungarian;
+/// let cost = vec![vec![4.0, 1.0, 3.0], vec![2.0, 0.0, 5.0]];
+/// assert_eq!(hungarian(&cost), vec![1, 0]); // 1 + 2 = 3
+/// ```
+pub fn hungarian(cost: &[Vec<f64>]) -> Vec<usize> {
+    let rows = cost.len();
+    let columns = cost.iter().map(Vec::len).max().unwrap_or(0);
+    if rows == 0 || columns == 0 {
+        return vec![UNASSIGNED; rows];
+    }
+    let finite_max = cost
+        .iter()
+        .flatten()
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, |acc, v| acc.max(v.abs()));
+    let penalty = (finite_max + 1.0) * (rows.max(columns) as f64 + 1.0) * 2.0;
+    let dense: Vec<f64> = (0..rows)
+        .flat_map(|row| {
+            (0..columns).map(move |column| match cost[row].get(column) {
+                Some(&value) if value.is_finite() => value,
+                Some(&value) if value == f64::NEG_INFINITY => -finite_max,
+                _ => penalty,
+            })
+        })
+        .collect();
+    assign_dense(&dense, rows, columns)
+}
+
+/// [`hungarian`] with validation: returns an error for ragged rows or non-finite entries.
+/// An empty matrix gives an empty vector.
+pub fn try_hungarian(cost: &[Vec<f64>]) -> Result<Vec<usize>> {
+    let rows = cost.len();
+    if rows == 0 {
+        return Ok(Vec::new());
+    }
+    let columns = cost[0].len();
+    let mut dense = Vec::with_capacity(rows * columns);
+    for (row, values) in cost.iter().enumerate() {
+        if values.len() != columns {
+            return Err(MetricsError::RaggedMatrix {
+                row,
+                expected: columns,
+                found: values.len(),
+            });
+        }
+        for (column, &value) in values.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(MetricsError::NonFinite { row, column, value });
+            }
+            dense.push(value);
+        }
+    }
+    if columns == 0 {
+        return Ok(vec![UNASSIGNED; rows]);
+    }
+    Ok(assign_dense(&dense, rows, columns))
+}
+
+/// Assignment on a dense row-major finite matrix with `rows, columns ≥ 1`.
+fn assign_dense(cost: &[f64], rows: usize, columns: usize) -> Vec<usize> {
+    if rows <= columns {
+        shortest_augmenting_path(|row, column| cost[row * columns + column], rows, columns)
+    } else {
+        // Transpose: assign every column to a distinct row, then invert.
+        let column_to_row =
+            shortest_augmenting_path(|column, row| cost[row * columns + column], columns, rows);
+        let mut result = vec![UNASSIGNED; rows];
+        for (column, &row) in column_to_row.iter().enumerate() {
+            result[row] = column;
+        }
+        result
+    }
+}
+
+/// Shortest augmenting path Hungarian algorithm with dual potentials (Jonker–Volgenant style,
+/// `O(n² m)`) for `n ≤ m`. Returns the column of every row.
+fn shortest_augmenting_path(cost: impl Fn(usize, usize) -> f64, n: usize, m: usize) -> Vec<usize> {
+    debug_assert!(n <= m);
+    // 1-based internal indexing; index 0 of the columns is the virtual start.
+    let mut row_potential = vec![0.0_f64; n + 1];
+    let mut column_potential = vec![0.0_f64; m + 1];
+    let mut row_of_column = vec![0_usize; m + 1];
+    let mut previous = vec![0_usize; m + 1];
+    let mut min_slack = vec![f64::INFINITY; m + 1];
+    let mut visited = vec![false; m + 1];
+    for row in 1..=n {
+        row_of_column[0] = row;
+        let mut column0 = 0_usize;
+        min_slack.fill(f64::INFINITY);
+        visited.fill(false);
+        loop {
+            visited[column0] = true;
+            let row0 = row_of_column[column0];
+            let mut delta = f64::INFINITY;
+            let mut column1 = 0_usize;
+            for column in 1..=m {
+                if visited[column] {
+                    continue;
+                }
+                let slack =
+                    cost(row0 - 1, column - 1) - row_potential[row0] - column_potential[column];
+                if slack < min_slack[column] {
+                    min_slack[column] = slack;
+                    previous[column] = column0;
+                }
+                if min_slack[column] < delta {
+                    delta = min_slack[column];
+                    column1 = column;
+                }
+            }
+            for column in 0..=m {
+                if visited[column] {
+                    row_potential[row_of_column[column]] += delta;
+                    column_potential[column] -= delta;
+                } else {
+                    min_slack[column] -= delta;
+                }
+            }
+            column0 = column1;
+            if row_of_column[column0] == 0 {
+                break;
+            }
+        }
+        // Augment along the path back to the virtual column.
+        loop {
+            let column1 = previous[column0];
+            row_of_column[column0] = row_of_column[column1];
+            column0 = column1;
+            if column0 == 0 {
+                break;
+            }
+        }
+    }
+    let mut result = vec![UNASSIGNED; n];
+    for column in 1..=m {
+        if row_of_column[column] != 0 {
+            result[row_of_column[column] - 1] = column - 1;
+        }
+    }
+    result
+}
+
+/// Contingency table of two equally long label sequences: the sorted distinct labels of `a`
+/// and `b` and `counts[i][j]` = number of samples with the `i`-th label of `a` and the `j`-th of
+/// `b`.
+struct Contingency {
+    counts: Vec<Vec<u64>>,
+    samples: u64,
+}
+
+impl Contingency {
+    fn new(a: &[usize], b: &[usize]) -> Result<Self> {
+        check_lengths(a, b)?;
+        let index_a = dense_index(a);
+        let index_b = dense_index(b);
+        let mut counts = vec![vec![0_u64; index_b.len()]; index_a.len()];
+        for (label_a, label_b) in a.iter().zip(b) {
+            counts[index_a[label_a]][index_b[label_b]] += 1;
+        }
+        Ok(Self {
+            counts,
+            samples: a.len() as u64,
+        })
+    }
+
+    fn row_sums(&self) -> Vec<u64> {
+        self.counts.iter().map(|row| row.iter().sum()).collect()
+    }
+
+    fn column_sums(&self) -> Vec<u64> {
+        let mut sums = vec![0_u64; self.counts[0].len()];
+        for row in &self.counts {
+            for (sum, count) in sums.iter_mut().zip(row) {
+                *sum += count;
+            }
+        }
+        sums
+    }
+}
+
+/// Both sequences non-empty and equally long.
+fn check_lengths(truth: &[usize], estimate: &[usize]) -> Result<()> {
+    if truth.len() != estimate.len() {
+        return Err(MetricsError::LengthMismatch {
+            truth: truth.len(),
+            estimate: estimate.len(),
+        });
+    }
+    if truth.is_empty() {
+        return Err(MetricsError::Empty {
+            what: "label sequences",
+        });
+    }
+    Ok(())
+}
+
+/// Map every distinct label to its rank among the sorted distinct labels.
+fn dense_index(labels: &[usize]) -> BTreeMap<usize, usize> {
+    let mut index: BTreeMap<usize, usize> = labels.iter().map(|&label| (label, 0)).collect();
+    for (rank, value) in index.values_mut().enumerate() {
+        *value = rank;
+    }
+    index
+}
+
+/// Hungarian-matched Hamming distance: the fraction of samples whose estimated label differs
+/// from the true one after the optimal one-to-one matching of estimated labels to true labels
+/// (maximum total overlap, [`hungarian`]). Estimated labels left unmatched (more estimated than
+/// true labels) count as errors. This is the convention of the BP-HMM literature (NPBayesHMM
+/// `calcHammingDistance`) and of `seg_metrics.py`.
+///
+/// Errors: [`MetricsError::LengthMismatch`], [`MetricsError::Empty`].
+pub fn hamming_distance(truth: &[usize], estimate: &[usize]) -> Result<f64> {
+    let matched = matched_overlap(truth, estimate)?;
+    Ok(1.0 - matched as f64 / truth.len() as f64)
+}
+
+/// The optimal one-to-one matching of estimated labels to true labels used by
+/// [`hamming_distance`]: pairs `(estimated label, true label)`, sorted by estimated label.
+/// Estimated labels without a partner are absent.
+pub fn label_matching(truth: &[usize], estimate: &[usize]) -> Result<Vec<(usize, usize)>> {
+    check_lengths(truth, estimate)?;
+    let table = Contingency::new(estimate, truth)?;
+    let estimate_labels: Vec<usize> = dense_index(estimate).into_keys().collect();
+    let truth_labels: Vec<usize> = dense_index(truth).into_keys().collect();
+    let assignment = overlap_assignment(&table);
+    Ok(assignment
+        .iter()
+        .enumerate()
+        .filter(|&(_, &column)| column != UNASSIGNED)
+        .map(|(row, &column)| (estimate_labels[row], truth_labels[column]))
+        .collect())
+}
+
+fn overlap_assignment(table: &Contingency) -> Vec<usize> {
+    let cost: Vec<Vec<f64>> = table
+        .counts
+        .iter()
+        .map(|row| row.iter().map(|&count| -(count as f64)).collect())
+        .collect();
+    hungarian(&cost)
+}
+
+fn matched_overlap(truth: &[usize], estimate: &[usize]) -> Result<u64> {
+    check_lengths(truth, estimate)?;
+    let table = Contingency::new(estimate, truth)?;
+    let assignment = overlap_assignment(&table);
+    Ok(assignment
+        .iter()
+        .enumerate()
+        .filter(|&(_, &column)| column != UNASSIGNED)
+        .map(|(row, &column)| table.counts[row][column])
+        .sum())
+}
+
+/// Boundary precision, recall and F1 (see [`boundary_scores`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BoundaryScores {
+    /// Matched estimated boundaries / estimated boundaries.
+    pub precision: f64,
+    /// Matched true boundaries / true boundaries.
+    pub recall: f64,
+    /// Harmonic mean of precision and recall (0 when both are 0).
+    pub f1: f64,
+}
+
+/// Boundary precision / recall / F1 of estimated cut indices against true ones, exactly as
+/// `seg_metrics.py` (`boundary_prf`) defines them: true boundaries are visited in increasing
+/// order, each is matched to the nearest still unused estimated boundary with
+/// `|b_true − b_est| ≤ tolerance` (ties to the smaller index); every match is a true positive.
+///
+/// `precision = tp / |estimate|` (1 if there are neither estimated nor true boundaries, 0 if
+/// only the estimate is empty), `recall = tp / |truth|` (1 if there are no true boundaries),
+/// `f1 = 2PR / (P + R)` (0 if `P + R = 0`). Both inputs are treated as sets (sorted, duplicates
+/// removed).
+pub fn boundary_scores(truth: &[usize], estimate: &[usize], tolerance: usize) -> BoundaryScores {
+    let mut truth = truth.to_vec();
+    truth.sort_unstable();
+    truth.dedup();
+    let mut estimate = estimate.to_vec();
+    estimate.sort_unstable();
+    estimate.dedup();
+    let mut used = vec![false; estimate.len()];
+    let mut true_positives = 0_usize;
+    for &boundary in &truth {
+        let best = estimate
+            .iter()
+            .enumerate()
+            .filter(|&(index, &candidate)| {
+                !used[index] && boundary.abs_diff(candidate) <= tolerance
+            })
+            .min_by_key(|&(_, &candidate)| (boundary.abs_diff(candidate), candidate));
+        if let Some((index, _)) = best {
+            used[index] = true;
+            true_positives += 1;
+        }
+    }
+    let precision = if estimate.is_empty() {
+        if truth.is_empty() { 1.0 } else { 0.0 }
+    } else {
+        true_positives as f64 / estimate.len() as f64
+    };
+    let recall = if truth.is_empty() {
+        1.0
+    } else {
+        true_positives as f64 / truth.len() as f64
+    };
+    let f1 = if precision + recall > 0.0 {
+        2.0 * precision * recall / (precision + recall)
+    } else {
+        0.0
+    };
+    BoundaryScores {
+        precision,
+        recall,
+        f1,
+    }
+}
+
+/// Boundaries of a per-sample label sequence: every index `i ≥ 1` with
+/// `labels[i] != labels[i-1]` (the first sample of each new segment), as in `seg_metrics.py`.
+pub fn boundaries_from_labels(labels: &[usize]) -> Vec<usize> {
+    labels
+        .windows(2)
+        .enumerate()
+        .filter(|(_, pair)| pair[0] != pair[1])
+        .map(|(index, _)| index + 1)
+        .collect()
+}
+
+/// Entropy (nats) of a distribution given by counts summing to `total`.
+fn entropy(counts: &[u64], total: u64) -> f64 {
+    let total = total as f64;
+    counts
+        .iter()
+        .filter(|&&count| count > 0)
+        .map(|&count| {
+            let p = count as f64 / total;
+            -p * p.ln()
+        })
+        .sum()
+}
+
+/// Normalised mutual information with arithmetic normalisation,
+/// `NMI = I(a; b) / ((H(a) + H(b)) / 2)`, the default of scikit-learn's
+/// `normalized_mutual_info_score` used by `seg_metrics.py`. Symmetric and invariant under
+/// relabelling.
+///
+/// Degenerate cases as in scikit-learn: if both sequences have a single label the result is 1;
+/// otherwise, if the mutual information is 0 (e.g. one sequence is constant) the result is 0.
+///
+/// Errors: [`MetricsError::LengthMismatch`], [`MetricsError::Empty`].
+pub fn normalized_mutual_information(a: &[usize], b: &[usize]) -> Result<f64> {
+    let table = Contingency::new(a, b)?;
+    let rows = table.row_sums();
+    let columns = table.column_sums();
+    if rows.len() == 1 && columns.len() == 1 {
+        return Ok(1.0);
+    }
+    let n = table.samples as f64;
+    let mut mutual_information = 0.0;
+    for (i, row) in table.counts.iter().enumerate() {
+        for (j, &count) in row.iter().enumerate() {
+            if count > 0 {
+                let count = count as f64;
+                mutual_information +=
+                    count / n * (count * n / (rows[i] as f64 * columns[j] as f64)).ln();
+            }
+        }
+    }
+    let mutual_information = mutual_information.max(0.0);
+    if mutual_information == 0.0 {
+        return Ok(0.0);
+    }
+    let normaliser = 0.5 * (entropy(&rows, table.samples) + entropy(&columns, table.samples));
+    Ok((mutual_information / normaliser).min(1.0))
+}
+
+/// Adjusted Rand index (Hubert & Arabie 1985), as scikit-learn's `adjusted_rand_score`:
+/// `ARI = (Σ_ij C(n_ij,2) − E) / (½(Σ_i C(a_i,2) + Σ_j C(b_j,2)) − E)` with
+/// `E = Σ_i C(a_i,2) Σ_j C(b_j,2) / C(n,2)`. 1 for identical partitions (up to relabelling),
+/// about 0 for independent ones, can be negative. When the denominator vanishes (both
+/// partitions trivial in the same way: one cluster each, or all singletons) the result is 1,
+/// as in scikit-learn.
+///
+/// Errors: [`MetricsError::LengthMismatch`], [`MetricsError::Empty`].
+pub fn adjusted_rand_index(a: &[usize], b: &[usize]) -> Result<f64> {
+    let table = Contingency::new(a, b)?;
+    let pairs = |count: u64| count as f64 * (count as f64 - 1.0) / 2.0;
+    let index: f64 = table.counts.iter().flatten().map(|&c| pairs(c)).sum();
+    let sum_rows: f64 = table.row_sums().into_iter().map(pairs).sum();
+    let sum_columns: f64 = table.column_sums().into_iter().map(pairs).sum();
+    let total_pairs = pairs(table.samples);
+    if total_pairs == 0.0 {
+        return Ok(1.0);
+    }
+    let expected = sum_rows * sum_columns / total_pairs;
+    let maximum = 0.5 * (sum_rows + sum_columns);
+    let denominator = maximum - expected;
+    if denominator == 0.0 {
+        return Ok(1.0);
+    }
+    Ok((index - expected) / denominator)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// `z_true`, `z_est` of `seg_metrics.py`.
+    fn fixture() -> (Vec<usize>, Vec<usize>) {
+        let mut truth = vec![0; 30];
+        truth.extend([1; 40]);
+        truth.extend([2; 30]);
+        truth.extend([0; 20]);
+        let mut estimate = vec![5; 28];
+        estimate.extend([7; 45]);
+        estimate.extend([9; 27]);
+        estimate.extend([5; 15]);
+        estimate.extend([3; 5]);
+        (truth, estimate)
+    }
+
+    fn close(a: f64, b: f64, tolerance: f64) -> bool {
+        (a - b).abs() <= tolerance
+    }
+
+    #[test]
+    fn fixture_hamming_matches_reference() {
+        let (truth, estimate) = fixture();
+        let h = hamming_distance(&truth, &estimate).unwrap();
+        assert!(close(h, 0.083333, 5e-7), "{h}");
+        // Reference mapping: 5→0, 7→1, 9→2 (3 unmatched).
+        assert_eq!(
+            label_matching(&truth, &estimate).unwrap(),
+            vec![(5, 0), (7, 1), (9, 2)]
+        );
+        let mut truth = vec![1; 50];
+        truth.extend([2; 50]);
+        let mut estimate = vec![5; 33];
+        estimate.extend([10; 33]);
+        estimate.extend([11; 34]);
+        let h = hamming_distance(&truth, &estimate).unwrap();
+        assert!(close(h, 0.33, 1e-12), "{h}");
+    }
+
+    #[test]
+    fn fixture_boundaries_match_reference() {
+        let (truth, estimate) = fixture();
+        let bt = boundaries_from_labels(&truth);
+        let be = boundaries_from_labels(&estimate);
+        assert_eq!(bt, vec![30, 70, 100]);
+        assert_eq!(be, vec![28, 73, 100, 115]);
+        let s = boundary_scores(&bt, &be, 2);
+        assert!(close(s.precision, 0.5, 1e-12));
+        assert!(close(s.recall, 2.0 / 3.0, 1e-12));
+        assert!(close(s.f1, 0.571, 5e-4), "{s:?}");
+        for tolerance in [3, 5] {
+            let s = boundary_scores(&bt, &be, tolerance);
+            assert!(close(s.precision, 0.75, 1e-12));
+            assert!(close(s.recall, 1.0, 1e-12));
+            assert!(close(s.f1, 0.857, 5e-4), "{s:?}");
+        }
+    }
+
+    #[test]
+    fn fixture_nmi_ari_match_reference() {
+        let (truth, estimate) = fixture();
+        let nmi = normalized_mutual_information(&truth, &estimate).unwrap();
+        assert!(close(nmi, 0.805468, 5e-7), "{nmi}");
+        let ari = adjusted_rand_index(&truth, &estimate).unwrap();
+        assert!(close(ari, 0.810366, 5e-7), "{ari}");
+    }
+
+    #[test]
+    fn boundary_degenerate_cases() {
+        let s = boundary_scores(&[], &[], 2);
+        assert_eq!((s.precision, s.recall, s.f1), (1.0, 1.0, 1.0));
+        let s = boundary_scores(&[10], &[], 2);
+        assert_eq!((s.precision, s.recall, s.f1), (0.0, 0.0, 0.0));
+        let s = boundary_scores(&[], &[10], 2);
+        assert_eq!((s.precision, s.recall), (0.0, 1.0));
+        // Greedy one-to-one: one estimate cannot serve two true boundaries.
+        let s = boundary_scores(&[10, 11], &[10], 2);
+        assert_eq!((s.precision, s.recall), (1.0, 0.5));
+        // Ties go to the smaller estimated index.
+        let s = boundary_scores(&[10, 13], &[9, 11], 2);
+        assert_eq!((s.precision, s.recall), (1.0, 1.0));
+    }
+
+    #[test]
+    fn errors_are_typed() {
+        assert_eq!(
+            hamming_distance(&[0, 1], &[0]),
+            Err(MetricsError::LengthMismatch {
+                truth: 2,
+                estimate: 1
+            })
+        );
+        assert!(matches!(
+            normalized_mutual_information(&[], &[]),
+            Err(MetricsError::Empty { .. })
+        ));
+        assert!(matches!(
+            adjusted_rand_index(&[1], &[1, 2]),
+            Err(MetricsError::LengthMismatch { .. })
+        ));
+        assert!(matches!(
+            try_hungarian(&[vec![1.0, 2.0], vec![1.0]]),
+            Err(MetricsError::RaggedMatrix { row: 1, .. })
+        ));
+        assert!(matches!(
+            try_hungarian(&[vec![1.0, f64::NAN]]),
+            Err(MetricsError::NonFinite {
+                row: 0,
+                column: 1,
+                ..
+            })
+        ));
+    }
+
+    #[test]
+    fn encoding_bits_follow_the_paper() {
+        assert_eq!(bits_per_primitive(0), 0);
+        assert_eq!(bits_per_primitive(1), 0);
+        assert_eq!(bits_per_primitive(2), 1);
+        assert_eq!(bits_per_primitive(3), 2);
+        assert_eq!(bits_per_primitive(4), 2);
+        assert_eq!(bits_per_primitive(5), 3);
+        assert_eq!(bits_per_primitive(1 << 20), 20);
+        assert_eq!(bits_per_primitive((1 << 20) + 1), 21);
+        for m in 1..2000_usize {
+            assert_eq!(
+                f64::from(bits_per_primitive(m)),
+                (m as f64).log2().ceil(),
+                "{m}"
+            );
+        }
+        // 8 primitives → 3 bits per segment; 6 primitives → 3 bits as well.
+        assert_eq!(encoding_bits(16, 8), 48.0);
+        assert_eq!(encoding_bits(5, 6), 15.0);
+        assert_eq!(encoding_bits(0, 6), 0.0);
+    }
+
+    #[test]
+    fn hungarian_handles_degenerate_shapes_and_bad_entries() {
+        assert!(hungarian(&[]).is_empty());
+        assert_eq!(hungarian(&[vec![], vec![]]), vec![UNASSIGNED, UNASSIGNED]);
+        // More rows than columns: the cheapest row gets the only column.
+        assert_eq!(
+            hungarian(&[vec![3.0], vec![1.0], vec![2.0]]),
+            vec![UNASSIGNED, 0, UNASSIGNED]
+        );
+        // NaN is avoided whenever possible.
+        assert_eq!(
+            hungarian(&[vec![f64::NAN, 5.0], vec![0.0, 1.0]]),
+            vec![1, 0]
+        );
+        // Ragged: missing entry forbidden.
+        assert_eq!(hungarian(&[vec![0.0], vec![0.0, 7.0]]), vec![0, 1]);
+    }
+
+    /// Minimum total cost over all injective maps from the smaller side to the larger, by brute
+    /// force over permutations.
+    fn brute_force_min(cost: &[Vec<f64>]) -> f64 {
+        let rows = cost.len();
+        let columns = cost[0].len();
+        fn recurse(
+            cost: &[Vec<f64>],
+            transpose: bool,
+            depth: usize,
+            used: &mut Vec<bool>,
+            total: f64,
+            best: &mut f64,
+        ) {
+            let (n, m) = if transpose {
+                (cost[0].len(), cost.len())
+            } else {
+                (cost.len(), cost[0].len())
+            };
+            if depth == n {
+                *best = best.min(total);
+                return;
+            }
+            for j in 0..m {
+                if !used[j] {
+                    used[j] = true;
+                    let c = if transpose {
+                        cost[j][depth]
+                    } else {
+                        cost[depth][j]
+                    };
+                    recurse(cost, transpose, depth + 1, used, total + c, best);
+                    used[j] = false;
+                }
+            }
+        }
+        let transpose = rows > columns;
+        let mut best = f64::INFINITY;
+        let mut used = vec![false; rows.max(columns)];
+        recurse(cost, transpose, 0, &mut used, 0.0, &mut best);
+        best
+    }
+
+    fn matrix() -> impl Strategy<Value = Vec<Vec<f64>>> {
+        (1_usize..=6, 1_usize..=6).prop_flat_map(|(rows, columns)| {
+            prop::collection::vec(
+                prop::collection::vec(
+                    prop_oneof![(-50_i32..50).prop_map(f64::from), -100.0..100.0_f64],
+                    columns,
+                ),
+                rows,
+            )
+        })
+    }
+
+    fn labels(max_label: usize) -> impl Strategy<Value = (Vec<usize>, Vec<usize>)> {
+        (1_usize..60).prop_flat_map(move |n| {
+            (
+                prop::collection::vec(0..max_label, n),
+                prop::collection::vec(0..max_label, n),
+            )
+        })
+    }
+
+    /// ARI from the pair-confusion counts, enumerating all pairs (scikit-learn's formulation).
+    fn pair_counting_ari(a: &[usize], b: &[usize]) -> f64 {
+        let (mut tp, mut fp, mut fn_, mut tn) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+        for i in 0..a.len() {
+            for j in (i + 1)..a.len() {
+                match (a[i] == a[j], b[i] == b[j]) {
+                    (true, true) => tp += 1.0,
+                    (false, true) => fp += 1.0,
+                    (true, false) => fn_ += 1.0,
+                    (false, false) => tn += 1.0,
+                }
+            }
+        }
+        if fn_ == 0.0 && fp == 0.0 {
+            return 1.0;
+        }
+        2.0 * (tp * tn - fn_ * fp) / ((tp + fn_) * (fn_ + tn) + (tp + fp) * (fp + tn))
+    }
+
+    /// NMI via `I = H(a) + H(b) − H(a, b)` with per-sample counting in hash maps.
+    fn entropy_route_nmi(a: &[usize], b: &[usize]) -> f64 {
+        use std::collections::HashMap;
+        let h = |keys: Vec<(usize, usize)>| {
+            let mut counts: HashMap<(usize, usize), f64> = HashMap::new();
+            for key in keys {
+                *counts.entry(key).or_default() += 1.0;
+            }
+            let n = a.len() as f64;
+            (
+                counts.len(),
+                counts
+                    .values()
+                    .map(|c| -(c / n) * (c / n).ln())
+                    .sum::<f64>(),
+            )
+        };
+        let (ka, ha) = h(a.iter().map(|&x| (x, 0)).collect());
+        let (kb, hb) = h(b.iter().map(|&x| (x, 0)).collect());
+        let (_, hab) = h(a.iter().zip(b).map(|(&x, &y)| (x, y)).collect());
+        if ka == 1 && kb == 1 {
+            return 1.0;
+        }
+        let mi = ha + hb - hab;
+        if mi <= 1e-15 {
+            return 0.0;
+        }
+        mi / (0.5 * (ha + hb))
+    }
+
+    /// Hamming distance by brute force over all injective label maps.
+    fn brute_force_hamming(truth: &[usize], estimate: &[usize]) -> f64 {
+        let truth_labels: Vec<usize> = dense_index(truth).into_keys().collect();
+        let estimate_labels: Vec<usize> = dense_index(estimate).into_keys().collect();
+        let cost: Vec<Vec<f64>> = estimate_labels
+            .iter()
+            .map(|&e| {
+                truth_labels
+                    .iter()
+                    .map(|&t| {
+                        -(truth
+                            .iter()
+                            .zip(estimate)
+                            .filter(|&(&x, &y)| x == t && y == e)
+                            .count() as f64)
+                    })
+                    .collect()
+            })
+            .collect();
+        1.0 + brute_force_min(&cost) / truth.len() as f64
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn hungarian_equals_brute_force(cost in matrix()) {
+            let assignment = hungarian(&cost);
+            let checked = try_hungarian(&cost).unwrap();
+            prop_assert_eq!(&assignment, &checked);
+            let rows = cost.len();
+            let columns = cost[0].len();
+            prop_assert_eq!(assignment.len(), rows);
+            let assigned: Vec<usize> = assignment.iter().copied().filter(|&c| c != UNASSIGNED).collect();
+            prop_assert_eq!(assigned.len(), rows.min(columns));
+            let mut distinct = assigned.clone();
+            distinct.sort_unstable();
+            distinct.dedup();
+            prop_assert_eq!(distinct.len(), assigned.len());
+            let total: f64 = assignment
+                .iter()
+                .enumerate()
+                .filter(|&(_, &c)| c != UNASSIGNED)
+                .map(|(r, &c)| cost[r][c])
+                .sum();
+            let best = brute_force_min(&cost);
+            prop_assert!((total - best).abs() <= 1e-9 * (1.0 + best.abs()), "{} vs {}", total, best);
+        }
+
+        #[test]
+        fn hamming_equals_brute_force((truth, estimate) in labels(5)) {
+            let h = hamming_distance(&truth, &estimate).unwrap();
+            prop_assert!((h - brute_force_hamming(&truth, &estimate)).abs() < 1e-12);
+            prop_assert!((0.0..=1.0).contains(&h));
+        }
+
+        #[test]
+        fn ari_equals_pair_counting((a, b) in labels(4)) {
+            let ari = adjusted_rand_index(&a, &b).unwrap();
+            prop_assert!((ari - pair_counting_ari(&a, &b)).abs() < 1e-10, "{} vs {}", ari, pair_counting_ari(&a, &b));
+        }
+
+        #[test]
+        fn nmi_equals_entropy_route((a, b) in labels(4)) {
+            let nmi = normalized_mutual_information(&a, &b).unwrap();
+            prop_assert!((nmi - entropy_route_nmi(&a, &b)).abs() < 1e-9);
+            prop_assert!((0.0..=1.0).contains(&nmi));
+        }
+
+        #[test]
+        fn invariant_under_label_permutation(
+            (a, b) in labels(5),
+            permutation in Just((0..5_usize).collect::<Vec<_>>()).prop_shuffle(),
+            offset in 0_usize..1000,
+        ) {
+            let relabelled: Vec<usize> = b.iter().map(|&x| permutation[x] * 7 + offset).collect();
+            let nmi = normalized_mutual_information(&a, &b).unwrap();
+            let ari = adjusted_rand_index(&a, &b).unwrap();
+            let h = hamming_distance(&a, &b).unwrap();
+            prop_assert!((nmi - normalized_mutual_information(&a, &relabelled).unwrap()).abs() < 1e-12);
+            prop_assert!((ari - adjusted_rand_index(&a, &relabelled).unwrap()).abs() < 1e-12);
+            prop_assert!((h - hamming_distance(&a, &relabelled).unwrap()).abs() < 1e-12);
+            // Symmetry.
+            prop_assert!((nmi - normalized_mutual_information(&b, &a).unwrap()).abs() < 1e-12);
+            prop_assert!((ari - adjusted_rand_index(&b, &a).unwrap()).abs() < 1e-12);
+        }
+
+        #[test]
+        fn perfect_agreement((a, _) in labels(5), permutation in Just((0..5_usize).collect::<Vec<_>>()).prop_shuffle()) {
+            let relabelled: Vec<usize> = a.iter().map(|&x| permutation[x] + 100).collect();
+            prop_assert!(hamming_distance(&a, &relabelled).unwrap().abs() < 1e-12);
+            prop_assert!((adjusted_rand_index(&a, &relabelled).unwrap() - 1.0).abs() < 1e-12);
+            prop_assert!((normalized_mutual_information(&a, &relabelled).unwrap() - 1.0).abs() < 1e-12);
+            let cuts = boundaries_from_labels(&a);
+            let s = boundary_scores(&cuts, &boundaries_from_labels(&relabelled), 0);
+            prop_assert_eq!((s.precision, s.recall, s.f1), (1.0, 1.0, 1.0));
+        }
+
+        #[test]
+        fn boundary_scores_are_bounded_and_symmetric(
+            truth in prop::collection::vec(0_usize..200, 0..12),
+            estimate in prop::collection::vec(0_usize..200, 0..12),
+            tolerance in 0_usize..10,
+        ) {
+            let s = boundary_scores(&truth, &estimate, tolerance);
+            prop_assert!((0.0..=1.0).contains(&s.precision));
+            prop_assert!((0.0..=1.0).contains(&s.recall));
+            prop_assert!((0.0..=1.0).contains(&s.f1));
+            // tp counted from either side is the same number of matches: P·|E| = R·|T|.
+            let mut t = truth.clone(); t.sort_unstable(); t.dedup();
+            let mut e = estimate.clone(); e.sort_unstable(); e.dedup();
+            if !t.is_empty() && !e.is_empty() {
+                prop_assert!((s.precision * e.len() as f64 - s.recall * t.len() as f64).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn boundaries_from_labels_examples() {
+        assert!(boundaries_from_labels(&[]).is_empty());
+        assert!(boundaries_from_labels(&[3]).is_empty());
+        assert_eq!(boundaries_from_labels(&[1, 1, 2, 2, 1, 3]), vec![2, 4, 5]);
+    }
+}

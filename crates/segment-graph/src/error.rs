@@ -1,5 +1,7 @@
 //! Errors of the segment-graph crate.
 
+use crate::graph::Segment;
+
 /// Result alias of this crate.
 pub type Result<T> = std::result::Result<T, Error>;
 
@@ -38,5 +40,78 @@ pub enum Error {
         max: usize,
         /// Number of samples in the trajectory.
         len: usize,
+    },
+    /// The graph would hold more segments than [`crate::MAX_SEGMENTS`].
+    #[error(
+        "{cuts} candidate cuts with a maximum span of {max_span:?} give {segments} segments, more than the limit {max}"
+    )]
+    TooManySegments {
+        /// Number of interior candidate cuts `N`.
+        cuts: usize,
+        /// The requested maximum span `L`.
+        max_span: Option<usize>,
+        /// Number of segments the graph would hold (saturated at `usize::MAX`).
+        segments: usize,
+        /// The limit, [`crate::MAX_SEGMENTS`].
+        max: usize,
+    },
+    /// The cut probability `p_c` of Eq. 8 must lie strictly inside `(0, 1)`.
+    #[error("cut probability p_c = {p_cut} is outside the open interval (0, 1)")]
+    InvalidCutProbability {
+        /// The rejected value.
+        p_cut: f64,
+    },
+    /// One log-factor per segment of the graph is needed.
+    #[error("expected {expected} log-factors (one per segment of the graph), found {found}")]
+    FactorCount {
+        /// Number of segments `|A|` of the graph.
+        expected: usize,
+        /// Number of log-factors given.
+        found: usize,
+    },
+    /// A log-factor is NaN or infinite.
+    #[error("log-factor #{index} of segment {segment:?} is not finite: {value}")]
+    NonFiniteFactor {
+        /// Index of the segment in graph order.
+        index: usize,
+        /// The segment.
+        segment: Segment,
+        /// The offending value.
+        value: f64,
+    },
+    /// `log Z` overflowed to an infinity: the log-factors are too large in magnitude.
+    #[error("log Z is not finite (forward {forward}, backward {backward}): log-factors too large")]
+    NonFiniteLogZ {
+        /// `log Z` from the forward messages.
+        forward: f64,
+        /// `log Z` from the backward messages.
+        backward: f64,
+    },
+    /// `log Z` from the forward and from the backward messages disagree beyond
+    /// [`crate::LOG_Z_RELATIVE_TOLERANCE`] (an internal consistency check).
+    #[error(
+        "log Z disagrees between forward ({forward}) and backward ({backward}) messages beyond the tolerance {tolerance}"
+    )]
+    InconsistentLogZ {
+        /// `log Z` from the forward messages.
+        forward: f64,
+        /// `log Z` from the backward messages.
+        backward: f64,
+        /// The absolute tolerance that was exceeded.
+        tolerance: f64,
+    },
+    /// A segmentation's score overflowed to an infinity.
+    #[error("the most probable segmentation's log-score is not finite: {log_score}")]
+    NonFiniteScore {
+        /// The overflowing score.
+        log_score: f64,
+    },
+    /// Brute-force enumeration is refused for more than [`crate::reference::MAX_CUTS`] cuts.
+    #[error("brute-force enumeration of {count} candidate cuts refused: at most {max}")]
+    TooManyCuts {
+        /// Number of interior candidate cuts `N`.
+        count: usize,
+        /// The limit.
+        max: usize,
     },
 }

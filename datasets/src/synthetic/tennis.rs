@@ -1,0 +1,157 @@
+//! The table tennis task: forehand and backhand swings of a 7-DoF arm between waiting periods.
+
+use rand::rngs::StdRng;
+use rand::seq::SliceRandom;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+use super::{SubMovement, add_noise, interior_index, render, samples_until};
+use crate::{Demonstration, Task};
+
+/// Sampling interval of the table tennis task (100 Hz, as in the paper).
+pub const TENNIS_DT: f64 = 0.01;
+
+/// Label indices of [`table_tennis`].
+const WAIT: usize = 0;
+const FOREHAND: usize = 1;
+const BACKHAND: usize = 2;
+
+/// Rest posture of the arm (radians).
+const REST: [f64; 7] = [0.0, 0.4, 0.0, 1.6, 0.0, 0.3, 0.0];
+/// Backswing and follow-through poses relative to rest.
+const FOREHAND_POSES: [[f64; 7]; 2] = [
+    [0.6, -0.1, 0.3, -0.4, 0.5, 0.2, -0.3],
+    [-0.7, 0.2, -0.4, 0.3, -0.6, -0.3, 0.4],
+];
+const BACKHAND_POSES: [[f64; 7]; 2] = [
+    [-0.7, 0.05, -0.5, -0.3, -0.9, -0.1, 0.5],
+    [0.6, 0.15, 0.4, 0.2, 0.7, 0.3, -0.4],
+];
+
+/// The built-in table tennis task (paper, "Robot Table Tennis"): 16 demonstrations of a 7-DoF
+/// arm (columns `joint_1` … `joint_7`, radians, 100 Hz) returning balls, with 20 forehand and
+/// 26 backhand swings distributed in random order over the demonstrations (2–4 swings each).
+/// Every demonstration starts and ends with a waiting period; waits have random lengths
+/// (1.2–3.2 s) and drift slowly (a few hundredths of a radian), swings are three overlapping
+/// sub-movements (backswing, hit and follow-through, return) of about 1.2 s with per-swing
+/// variation of amplitude, pose and timing. Noise: 1 mrad per joint.
+///
+/// Ground truth: segments alternate wait / swing; `label_names = ["wait", "forehand",
+/// "backhand"]`. Cuts are at the start and end of every swing. Deterministic for a seed.
+pub fn table_tennis(seed: u64) -> Task {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut swings: Vec<usize> = std::iter::repeat_n(FOREHAND, 20)
+        .chain(std::iter::repeat_n(BACKHAND, 26))
+        .collect();
+    swings.shuffle(&mut rng);
+    // 16 demonstrations with 2–4 swings each, 46 in total.
+    let mut counts = [2_usize; 16];
+    let mut extra = swings.len() - counts.iter().sum::<usize>();
+    while extra > 0 {
+        let index = rng.random_range(0..counts.len());
+        if counts[index] < 4 {
+            counts[index] += 1;
+            extra -= 1;
+        }
+    }
+    let mut demonstrations = Vec::with_capacity(16);
+    let mut next = 0;
+    for (index, &count) in counts.iter().enumerate() {
+        let kinds = &swings[next..next + count];
+        next += count;
+        demonstrations.push(demonstration(index, kinds, &mut rng));
+    }
+    Task {
+        name: "table_tennis".into(),
+        demonstrations,
+        label_names: vec!["wait".into(), "forehand".into(), "backhand".into()],
+    }
+}
+
+fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstration {
+    let drift = Normal::new(0.0, 0.012).expect("valid");
+    let pose_jitter = Normal::new(0.0, 0.05).expect("valid");
+    let start: Vec<f64> = REST.iter().map(|&q| q + drift.sample(rng)).collect();
+    let mut current = start.clone();
+    let mut movements = Vec::new();
+    let mut time = 0.0;
+    let mut cut_times = Vec::new();
+    let mut labels = Vec::new();
+    let mut wait = |time: &mut f64, current: &mut Vec<f64>, rng: &mut StdRng| {
+        let duration = rng.random_range(1.2..3.2);
+        let target: Vec<f64> = REST.iter().map(|&q| q + drift.sample(rng)).collect();
+        let displacement: Vec<f64> = target
+            .iter()
+            .zip(current.iter())
+            .map(|(t, c)| t - c)
+            .collect();
+        movements.push(SubMovement {
+            start: *time,
+            duration,
+            displacement,
+        });
+        *current = target;
+        *time += duration;
+    };
+    let mut swing_movements = Vec::new();
+    for &kind in kinds {
+        wait(&mut time, &mut current, rng);
+        labels.push(WAIT);
+        cut_times.push(time);
+        let poses = if kind == FOREHAND {
+            FOREHAND_POSES
+        } else {
+            BACKHAND_POSES
+        };
+        let amplitude = rng.random_range(0.85..1.15);
+        let targets: Vec<Vec<f64>> = vec![
+            (0..7)
+                .map(|j| REST[j] + amplitude * poses[0][j] + pose_jitter.sample(rng))
+                .collect(),
+            (0..7)
+                .map(|j| REST[j] + amplitude * poses[1][j] + pose_jitter.sample(rng))
+                .collect(),
+            (0..7).map(|j| REST[j] + drift.sample(rng)).collect(),
+        ];
+        let durations = [
+            rng.random_range(0.35..0.5),
+            rng.random_range(0.25..0.35),
+            rng.random_range(0.5..0.7),
+        ];
+        let mut t = time;
+        let mut end: f64 = time;
+        for (target, duration) in targets.iter().zip(durations) {
+            let displacement: Vec<f64> = target.iter().zip(&current).map(|(a, b)| a - b).collect();
+            swing_movements.push(SubMovement {
+                start: t,
+                duration,
+                displacement,
+            });
+            end = end.max(t + duration);
+            t += 0.75 * duration;
+            current = target.clone();
+        }
+        labels.push(kind);
+        cut_times.push(end);
+        time = end;
+    }
+    wait(&mut time, &mut current, rng);
+    labels.push(WAIT);
+    movements.extend(swing_movements);
+    let samples = samples_until(time, TENNIS_DT);
+    let mut data = render(&start, &movements, samples, TENNIS_DT);
+    add_noise(&mut data, 1e-3, rng);
+    Demonstration {
+        name: format!("tennis_{:02}", index + 1),
+        columns: (1..=7).map(|j| format!("joint_{j}")).collect(),
+        data,
+        dt: TENNIS_DT,
+        true_cuts: Some(
+            cut_times
+                .iter()
+                .map(|&t| interior_index(t, TENNIS_DT, samples))
+                .collect(),
+        ),
+        segment_labels: Some(labels),
+    }
+}
