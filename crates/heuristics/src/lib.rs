@@ -1,1 +1,107 @@
 //! Over-segmentation heuristics: zero-velocity, curvature, velocity extrema, low velocity.
+//!
+//! ProbS (paper, section "Defining the Cutting Points") only *removes* cuts: it needs an
+//! initial candidate set `C_τ` per trajectory that contains every true cut. This crate
+//! produces that set as a validated [`segment_graph::Cuts`] from a trajectory
+//! (`faer::MatRef`, `T` rows = time × `D` columns) sampled every `dt`.
+//!
+//! - [`derivative`]: velocity from sampled data, with [`Smoothing`] (none, Gaussian,
+//!   Savitzky–Golay) so that noise does not explode the cut count.
+//! - [`Heuristic`]: the paper's rules — curvature above a threshold (writing), extrema of the
+//!   speed profile (chair assembly), all joints below a velocity threshold (table tennis) —
+//!   and zero-crossing velocity (related work). Parsed from / printed as
+//!   `NAME[:key=value,...]`, e.g. `curvature:threshold=20`, `velocity-extrema:kind=minima`,
+//!   `zero-velocity:dims=0;2`.
+//! - [`Candidates`]: union of heuristics → minimum gap (earliest of a close group survives)
+//!   → cap ([`Error::TooManyCuts`] when a heuristic over-fires).
+//! - [`read_cuts_csv`] and [`merge_cuts`]: explicit cuts from a `file,index` CSV.
+//!
+//! # Parameters and their units
+//! Every threshold is scale-free: scaling space or resampling time changes no cut (`dt` only
+//! sets the velocity's unit). Smoothing and `min_gap` are in **samples**.
+//!
+//! | heuristic | parameter | unit | default |
+//! |---|---|---|---|
+//! | `zero-velocity` | `hysteresis` | fraction of the dimension's peak \|velocity\| (dead band) | 0.05 |
+//! | `curvature` | `threshold` | curvature × bounding-box diagonal of the path (20: radius of curvature below 1/20 of the diagonal) | 20 |
+//! | `velocity-extrema` | `kind` | `minima`, `maxima`, `both` | `both` |
+//! | `velocity-extrema` | `prominence` | fraction of the speed range (max − min) | 0.1 |
+//! | `low-velocity` | `threshold` | fraction of each dimension's peak \|velocity\| | 0.1 |
+//! | `low-velocity` | `min_run` | samples | 1 |
+//! | all | `dims` | `all` or 0-based columns separated by `;` | `all` |
+//! | [`Candidates`] | `min_gap` / `smoothing` / `max_cuts` | samples / σ in samples / cuts | 3 / Gaussian σ = 2 / none |
+//!
+//! # Which heuristic for which data
+//! Measured by `cargo run -p probs-heuristics --example candidates_table` with every
+//! heuristic at its defaults (Gaussian σ = 2 samples, `min_gap` = 3) on the real data in
+//! `/work/shared/datasets`. mocap6 (CMU exercise routines, 10 fps, 12 joint channels):
+//! candidates per trajectory and the recall of the 57 labelled action boundaries within
+//! ±2 rows. Action boundaries there are changes of exercise, not kinematic events: every
+//! repetition of an exercise fires the heuristics, and the recall is roughly what uniformly
+//! placed cuts of the same number would reach (82 cuts in 382 rows cover a ±2 window with
+//! probability ≈ 0.66). Do not expect any kinematic heuristic to find those boundaries with
+//! few cuts; use explicit cuts or many candidates.
+//!
+//! | heuristic (defaults) | 13_29 | 13_30 | 13_31 | 14_06 | 14_14 | 14_20 | mean | recall ±2 |
+//! |---|---|---|---|---|---|---|---|---|
+//! | `zero-velocity` | 88 | 48 | 67 | 104 | 95 | 91 | 82.2 | 32/57 = 0.56 |
+//! | `curvature` | 38 | 19 | 28 | 37 | 42 | 46 | 35.0 | 12/57 = 0.21 |
+//! | `velocity-extrema` | 63 | 31 | 39 | 74 | 68 | 74 | 58.2 | 22/57 = 0.39 |
+//! | `low-velocity` | 4 | 2 | 0 | 7 | 9 | 15 | 6.2 | 1/57 = 0.02 |
+//!
+//! (rows: 382, 205, 251, 446, 387, 387). `low-velocity` with all 12 channels rarely fires:
+//! some joint is always moving; restrict `dims` or raise `threshold` (0.5: 29 cuts, recall 0.25).
+//!
+//! fda cursive words (20 replications of "fda", 1401 samples at 609 Hz, x–y pen tip, no
+//! labels; the paper's writing task had 11 curvature cuts per three-letter word), candidates
+//! per word, mean (min–max):
+//!
+//! | heuristic (defaults) | σ = 2 (default) | σ = 5 |
+//! |---|---|---|
+//! | `zero-velocity` | 26.8 (26–27) | 26.6 (25–27) |
+//! | `curvature` | 25.9 (20–31) | 15.3 (14–17) |
+//! | `velocity-extrema` | 24.3 (21–27) | 23.0 (20–25) |
+//! | `low-velocity` | 6.4 (4–9) | 5.5 (3–8) |
+//!
+//! The fda positions are quantised to 0.1 mm: curvature is the most noise-sensitive
+//! heuristic (σ = 1: 71 cuts per word), so smooth densely sampled data more (σ ≈ 5 samples
+//! there); `curvature:threshold=50` gives 12 (σ = 5) per word, close to the paper's count.
+//! For point-to-point motions (minimum-jerk strokes) use `velocity-extrema:kind=minima`,
+//! which the property test shows catches every stroke boundary within 3 samples under noise.
+//!
+//! # Example
+//! ```
+//! use faer::Mat;
+//! use heuristics::{Candidates, Heuristic, Smoothing, merge_cuts};
+//!
+//! // Two minimum-jerk strokes in 2-D meeting at sample 50 (a corner, speed zero there).
+//! let profile = |s: f64| s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+//! let x = Mat::from_fn(101, 2, |t, d| {
+//!     let (first, second) = (profile((t.min(50)) as f64 / 50.0), profile((t.max(50) - 50) as f64 / 50.0));
+//!     if d == 0 { first } else { second }
+//! });
+//! let candidates = Candidates::new(vec![
+//!     "velocity-extrema:kind=minima".parse::<Heuristic>()?,
+//!     Heuristic::curvature(),
+//! ])
+//! .min_gap(3)
+//! .max_cuts(20)
+//! .smoothing(Smoothing::Gaussian { sigma: 1.0 });
+//! let cuts = candidates.find(x.as_ref(), 0.01)?;
+//! assert_eq!(cuts.interior(), &[50]);
+//! // Explicit cuts, e.g. from `read_cuts_csv`, are added without a minimum gap.
+//! assert_eq!(merge_cuts(&cuts, &[20])?.interior(), &[20, 50]);
+//! # Ok::<(), heuristics::Error>(())
+//! ```
+
+mod candidates;
+mod derivative;
+mod error;
+mod heuristic;
+mod io;
+
+pub use candidates::{Candidates, enforce_min_gap, merge_cuts};
+pub use derivative::{Smoothing, derivative};
+pub use error::{Error, Result};
+pub use heuristic::{ExtremaKind, HEURISTIC_NAMES, Heuristic};
+pub use io::read_cuts_csv;
