@@ -1,7 +1,114 @@
-//! Placeholder: the crate's benchmark lands with its issue.
+//! ProMP hot paths: projecting one 7-DoF, 60-sample segment with 10 basis functions per DoF
+//! (Eq. 1), and its log-likelihood under a library of 10 primitives.
+//!
+//! For scale: the Python library `movement_primitives` takes 183 ms to project such a segment
+//! (it builds the dense block-diagonal Φ).
+use std::hint::black_box;
+
 use criterion::{Criterion, criterion_group, criterion_main};
+use faer::Mat;
+use promp::{FitOptions, ProjectionOperator, Projector, Promp, RbfBasis};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
 
-fn placeholder(_c: &mut Criterion) {}
+const DIMS: usize = 7;
+const STEPS: usize = 60;
+const BASIS: usize = 10;
+const PRIMITIVES: usize = 10;
 
-criterion_group!(benches, placeholder);
+fn segment(rng: &mut StdRng) -> Mat<f64> {
+    let phases: Vec<f64> = (0..DIMS).map(|_| StandardNormal.sample(rng)).collect();
+    Mat::from_fn(STEPS, DIMS, |t, d| {
+        let z = t as f64 / (STEPS - 1) as f64;
+        let noise: f64 = StandardNormal.sample(rng);
+        (std::f64::consts::TAU * z + phases[d]).sin() + 0.01 * noise
+    })
+}
+
+fn library(rng: &mut StdRng, projector: &Projector) -> Vec<Promp> {
+    (0..PRIMITIVES)
+        .map(|_| {
+            let samples: Vec<Vec<f64>> = (0..20)
+                .map(|_| projector.project(segment(rng).as_ref()).unwrap())
+                .collect();
+            let weights = Mat::from_fn(samples.len(), DIMS * BASIS, |i, k| samples[i][k]);
+            let options = FitOptions::new(DIMS)
+                .regularization(1e-3)
+                .noise(vec![1e-3; DIMS]);
+            Promp::fit(
+                projector.basis().clone(),
+                DIMS,
+                weights.as_ref(),
+                &[1.0; 20],
+                &options,
+            )
+            .unwrap()
+        })
+        .collect()
+}
+
+fn projection(c: &mut Criterion) {
+    let mut rng = StdRng::seed_from_u64(1);
+    let basis = RbfBasis::new(BASIS, 0.5).unwrap();
+    let projector = Projector::new(basis.clone(), 1e-6).unwrap();
+    let segment = segment(&mut rng);
+    let operator = projector.operator(STEPS).unwrap();
+    let mut out = vec![0.0; DIMS * BASIS];
+    let mut group = c.benchmark_group("promp_projection_7dof_60x10");
+    group.bench_function("operator_cached", |b| {
+        b.iter(|| {
+            operator.project_into(black_box(segment.as_ref()), &mut out);
+            black_box(&out);
+        })
+    });
+    group.bench_function("projector_project_cached", |b| {
+        b.iter(|| black_box(projector.project(black_box(segment.as_ref())).unwrap()))
+    });
+    group.bench_function("including_operator_construction", |b| {
+        b.iter(|| {
+            let operator = ProjectionOperator::new(&basis, STEPS, 1e-6).unwrap();
+            operator.project_into(black_box(segment.as_ref()), &mut out);
+            black_box(&out);
+        })
+    });
+    group.finish();
+}
+
+fn likelihood(c: &mut Criterion) {
+    let mut rng = StdRng::seed_from_u64(2);
+    let projector = Projector::new(RbfBasis::new(BASIS, 0.5).unwrap(), 1e-6).unwrap();
+    let primitives = library(&mut rng, &projector);
+    let segment = segment(&mut rng);
+    let marginals: Vec<_> = primitives
+        .iter()
+        .map(|p| p.marginals(STEPS).unwrap())
+        .collect();
+    let mut group = c.benchmark_group("promp_log_likelihood_7dof_60_under_10_primitives");
+    group.bench_function("marginals_cached", |b| {
+        b.iter(|| {
+            let total: f64 = marginals
+                .iter()
+                .map(|m| m.log_likelihood(black_box(segment.as_ref()), 0..STEPS))
+                .sum();
+            black_box(total)
+        })
+    });
+    group.bench_function("including_marginals", |b| {
+        b.iter(|| {
+            let total: f64 = primitives
+                .iter()
+                .map(|p| {
+                    p.marginals(STEPS)
+                        .unwrap()
+                        .log_likelihood(black_box(segment.as_ref()), 0..STEPS)
+                })
+                .sum();
+            black_box(total)
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, projection, likelihood);
 criterion_main!(benches);

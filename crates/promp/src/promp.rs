@@ -1,0 +1,756 @@
+//! The primitive: a Gaussian over basis weights (paper, Eq. 2) with its trajectory-level
+//! operations (per-step likelihood, conditioning, sampling).
+
+use std::ops::Range;
+
+use faer::linalg::matmul::matmul;
+use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+use faer::{Accum, Mat, MatRef, Par};
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+use crate::basis::{Basis, RbfBasis, feature_matrix, phase};
+use crate::error::{Error, Result, check_finite_matrix, check_finite_slice};
+use crate::gaussian::{check_symmetric, cholesky_lower, cholesky_packed, symmetrised};
+use crate::marginals::StepMarginals;
+
+/// Default covariance regularisation of [`FitOptions::new`].
+pub const DEFAULT_REGULARIZATION: f64 = 1e-6;
+
+/// Default observation noise variance of [`FitOptions::new`] (every dimension).
+pub const DEFAULT_NOISE: f64 = 1e-4;
+
+/// A Probabilistic Movement Primitive: `w ~ N(μ, Σ)` over the `D·B` basis weights (Eq. 2, full
+/// covariance across dimensions and basis functions), and a diagonal observation noise
+/// `Σ_y = diag(σ²_1, …, σ²_D)`.
+///
+/// At phase `z` the trajectory is `y(z) = Φ(z)ᵀ w + ε_y`, `Φ(z) = I_D ⊗ φ(z)`, so
+/// `y(z) ~ N(Φ(z)ᵀ μ, Φ(z)ᵀ Σ Φ(z) + Σ_y)`. The paper omits `Σ_y`; without it that `D × D`
+/// covariance is singular whenever `Σ` is rank-deficient (algorithm-notes.md, "ProMP").
+///
+/// Operations return new primitives and never mutate. Serialized as basis, dims, mean,
+/// covariance (row-major) and noise; deserialization re-validates everything.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "PrompParts", into = "PrompParts")]
+pub struct Promp {
+    basis: RbfBasis,
+    dims: usize,
+    mean: Vec<f64>,
+    covariance: Mat<f64>,
+    /// Lower Cholesky factor of `covariance`.
+    cholesky: Mat<f64>,
+    noise: Vec<f64>,
+}
+
+/// The serialized form of a [`Promp`].
+#[derive(Serialize, Deserialize)]
+struct PrompParts {
+    basis: RbfBasis,
+    dims: usize,
+    mean: Vec<f64>,
+    #[serde(with = "crate::serde_mat")]
+    covariance: Mat<f64>,
+    noise: Vec<f64>,
+}
+
+impl TryFrom<PrompParts> for Promp {
+    type Error = Error;
+    fn try_from(parts: PrompParts) -> Result<Self> {
+        Promp::new(
+            parts.basis,
+            parts.dims,
+            parts.mean,
+            parts.covariance,
+            parts.noise,
+        )
+    }
+}
+
+impl From<Promp> for PrompParts {
+    fn from(promp: Promp) -> Self {
+        PrompParts {
+            basis: promp.basis,
+            dims: promp.dims,
+            mean: promp.mean,
+            covariance: promp.covariance,
+            noise: promp.noise,
+        }
+    }
+}
+
+/// Options of [`Promp::fit`]; a checked builder (checked by `fit`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// `r ≥ 0` added to the diagonal of the fitted `Σ` (`Σ + r I`), so that a primitive learnt
+    /// from fewer samples than weights stays positive definite. In the weights' units squared.
+    pub regularization: f64,
+    /// Observation noise variance `σ²_d > 0` per dimension (`Σ_y`), length `D`.
+    pub noise: Vec<f64>,
+}
+
+impl FitOptions {
+    /// [`DEFAULT_REGULARIZATION`] and [`DEFAULT_NOISE`] for each of `dims` dimensions.
+    pub fn new(dims: usize) -> FitOptions {
+        FitOptions {
+            regularization: DEFAULT_REGULARIZATION,
+            noise: vec![DEFAULT_NOISE; dims],
+        }
+    }
+
+    /// Sets the covariance regularisation `r`.
+    pub fn regularization(mut self, regularization: f64) -> FitOptions {
+        self.regularization = regularization;
+        self
+    }
+
+    /// Sets the observation noise variances (one per dimension).
+    pub fn noise(mut self, noise: Vec<f64>) -> FitOptions {
+        self.noise = noise;
+        self
+    }
+}
+
+/// What a [`ViaPoint`] observes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ViaKind {
+    /// The position `y(z) = Φ(z)ᵀ w`.
+    Position,
+    /// The velocity per unit phase `dy/dz = Φ'(z)ᵀ w` (multiply a velocity per time step by
+    /// `n - 1` to get it).
+    Velocity,
+}
+
+/// A desired observation `y* ~ N(value, covariance)` at a phase, for [`Promp::condition`].
+/// Validated when used.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViaPoint {
+    kind: ViaKind,
+    phase: f64,
+    value: Vec<f64>,
+    #[serde(with = "crate::serde_mat")]
+    covariance: Mat<f64>,
+}
+
+impl ViaPoint {
+    /// A position via point: `y(phase) = value` with covariance `Σ*` (`D × D`).
+    pub fn position(phase: f64, value: Vec<f64>, covariance: Mat<f64>) -> ViaPoint {
+        ViaPoint {
+            kind: ViaKind::Position,
+            phase,
+            value,
+            covariance,
+        }
+    }
+
+    /// A velocity via point: `dy/dz (phase) = value` (per unit phase) with covariance `Σ*`,
+    /// using the basis derivative.
+    pub fn velocity(phase: f64, value: Vec<f64>, covariance: Mat<f64>) -> ViaPoint {
+        ViaPoint {
+            kind: ViaKind::Velocity,
+            phase,
+            value,
+            covariance,
+        }
+    }
+
+    /// Position or velocity.
+    pub fn kind(&self) -> ViaKind {
+        self.kind
+    }
+
+    /// The phase `z ∈ [0, 1]`.
+    pub fn phase(&self) -> f64 {
+        self.phase
+    }
+
+    /// The desired value (length `D`).
+    pub fn value(&self) -> &[f64] {
+        &self.value
+    }
+
+    /// Its covariance `Σ*` (`D × D`).
+    pub fn covariance(&self) -> MatRef<'_, f64> {
+        self.covariance.as_ref()
+    }
+}
+
+fn check_noise(noise: &[f64], dims: usize) -> Result<()> {
+    if noise.len() != dims {
+        return Err(Error::DimensionMismatch {
+            what: "noise",
+            expected: dims,
+            found: noise.len(),
+        });
+    }
+    for (dimension, &value) in noise.iter().enumerate() {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(Error::InvalidNoise { dimension, value });
+        }
+    }
+    Ok(())
+}
+
+/// Dot product with four independent accumulators (lets the compiler vectorise).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    debug_assert_eq!(a.len(), b.len());
+    let mut sums = [0.0f64; 4];
+    let (a_chunks, b_chunks) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (a_rest, b_rest) = (a_chunks.remainder(), b_chunks.remainder());
+    for (x, y) in a_chunks.zip(b_chunks) {
+        for k in 0..4 {
+            sums[k] += x[k] * y[k];
+        }
+    }
+    let mut total = (sums[0] + sums[1]) + (sums[2] + sums[3]);
+    for (x, y) in a_rest.iter().zip(b_rest) {
+        total += x * y;
+    }
+    total
+}
+
+fn check_len(n: usize) -> Result<()> {
+    if n < 2 {
+        Err(Error::TooShort {
+            what: "trajectory",
+            rows: n,
+        })
+    } else {
+        Ok(())
+    }
+}
+
+impl Promp {
+    /// A primitive from its parts: `D = dims`, `μ = mean` (length `D·B`, dimension-major),
+    /// `Σ = covariance` (`D·B × D·B`), `Σ_y = diag(noise)` (length `D`).
+    ///
+    /// # Errors
+    /// [`Error::ZeroDimensions`], [`Error::DimensionMismatch`] for wrong shapes,
+    /// [`Error::NonFinite`] for NaN/infinite entries, [`Error::NotPositiveDefinite`] if `Σ` is
+    /// not symmetric positive definite (checked by Cholesky), [`Error::InvalidNoise`] for a
+    /// noise variance that is not positive and finite.
+    pub fn new(
+        basis: RbfBasis,
+        dims: usize,
+        mean: Vec<f64>,
+        covariance: Mat<f64>,
+        noise: Vec<f64>,
+    ) -> Result<Promp> {
+        if dims == 0 {
+            return Err(Error::ZeroDimensions { what: "primitive" });
+        }
+        let size = dims * basis.count();
+        if mean.len() != size {
+            return Err(Error::DimensionMismatch {
+                what: "mean",
+                expected: size,
+                found: mean.len(),
+            });
+        }
+        check_finite_slice("mean", &mean)?;
+        check_symmetric("covariance", covariance.as_ref(), size)?;
+        check_noise(&noise, dims)?;
+        let covariance = symmetrised(covariance.as_ref());
+        let cholesky = cholesky_lower(covariance.as_ref()).ok_or(Error::NotPositiveDefinite {
+            what: "covariance",
+            index: None,
+        })?;
+        Ok(Promp {
+            basis,
+            dims,
+            mean,
+            covariance,
+            cholesky,
+            noise,
+        })
+    }
+
+    /// Fits `μ, Σ` to weight samples `weights` (rows = samples `w_i`, `D·B` columns) with
+    /// sample weights `α_i ≥ 0` (e.g. the segment weights `α_w` of the M-step):
+    ///
+    /// `μ = Σ_i α_i w_i / Σ_i α_i`, `Σ = Σ_i α_i (w_i - μ)(w_i - μ)ᵀ / Σ_i α_i + r I`
+    ///
+    /// (the maximum-likelihood estimate, so integer weights act exactly like repeated rows),
+    /// with `r = options.regularization` and `Σ_y = diag(options.noise)`.
+    ///
+    /// # Errors
+    /// [`Error::NoSamples`] if there are no rows or the weights sum to zero,
+    /// [`Error::InvalidSampleWeight`], [`Error::InvalidParameter`] for a bad regularisation,
+    /// [`Error::DimensionMismatch`], [`Error::NonFinite`], [`Error::NotPositiveDefinite`] (e.g.
+    /// fewer samples than weights with `r = 0`) and the errors of [`Promp::new`].
+    pub fn fit(
+        basis: RbfBasis,
+        dims: usize,
+        weights: MatRef<'_, f64>,
+        sample_weights: &[f64],
+        options: &FitOptions,
+    ) -> Result<Promp> {
+        if dims == 0 {
+            return Err(Error::ZeroDimensions { what: "primitive" });
+        }
+        let size = dims * basis.count();
+        if weights.ncols() != size {
+            return Err(Error::DimensionMismatch {
+                what: "weight columns",
+                expected: size,
+                found: weights.ncols(),
+            });
+        }
+        if sample_weights.len() != weights.nrows() {
+            return Err(Error::DimensionMismatch {
+                what: "sample weights",
+                expected: weights.nrows(),
+                found: sample_weights.len(),
+            });
+        }
+        let regularization = options.regularization;
+        if !(regularization.is_finite() && regularization >= 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "regularization",
+                value: regularization,
+                reason: "must be finite and non-negative",
+            });
+        }
+        check_noise(&options.noise, dims)?;
+        for (index, &value) in sample_weights.iter().enumerate() {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(Error::InvalidSampleWeight { index, value });
+            }
+        }
+        check_finite_matrix("weights", weights)?;
+        let total: f64 = sample_weights.iter().sum();
+        if !(total > 0.0 && total.is_finite()) {
+            return Err(Error::NoSamples);
+        }
+        let samples = weights.nrows();
+        let mut mean = vec![0.0; size];
+        for i in 0..samples {
+            let alpha = sample_weights[i] / total;
+            for (k, slot) in mean.iter_mut().enumerate() {
+                *slot += alpha * weights[(i, k)];
+            }
+        }
+        let centred = Mat::<f64>::from_fn(samples, size, |i, k| {
+            (sample_weights[i] / total).sqrt() * (weights[(i, k)] - mean[k])
+        });
+        let mut covariance = Mat::<f64>::zeros(size, size);
+        matmul(
+            covariance.as_mut(),
+            Accum::Replace,
+            centred.transpose(),
+            centred.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        for k in 0..size {
+            covariance[(k, k)] += regularization;
+        }
+        Promp::new(basis, dims, mean, covariance, options.noise.clone())
+    }
+
+    /// The basis.
+    pub fn basis(&self) -> &RbfBasis {
+        &self.basis
+    }
+
+    /// Number of dimensions `D`.
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
+    /// Number of weights `D·B`.
+    pub fn weights_len(&self) -> usize {
+        self.mean.len()
+    }
+
+    /// The weight mean `μ` (dimension-major, `μ[d·B + b]`).
+    pub fn mean(&self) -> &[f64] {
+        &self.mean
+    }
+
+    /// The weight covariance `Σ` (`D·B × D·B`).
+    pub fn covariance(&self) -> MatRef<'_, f64> {
+        self.covariance.as_ref()
+    }
+
+    /// The lower Cholesky factor `L` of `Σ = L Lᵀ`.
+    pub fn covariance_cholesky(&self) -> MatRef<'_, f64> {
+        self.cholesky.as_ref()
+    }
+
+    /// The observation noise variances `σ²_d` (`Σ_y` diagonal).
+    pub fn noise(&self) -> &[f64] {
+        &self.noise
+    }
+
+    /// The mean trajectory `Φ_tᵀ μ` for `n` steps, `n × D`.
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] if `n < 2`.
+    pub fn mean_trajectory(&self, n: usize) -> Result<Mat<f64>> {
+        check_len(n)?;
+        let features = feature_matrix(&self.basis, n)?;
+        Ok(self.mean_from_features(features.as_ref()))
+    }
+
+    fn mean_from_features(&self, features: MatRef<'_, f64>) -> Mat<f64> {
+        let (n, size) = (features.nrows(), self.basis.count());
+        let mut means = Mat::<f64>::zeros(n, self.dims);
+        for d in 0..self.dims {
+            let weights = &self.mean[d * size..(d + 1) * size];
+            for t in 0..n {
+                let row = features.row(t);
+                let mut value = 0.0;
+                for b in 0..size {
+                    value += row[b] * weights[b];
+                }
+                means[(t, d)] = value;
+            }
+        }
+        means
+    }
+
+    /// Per-step covariances `C_t = Φ_tᵀ Σ Φ_t + Σ_y`, `n` blocks `D × D` packed row-major.
+    /// Entry `(d, e)` is `φ_tᵀ Σ_{de} φ_t = ⟨Σ_{de}, φ_t φ_tᵀ⟩` with `Σ_{de}` the `B × B` block of
+    /// dimensions `d, e`; the blocks are packed contiguously once and each entry is one dot
+    /// product of length `B²` (only `e ≤ d`, the rest by symmetry).
+    fn packed_step_covariances(&self, features: MatRef<'_, f64>) -> Vec<f64> {
+        let (n, size, dims) = (features.nrows(), self.basis.count(), self.dims);
+        let block_len = size * size;
+        let mut blocks = vec![0.0; dims * dims * block_len];
+        for d in 0..dims {
+            for e in 0..=d {
+                let block = &mut blocks[(d * dims + e) * block_len..(d * dims + e + 1) * block_len];
+                for b in 0..size {
+                    for c in 0..size {
+                        // Symmetrised, so that C_t is symmetric by construction.
+                        block[b * size + c] = 0.5
+                            * (self.covariance[(d * size + b, e * size + c)]
+                                + self.covariance[(e * size + c, d * size + b)]);
+                    }
+                }
+            }
+        }
+        let mut packed = vec![0.0; n * dims * dims];
+        let mut phi = vec![0.0; size];
+        let mut outer = vec![0.0; block_len];
+        for t in 0..n {
+            let row = features.row(t);
+            for b in 0..size {
+                phi[b] = row[b];
+            }
+            for b in 0..size {
+                for c in 0..size {
+                    outer[b * size + c] = phi[b] * phi[c];
+                }
+            }
+            let step = &mut packed[t * dims * dims..(t + 1) * dims * dims];
+            for d in 0..dims {
+                for e in 0..=d {
+                    let block = &blocks[(d * dims + e) * block_len..(d * dims + e + 1) * block_len];
+                    let value = dot(block, &outer);
+                    step[d * dims + e] = value;
+                    step[e * dims + d] = value;
+                }
+                step[d * dims + d] += self.noise[d];
+            }
+        }
+        packed
+    }
+
+    /// The per-step covariances `Φ_tᵀ Σ Φ_t + Σ_y` (each `D × D`) for `n` steps.
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] if `n < 2`.
+    pub fn step_covariances(&self, n: usize) -> Result<Vec<Mat<f64>>> {
+        check_len(n)?;
+        let features = feature_matrix(&self.basis, n)?;
+        let packed = self.packed_step_covariances(features.as_ref());
+        let dims = self.dims;
+        Ok((0..n)
+            .map(|t| Mat::from_fn(dims, dims, |d, e| packed[t * dims * dims + d * dims + e]))
+            .collect())
+    }
+
+    /// Everything the per-step likelihood of an `n`-step segment needs (means, Cholesky factors,
+    /// log-determinants); compute once per `(n, primitive)` and score many segments with
+    /// [`StepMarginals::log_likelihood`].
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] if `n < 2`, [`Error::NotPositiveDefinite`] (with the step index) if
+    /// round-off made a step covariance indefinite.
+    pub fn marginals(&self, n: usize) -> Result<StepMarginals> {
+        check_len(n)?;
+        let features = feature_matrix(&self.basis, n)?;
+        let means = self.mean_from_features(features.as_ref());
+        let dims = self.dims;
+        let mut packed_means = Vec::with_capacity(n * dims);
+        for t in 0..n {
+            for d in 0..dims {
+                packed_means.push(means[(t, d)]);
+            }
+        }
+        let mut cholesky = self.packed_step_covariances(features.as_ref());
+        for t in 0..n {
+            if !cholesky_packed(&mut cholesky[t * dims * dims..(t + 1) * dims * dims], dims) {
+                return Err(Error::NotPositiveDefinite {
+                    what: "step covariance",
+                    index: Some(t),
+                });
+            }
+        }
+        Ok(StepMarginals::from_parts(dims, n, packed_means, cholesky))
+    }
+
+    /// `Σ_{t ∈ scored} ln N(s_t | Φ_tᵀ μ, Φ_tᵀ Σ Φ_t + Σ_y)`, the phase running over all
+    /// `segment.nrows()` rows (paper: `p(s | θ) = Π_t p(s_t | θ)`, in log space).
+    ///
+    /// # Errors
+    /// [`Error::TooShort`], [`Error::DimensionMismatch`] for the wrong number of columns,
+    /// [`Error::InvalidRange`], [`Error::NonFinite`].
+    pub fn log_likelihood(&self, segment: MatRef<'_, f64>, scored: Range<usize>) -> Result<f64> {
+        if segment.nrows() < 2 {
+            return Err(Error::TooShort {
+                what: "segment",
+                rows: segment.nrows(),
+            });
+        }
+        self.marginals(segment.nrows())?
+            .checked_log_likelihood(segment, scored)
+    }
+
+    /// Observation matrix column block for one via point: `D·B × D`, column `d` holds `φ(z)`
+    /// (or `φ'(z)`) in rows `d·B .. (d+1)·B`.
+    fn write_observation(&self, via: &ViaPoint, columns: &mut Mat<f64>, offset: usize) {
+        let size = self.basis.count();
+        let mut values = vec![0.0; size];
+        match via.kind {
+            ViaKind::Position => self.basis.eval(via.phase, &mut values),
+            ViaKind::Velocity => self.basis.deriv(via.phase, &mut values),
+        }
+        for d in 0..self.dims {
+            for b in 0..size {
+                columns[(d * size + b, offset + d)] = values[b];
+            }
+        }
+    }
+
+    /// Conditions on several via points at once (Bayesian Gaussian update). With the stacked
+    /// observation matrix `H = [H_1 … H_m]` (`H_k = I_D ⊗ φ(z_k)`, or `φ'(z_k)` for velocities),
+    /// stacked values `y*` and block-diagonal `Σ* = diag(Σ*_1, …, Σ*_m)`:
+    ///
+    /// `S = Hᵀ Σ H + Σ*`, `μ' = μ + Σ H S⁻¹ (y* - Hᵀ μ)`, `Σ' = Σ - Σ H S⁻¹ Hᵀ Σ`
+    ///
+    /// (Paraschos et al. 2013). The observation noise `Σ_y` is not added to `S`: `Σ*` is the
+    /// desired spread of the via point itself. Computed with the Cholesky factor of `S`;
+    /// `Σ_y` is kept. An empty `via` returns a copy.
+    ///
+    /// # Errors
+    /// [`Error::InvalidPhase`] (phase outside `[0, 1]`), [`Error::DimensionMismatch`],
+    /// [`Error::NonFinite`], [`Error::NotPositiveDefinite`] (a `Σ*_k` with its index, `S`, or a
+    /// conditioned `Σ'` that round-off made indefinite — use a positive `Σ*`).
+    pub fn condition(&self, via: &[ViaPoint]) -> Result<Promp> {
+        if via.is_empty() {
+            return Ok(self.clone());
+        }
+        let dims = self.dims;
+        let size = self.weights_len();
+        for (index, point) in via.iter().enumerate() {
+            if !(point.phase.is_finite() && (0.0..=1.0).contains(&point.phase)) {
+                return Err(Error::InvalidPhase {
+                    index,
+                    phase: point.phase,
+                });
+            }
+            if point.value.len() != dims {
+                return Err(Error::DimensionMismatch {
+                    what: "via point value",
+                    expected: dims,
+                    found: point.value.len(),
+                });
+            }
+            check_finite_slice("via point value", &point.value)?;
+            check_symmetric("via point covariance", point.covariance.as_ref(), dims).map_err(
+                |error| match error {
+                    Error::NotPositiveDefinite { what, .. } => Error::NotPositiveDefinite {
+                        what,
+                        index: Some(index),
+                    },
+                    other => other,
+                },
+            )?;
+            if cholesky_lower(point.covariance.as_ref()).is_none() {
+                return Err(Error::NotPositiveDefinite {
+                    what: "via point covariance",
+                    index: Some(index),
+                });
+            }
+        }
+        let observations = via.len() * dims;
+        let mut observation = Mat::<f64>::zeros(size, observations);
+        for (k, point) in via.iter().enumerate() {
+            self.write_observation(point, &mut observation, k * dims);
+        }
+        // Σ H (D·B × m).
+        let mut gain_numerator = Mat::<f64>::zeros(size, observations);
+        matmul(
+            gain_numerator.as_mut(),
+            Accum::Replace,
+            self.covariance.as_ref(),
+            observation.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        // S = Hᵀ Σ H + Σ*.
+        let mut innovation = Mat::<f64>::zeros(observations, observations);
+        matmul(
+            innovation.as_mut(),
+            Accum::Replace,
+            observation.transpose(),
+            gain_numerator.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        let mut residual = Mat::<f64>::zeros(observations, 1);
+        for (k, point) in via.iter().enumerate() {
+            for d in 0..dims {
+                for e in 0..dims {
+                    innovation[(k * dims + d, k * dims + e)] += point.covariance[(d, e)];
+                }
+                let predicted: f64 = (0..size)
+                    .map(|i| observation[(i, k * dims + d)] * self.mean[i])
+                    .sum();
+                residual[(k * dims + d, 0)] = point.value[d] - predicted;
+            }
+        }
+        let innovation = symmetrised(innovation.as_ref());
+        let lower = cholesky_lower(innovation.as_ref()).ok_or(Error::NotPositiveDefinite {
+            what: "innovation covariance",
+            index: None,
+        })?;
+        // Whitened gain: M = L⁻¹ Hᵀ Σ (m × D·B) and whitened residual L⁻¹ r.
+        let mut whitened_gain = gain_numerator.transpose().to_owned();
+        solve_lower_triangular_in_place(lower.as_ref(), whitened_gain.as_mut(), Par::Seq);
+        solve_lower_triangular_in_place(lower.as_ref(), residual.as_mut(), Par::Seq);
+        // μ' = μ + Mᵀ (L⁻¹ r), Σ' = Σ - Mᵀ M.
+        let mut mean = self.mean.clone();
+        for (i, slot) in mean.iter_mut().enumerate() {
+            for j in 0..observations {
+                *slot += whitened_gain[(j, i)] * residual[(j, 0)];
+            }
+        }
+        let mut covariance = self.covariance.clone();
+        matmul(
+            covariance.as_mut(),
+            Accum::Add,
+            whitened_gain.transpose(),
+            whitened_gain.as_ref(),
+            -1.0,
+            Par::Seq,
+        );
+        Promp::new(
+            self.basis.clone(),
+            dims,
+            mean,
+            covariance,
+            self.noise.clone(),
+        )
+        .map_err(|error| match error {
+            Error::NotPositiveDefinite { .. } => Error::NotPositiveDefinite {
+                what: "conditioned covariance",
+                index: None,
+            },
+            other => other,
+        })
+    }
+
+    /// The same primitive with `Σ` replaced by `factor · Σ` (`Σ_y` unchanged), e.g. to widen or
+    /// narrow a primitive before execution.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] unless `factor` is positive and finite.
+    pub fn scale_covariance(&self, factor: f64) -> Result<Promp> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "factor",
+                value: factor,
+                reason: "must be positive and finite",
+            });
+        }
+        let covariance = Mat::from_fn(self.covariance.nrows(), self.covariance.ncols(), |i, j| {
+            factor * self.covariance[(i, j)]
+        });
+        let root = factor.sqrt();
+        let cholesky = Mat::from_fn(self.cholesky.nrows(), self.cholesky.ncols(), |i, j| {
+            root * self.cholesky[(i, j)]
+        });
+        if check_finite_matrix("covariance", covariance.as_ref()).is_err() {
+            return Err(Error::InvalidParameter {
+                name: "factor",
+                value: factor,
+                reason: "scaled covariance overflows",
+            });
+        }
+        Ok(Promp {
+            basis: self.basis.clone(),
+            dims: self.dims,
+            mean: self.mean.clone(),
+            covariance,
+            cholesky,
+            noise: self.noise.clone(),
+        })
+    }
+
+    /// `count` weight samples `w = μ + L ξ`, `ξ ~ N(0, I)`, as rows of a `count × D·B` matrix.
+    /// Deterministic for a seeded `rng` (normals drawn row by row).
+    pub fn sample_weights<R: rand::Rng + ?Sized>(&self, rng: &mut R, count: usize) -> Mat<f64> {
+        let size = self.weights_len();
+        let mut samples = Mat::<f64>::zeros(count, size);
+        let mut standard = vec![0.0; size];
+        for i in 0..count {
+            for slot in standard.iter_mut() {
+                *slot = StandardNormal.sample(rng);
+            }
+            for j in 0..size {
+                let mut value = self.mean[j];
+                for k in 0..=j {
+                    value += self.cholesky[(j, k)] * standard[k];
+                }
+                samples[(i, j)] = value;
+            }
+        }
+        samples
+    }
+
+    /// One trajectory of `n` steps (`n × D`): a weight sample `w`, then `y_t = Φ_tᵀ w`, plus
+    /// `N(0, Σ_y)` noise per step when `with_noise`.
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] if `n < 2`.
+    pub fn sample_trajectory<R: rand::Rng + ?Sized>(
+        &self,
+        rng: &mut R,
+        n: usize,
+        with_noise: bool,
+    ) -> Result<Mat<f64>> {
+        check_len(n)?;
+        let weights = self.sample_weights(rng, 1);
+        let size = self.basis.count();
+        let mut values = vec![0.0; size];
+        let mut trajectory = Mat::<f64>::zeros(n, self.dims);
+        for t in 0..n {
+            self.basis.eval(phase(t, n), &mut values);
+            for d in 0..self.dims {
+                let mut value: f64 = (0..size)
+                    .map(|b| values[b] * weights[(0, d * size + b)])
+                    .sum();
+                if with_noise {
+                    let standard: f64 = StandardNormal.sample(rng);
+                    value += self.noise[d].sqrt() * standard;
+                }
+                trajectory[(t, d)] = value;
+            }
+        }
+        Ok(trajectory)
+    }
+}

@@ -1,0 +1,196 @@
+//! Per-step likelihood against a dense, naive evaluation of the same marginals.
+
+mod common;
+
+use common::{
+    dense_step_features, mat_to_rows, matmul_rows, naive_log_density, random_promp, transpose_rows,
+};
+use faer::Mat;
+use promp::{Error, Promp};
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Dense per-step mean `Φ_tᵀ μ` and covariance `Φ_tᵀ Σ Φ_t + Σ_y`.
+fn dense_marginal(promp: &Promp, z: f64) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let dims = promp.dims();
+    let features = dense_step_features(promp.basis(), dims, z, false);
+    let features_t = transpose_rows(&features);
+    let mean_column: Vec<Vec<f64>> = promp.mean().iter().map(|m| vec![*m]).collect();
+    let mean: Vec<f64> = matmul_rows(&features_t, &mean_column)
+        .iter()
+        .map(|r| r[0])
+        .collect();
+    let sigma = mat_to_rows(promp.covariance());
+    let mut cov = matmul_rows(&matmul_rows(&features_t, &sigma), &features);
+    for d in 0..dims {
+        cov[d][d] += promp.noise()[d];
+    }
+    (mean, cov)
+}
+
+fn naive_log_likelihood(promp: &Promp, segment: &Mat<f64>, scored: std::ops::Range<usize>) -> f64 {
+    let n = segment.nrows();
+    scored
+        .map(|t| {
+            let (mean, cov) = dense_marginal(promp, t as f64 / (n - 1) as f64);
+            let x: Vec<f64> = (0..promp.dims()).map(|d| segment[(t, d)]).collect();
+            naive_log_density(&x, &mean, &cov)
+        })
+        .sum()
+}
+
+#[test]
+fn equals_dense_naive_evaluation() {
+    for (seed, dims, count, n) in [(1, 1, 4, 9), (2, 3, 5, 23), (3, 7, 10, 60), (4, 2, 1, 5)] {
+        let promp = random_promp(seed, dims, count);
+        let mut rng = StdRng::seed_from_u64(seed + 100);
+        let segment = promp.sample_trajectory(&mut rng, n, true).unwrap();
+        let marginals = promp.marginals(n).unwrap();
+        for scored in [0..n, 1..n, 3..n - 1, 2..2] {
+            let expected = naive_log_likelihood(&promp, &segment, scored.clone());
+            let fast = marginals.log_likelihood(segment.as_ref(), scored.clone());
+            let checked = promp
+                .log_likelihood(segment.as_ref(), scored.clone())
+                .unwrap();
+            let tolerance = 1e-9 * (1.0 + expected.abs());
+            assert!((fast - expected).abs() < tolerance, "{fast} vs {expected}");
+            assert!((checked - expected).abs() < tolerance);
+        }
+        // Means, covariances and log-determinants step by step.
+        let means = promp.mean_trajectory(n).unwrap();
+        let covariances = promp.step_covariances(n).unwrap();
+        assert_eq!(covariances.len(), n);
+        for t in 0..n {
+            let (mean, cov) = dense_marginal(&promp, t as f64 / (n - 1) as f64);
+            let (_, log_det, _) = common::gauss_solve(&cov, &vec![vec![0.0]; dims]);
+            assert!((marginals.log_det(t) - log_det).abs() < 1e-9 * (1.0 + log_det.abs()));
+            for d in 0..dims {
+                assert!((means[(t, d)] - mean[d]).abs() < 1e-12);
+                assert!((marginals.mean(t)[d] - mean[d]).abs() < 1e-12);
+                for e in 0..dims {
+                    assert!((covariances[t][(d, e)] - cov[d][e]).abs() < 1e-11);
+                }
+            }
+            let lower = marginals.cholesky(t);
+            for d in 0..dims {
+                for e in 0..dims {
+                    let product: f64 = (0..dims)
+                        .map(|k| lower[d * dims + k] * lower[e * dims + k])
+                        .sum();
+                    assert!((product - cov[d][e]).abs() < 1e-10);
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn many_dimensions_use_the_heap_path_and_still_agree() {
+    let (dims, count, n) = (66, 1, 4);
+    let promp = random_promp(7, dims, count);
+    let mut rng = StdRng::seed_from_u64(8);
+    let segment = Mat::<f64>::from_fn(n, dims, |_, _| StandardNormal.sample(&mut rng));
+    let expected = naive_log_likelihood(&promp, &segment, 0..n);
+    let fast = promp
+        .marginals(n)
+        .unwrap()
+        .log_likelihood(segment.as_ref(), 0..n);
+    assert!((fast - expected).abs() < 1e-8 * (1.0 + expected.abs()));
+}
+
+#[test]
+fn hot_path_returns_nan_and_checked_path_errors_on_bad_shapes() {
+    let promp = random_promp(9, 2, 4);
+    let marginals = promp.marginals(10).unwrap();
+    assert_eq!(marginals.len(), 10);
+    assert_eq!(marginals.dims(), 2);
+    assert!(!marginals.is_empty());
+    let good = Mat::<f64>::zeros(10, 2);
+    assert!(marginals.log_likelihood(good.as_ref(), 0..10).is_finite());
+    assert_eq!(marginals.log_likelihood(good.as_ref(), 4..4), 0.0);
+    assert!(
+        marginals
+            .log_likelihood(Mat::<f64>::zeros(9, 2).as_ref(), 0..9)
+            .is_nan()
+    );
+    assert!(
+        marginals
+            .log_likelihood(Mat::<f64>::zeros(10, 3).as_ref(), 0..10)
+            .is_nan()
+    );
+    assert!(marginals.log_likelihood(good.as_ref(), 0..11).is_nan());
+    #[allow(clippy::reversed_empty_ranges)]
+    let reversed = 5..3;
+    assert!(
+        marginals
+            .log_likelihood(good.as_ref(), reversed.clone())
+            .is_nan()
+    );
+    assert!(matches!(
+        marginals.checked_log_likelihood(Mat::<f64>::zeros(9, 2).as_ref(), 0..9),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        marginals.checked_log_likelihood(good.as_ref(), reversed),
+        Err(Error::InvalidRange { .. })
+    ));
+    assert!(matches!(
+        promp.log_likelihood(good.as_ref(), 0..11),
+        Err(Error::InvalidRange {
+            start: 0,
+            end: 11,
+            rows: 10
+        })
+    ));
+    assert!(matches!(
+        promp.log_likelihood(Mat::<f64>::zeros(10, 3).as_ref(), 0..10),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    for rows in [0, 1] {
+        assert!(matches!(
+            promp.log_likelihood(Mat::<f64>::zeros(rows, 2).as_ref(), 0..rows),
+            Err(Error::TooShort { .. })
+        ));
+        assert!(matches!(promp.marginals(rows), Err(Error::TooShort { .. })));
+        assert!(matches!(
+            promp.mean_trajectory(rows),
+            Err(Error::TooShort { .. })
+        ));
+        assert!(matches!(
+            promp.step_covariances(rows),
+            Err(Error::TooShort { .. })
+        ));
+    }
+    let mut bad = good.clone();
+    bad[(7, 1)] = f64::NAN;
+    assert!(matches!(
+        promp.log_likelihood(bad.as_ref(), 0..10),
+        Err(Error::NonFinite {
+            row: 7,
+            column: 1,
+            ..
+        })
+    ));
+    bad[(7, 1)] = f64::INFINITY;
+    assert!(matches!(
+        promp.log_likelihood(bad.as_ref(), 0..10),
+        Err(Error::NonFinite { .. })
+    ));
+}
+
+#[test]
+fn the_mean_trajectory_is_the_most_likely_segment() {
+    let promp = random_promp(11, 3, 6);
+    let n = 30;
+    let mean = promp.mean_trajectory(n).unwrap();
+    let best = promp.log_likelihood(mean.as_ref(), 0..n).unwrap();
+    let marginals = promp.marginals(n).unwrap();
+    let expected: f64 = (0..n)
+        .map(|t| -0.5 * (3.0 * (std::f64::consts::TAU).ln() + marginals.log_det(t)))
+        .sum();
+    assert!((best - expected).abs() < 1e-9 * expected.abs());
+    let mut shifted = mean.clone();
+    shifted[(5, 1)] += 0.1;
+    assert!(promp.log_likelihood(shifted.as_ref(), 0..n).unwrap() < best);
+}
