@@ -1,2 +1,71 @@
 //! `cargo xtask <task>`: project tasks.
-fn main() {}
+//!
+//! - `reproduce-paper [--quick] [--data-dir DIR] [--out DIR]`: ProbS, the EM-GMM baseline and
+//!   BP-AR-HMM on the built-in tasks and the real data, written up as `REPORT.md` with figures.
+//! - `sweep [--quick] [--data-dir DIR] [--out DIR]`: sensitivity of ProbS to the prior, the
+//!   regularisation and the start, written up as `SWEEP.md` with heat maps.
+
+mod reproduce;
+mod sweep;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "xtask", about = "probs project tasks")]
+struct Cli {
+    #[command(subcommand)]
+    task: Task,
+}
+
+#[derive(Subcommand)]
+enum Task {
+    /// Run the paper's evaluation on the built-in tasks and the real data; write REPORT.md.
+    ReproducePaper {
+        /// A smoke run for CI (small tasks, few iterations; under a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Real motion data (default: ../shared/datasets when it exists).
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
+    Sweep {
+        /// A small grid on a few demonstrations.
+        #[arg(long)]
+        quick: bool,
+        /// Real motion data (default: ../shared/datasets when it exists).
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.task {
+        Task::ReproducePaper {
+            quick,
+            data_dir,
+            out,
+        } => reproduce::run(quick, data_dir, &out),
+        Task::Sweep {
+            quick,
+            data_dir,
+            out,
+        } => sweep::run(quick, data_dir, &out),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("xtask: error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -2,4 +2,5 @@
 //! the EM-GMM and BP-AR-HMM baselines, and ground-truth segmentation metrics.
 
 pub mod bparhmm;
+pub mod loocv;
 pub mod metrics;

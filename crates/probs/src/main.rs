@@ -1,1 +1,582 @@
-fn main() {}
+//! The `probs` command-line tool: `probs segment` learns a library from demonstrations,
+//! `probs inspect` summarises a library file.
+
+use clap::{Args, Parser, Subcommand};
+use probs::{Error, Library, Params, Report, Start, Trajectory};
+use segment_graph::Cuts;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "probs",
+    version,
+    about = "Learn movement primitive libraries from unlabeled demonstrations (ProbS)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Segment demonstrations and learn a movement primitive library.
+    Segment(SegmentArgs),
+    /// Generate new trajectories with a learned library.
+    Sample(SampleArgs),
+    /// Print a readable summary of a library file.
+    Inspect {
+        /// The library (`library.json`, or `.bin` for bincode).
+        library: PathBuf,
+    },
+}
+
+#[derive(Args)]
+struct SegmentArgs {
+    /// CSV or .npy files, or directories of them (sorted by name).
+    #[arg(required = true)]
+    inputs: Vec<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Use only these columns (comma-separated names).
+    #[arg(long, value_delimiter = ',')]
+    columns: Option<Vec<String>>,
+    /// Quaternion columns `w,x,y,z` to make sign-continuous (q ≡ −q) before segmenting.
+    /// Without it, groups are detected from names like qw,qx,qy,qz where unambiguous.
+    #[arg(long)]
+    quaternion: Vec<String>,
+    /// Do not detect quaternion columns by name.
+    #[arg(long)]
+    no_quaternion_detection: bool,
+    /// Over-segmentation heuristic NAME[:key=value,...]; repeat for a union. Names:
+    /// zero-velocity, curvature, velocity-extrema, low-velocity.
+    #[arg(long = "heuristic")]
+    heuristics: Vec<String>,
+    /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
+    #[arg(long)]
+    cuts: Option<PathBuf>,
+    /// Prior probability p_c that a candidate cut is a true cut (Eq. 8).
+    #[arg(long = "p-cut")]
+    p_cut: Option<f64>,
+    /// Basis functions per dimension.
+    #[arg(long)]
+    basis: Option<usize>,
+    /// Covariance regularisation, as a fraction of the data's variance.
+    #[arg(long)]
+    regularization: Option<f64>,
+    /// Observation noise, as a fraction of each dimension's variance.
+    #[arg(long)]
+    noise: Option<f64>,
+    /// Express each segment relative to its first sample.
+    #[arg(long)]
+    translation_invariant: bool,
+    /// Centre and scale every dimension to unit variance first.
+    #[arg(long)]
+    scale: bool,
+    /// A segment may skip at most L candidate cuts.
+    #[arg(long)]
+    max_span: Option<usize>,
+    /// Maximum number of ProbS iterations.
+    #[arg(long = "max-iter")]
+    max_iter: Option<usize>,
+    /// Relative tolerance on the log-likelihood.
+    #[arg(long)]
+    tol: Option<f64>,
+    /// Where EM starts: all-cuts (the paper), all-segments or best.
+    #[arg(long)]
+    start: Option<String>,
+    /// Seed of all random choices.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads (results do not depend on it).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Stop after iteration 0 and report the baseline (only `em-gmm`).
+    #[arg(long)]
+    baseline: Option<String>,
+    /// No progress bar, no summary.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct SampleArgs {
+    /// The library (`library.json`).
+    #[arg(long)]
+    library: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// How many trajectories.
+    #[arg(long, default_value_t = 1)]
+    count: usize,
+    /// Primitive ids to execute in order (otherwise sampled from the transition table).
+    #[arg(long, value_delimiter = ',')]
+    sequence: Option<Vec<usize>>,
+    /// Via point `k:phase:x,y,...`: the k-th primitive of the sequence passes through the
+    /// position (data units) at the phase in [0, 1]. Repeatable.
+    #[arg(long = "via")]
+    vias: Vec<String>,
+    /// Standard deviation of the via points (data units; 0 = exact).
+    #[arg(long, default_value_t = 0.0)]
+    via_std: f64,
+    /// Multiply the primitives' covariances by this factor before conditioning.
+    #[arg(long = "scale-cov", default_value_t = 1.0)]
+    scale_cov: f64,
+    /// Execute the conditioned means instead of samples.
+    #[arg(long)]
+    mean: bool,
+    /// Additive smoothing of the transition table when sampling sequences.
+    #[arg(long, default_value_t = 0.0)]
+    smoothing: f64,
+    /// Longest sampled sequence.
+    #[arg(long, default_value_t = 12)]
+    max_length: usize,
+    /// Rows per primitive (default: the primitive's mean duration).
+    #[arg(long)]
+    rows: Option<usize>,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Segment(args) => segment(&args),
+        Command::Sample(args) => sample(&args),
+        Command::Inspect { library } => inspect(&library),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("probs: error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn params(args: &SegmentArgs) -> Result<Params, String> {
+    let mut params = Params::default();
+    if let Some(v) = args.p_cut {
+        params = params.p_cut(v);
+    }
+    if let Some(v) = args.basis {
+        params = params.basis_count(v);
+    }
+    if let Some(v) = args.regularization {
+        params = params.regularization(v);
+    }
+    if let Some(v) = args.noise {
+        params = params.noise(v);
+    }
+    if let Some(v) = args.max_iter {
+        params = params.max_iterations(v);
+    }
+    if let Some(v) = args.tol {
+        params = params.tolerance(v);
+    }
+    if let Some(v) = args.seed {
+        params = params.seed(v);
+    }
+    if let Some(start) = &args.start {
+        params = params.start(
+            start
+                .parse::<Start>()
+                .map_err(|e| format!("--start: {e}"))?,
+        );
+    }
+    params = params
+        .threads(args.threads)
+        .max_span(args.max_span)
+        .translation_invariant(args.translation_invariant)
+        .scale(args.scale);
+    if let Some(baseline) = &args.baseline
+        && baseline != "em-gmm"
+    {
+        return Err(format!(
+            "--baseline {baseline}: the only baseline is em-gmm"
+        ));
+    }
+    if args.baseline.is_some() {
+        params = params.max_iterations(0).start(Start::AllCuts);
+    }
+    params.validate().map_err(|e| option_message(&e))?;
+    Ok(params)
+}
+
+/// Names the command-line option of a settings error.
+fn option_message(error: &Error) -> String {
+    match error {
+        Error::Config { name, message } => {
+            let flag = match *name {
+                "p_cut" => "--p-cut",
+                "basis_count" => "--basis",
+                "max_iterations" => "--max-iter",
+                "tolerance" => "--tol",
+                "threads" => "--threads",
+                "regularization" => "--regularization",
+                "noise" => "--noise",
+                _ => name,
+            };
+            format!("{flag}: {message}")
+        }
+        other => other.to_string(),
+    }
+}
+
+fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
+    let files = probs::expand_inputs(&args.inputs).map_err(|e| e.to_string())?;
+    let mut trajectories = Vec::with_capacity(files.len());
+    for file in &files {
+        let mut trajectory = probs::read_trajectory(file).map_err(|e| e.to_string())?;
+        if let Some(columns) = &args.columns {
+            trajectory = trajectory
+                .select_columns(columns)
+                .map_err(|e| e.to_string())?;
+        }
+        fix_quaternions(args, &mut trajectory)?;
+        if let Some(first) = trajectories.first() {
+            let first: &Trajectory = first;
+            if first.columns != trajectory.columns {
+                return Err(format!(
+                    "{}: columns [{}] differ from those of {} [{}]",
+                    trajectory.name,
+                    trajectory.columns.join(","),
+                    first.name,
+                    first.columns.join(",")
+                ));
+            }
+        }
+        trajectories.push(trajectory);
+    }
+    Ok(trajectories)
+}
+
+/// Makes quaternion columns sign-continuous: the groups named by `--quaternion`, else those
+/// detected from the column names (unless `--no-quaternion-detection`).
+fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<(), String> {
+    use probs::orientation::{detect_quaternion_columns, make_continuous, parse_quaternion_spec};
+    let groups = if args.quaternion.is_empty() {
+        if args.no_quaternion_detection {
+            Vec::new()
+        } else {
+            detect_quaternion_columns(&trajectory.columns)
+        }
+    } else {
+        args.quaternion
+            .iter()
+            .map(|spec| {
+                parse_quaternion_spec(spec, &trajectory.columns)
+                    .map_err(|e| format!("--quaternion {spec}: {}: {e}", trajectory.name))
+            })
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    if !groups.is_empty() {
+        make_continuous(&mut trajectory.data, &groups)
+            .map_err(|e| format!("{}: {e}", trajectory.name))?;
+    }
+    Ok(())
+}
+
+fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cuts>, String> {
+    let mut specs = args.heuristics.clone();
+    if specs.is_empty() && args.cuts.is_none() {
+        specs.push(DEFAULT_HEURISTIC.to_string());
+    }
+    let parsed = specs
+        .iter()
+        .map(|s| {
+            s.parse::<heuristics::Heuristic>()
+                .map_err(|e| format!("--heuristic {s}: {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let explicit = match &args.cuts {
+        Some(path) => {
+            let map = heuristics::read_cuts_csv(path).map_err(|e| e.to_string())?;
+            for name in map.keys() {
+                if !trajectories.iter().any(|t| &t.name == name) {
+                    return Err(format!(
+                        "{}: file `{name}` is not one of the inputs",
+                        path.display()
+                    ));
+                }
+            }
+            Some((path, map))
+        }
+        None => None,
+    };
+    let finder = heuristics::Candidates::new(parsed.clone());
+    let mut all = Vec::with_capacity(trajectories.len());
+    for trajectory in trajectories {
+        let mut cuts = if parsed.is_empty() {
+            Cuts::new(trajectory.len(), Vec::new())
+                .map_err(|e| format!("{}: {e}", trajectory.name))?
+        } else {
+            finder
+                .find(trajectory.data.as_ref(), trajectory.dt)
+                .map_err(|e| format!("{}: {e}", trajectory.name))?
+        };
+        if let Some((path, map)) = &explicit
+            && let Some(extra) = map.get(&trajectory.name)
+        {
+            if let Some(&bad) = extra.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
+                return Err(format!(
+                    "{}: cut {bad} for {} is not strictly inside its {} rows",
+                    path.display(),
+                    trajectory.name,
+                    trajectory.len()
+                ));
+            }
+            cuts = heuristics::merge_cuts(&cuts, extra)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        all.push(cuts);
+    }
+    Ok(all)
+}
+
+/// Used when neither `--heuristic` nor `--cuts` is given.
+const DEFAULT_HEURISTIC: &str = "velocity-extrema";
+
+fn segment(args: &SegmentArgs) -> Result<(), String> {
+    let params = params(args)?;
+    let trajectories = load(args)?;
+    let cuts = candidates(args, &trajectories)?;
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let bar = indicatif::ProgressBar::new(params.max_iterations as u64 + 1);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{spinner} EM iteration {pos}/{len} [{elapsed}] {msg}",
+            )
+            .expect("valid template"),
+        );
+        bar
+    };
+    let mut on_iteration = |it: &probs::Iteration| {
+        let cuts = it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64;
+        bar.set_position(it.iteration as u64 + 1);
+        bar.set_message(format!(
+            "{} primitives, {cuts:.1} cuts/trajectory, log p = {:.4e}",
+            it.primitives, it.log_likelihood
+        ));
+    };
+    let fit = params
+        .fit_with_progress(&trajectories, &cuts, &mut on_iteration)
+        .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let baseline_only = args.baseline.is_some();
+    write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;
+    if !args.quiet {
+        let model = if baseline_only {
+            &fit.baseline
+        } else {
+            &fit.probs
+        };
+        let n = trajectories.len() as f64;
+        let kept: usize = model.segmentations.iter().map(|s| s.cuts.len()).sum();
+        let candidates: usize = fit.candidates.iter().map(Vec::len).sum();
+        let bits = |m: &probs::Model| {
+            m.segmentations
+                .iter()
+                .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
+                .sum::<f64>()
+                / n
+        };
+        eprintln!(
+            "probs: {} trajectories, {} primitives, {:.1} of {:.1} cuts kept per trajectory, {:.1} bits per trajectory (EM-GMM {:.1}), {:.2} s -> {}",
+            trajectories.len(),
+            model.library.len(),
+            kept as f64 / n,
+            candidates as f64 / n,
+            bits(model),
+            bits(&fit.baseline),
+            fit.seconds,
+            args.out.display()
+        );
+    }
+    Ok(())
+}
+
+fn write_outputs(
+    out: &Path,
+    trajectories: &[Trajectory],
+    fit: &probs::Fit,
+    params: &Params,
+    baseline_only: bool,
+) -> Result<(), String> {
+    let plots = out.join("plots");
+    std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
+    let model = if baseline_only {
+        &fit.baseline
+    } else {
+        &fit.probs
+    };
+    let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
+    let write = |path: PathBuf, bytes: &[u8]| {
+        probs::io::write_atomic(&path, bytes).map_err(|e| e.to_string())
+    };
+    model
+        .library
+        .save(&out.join("library.json"))
+        .map_err(|e| e.to_string())?;
+    write(
+        out.join("segmentation.csv"),
+        probs::segmentation_csv(&names, model).as_bytes(),
+    )?;
+    write(
+        out.join("report.json"),
+        Report::new(&names, fit, params, baseline_only)
+            .to_json()
+            .as_bytes(),
+    )?;
+    for (i, trajectory) in trajectories.iter().enumerate() {
+        let stem = Path::new(&trajectory.name)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let svg = probs::plots::trajectory_svg(trajectory, &fit.candidates[i], model, i);
+        write(
+            plots.join(format!("trajectory_{i:03}_{stem}.svg")),
+            svg.as_bytes(),
+        )?;
+    }
+    write(
+        plots.join("primitives.svg"),
+        probs::plots::primitives_svg(trajectories, model).as_bytes(),
+    )?;
+    let history = if baseline_only {
+        &fit.history[..1]
+    } else {
+        &fit.history[..]
+    };
+    write(
+        plots.join("iterations.svg"),
+        probs::plots::history_svg(history).as_bytes(),
+    )?;
+    Ok(())
+}
+
+fn inspect(path: &Path) -> Result<(), String> {
+    let library = Library::load(path).map_err(|e| e.to_string())?;
+    println!(
+        "library {} (format version {})",
+        path.display(),
+        library.format_version
+    );
+    println!(
+        "  {} primitives over {} dimensions [{}], {} basis functions per dimension (width {}), dt = {}",
+        library.len(),
+        library.dims(),
+        library.columns.join(", "),
+        library.basis.count(),
+        library.basis.width(),
+        library.dt
+    );
+    if library.preprocessing.translation_invariant {
+        println!("  segments are relative to their first sample (translation invariant)");
+    }
+    println!(
+        "  {:>3}  {:>7}  {:>8}  {:>22}  mean start -> end",
+        "k", "weight", "segments", "duration rows (±sd)"
+    );
+    for (k, primitive) in library.primitives.iter().enumerate() {
+        let d = &primitive.duration;
+        let mean = primitive
+            .promp
+            .mean_trajectory(2)
+            .map_err(|e| e.to_string())?;
+        let point = |row: usize| {
+            (0..library.dims())
+                .map(|c| format!("{:.3}", library.preprocessing.restore(c, mean[(row, c)])))
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        println!(
+            "  {k:>3}  {:>7.4}  {:>8}  {:>12.1} ± {:<7.1}  ({}) -> ({})",
+            primitive.weight,
+            d.count,
+            d.mean,
+            d.std,
+            point(0),
+            point(1)
+        );
+    }
+    Ok(())
+}
+
+fn sample(args: &SampleArgs) -> Result<(), String> {
+    use probs::sequencing::{Execution, SequenceVia, execute};
+    use rand::SeedableRng;
+    let library = Library::load(&args.library).map_err(|e| e.to_string())?;
+    if !(args.scale_cov.is_finite() && args.scale_cov > 0.0) {
+        return Err(format!("--scale-cov {}: must be positive", args.scale_cov));
+    }
+    if !(args.smoothing.is_finite() && args.smoothing >= 0.0) {
+        return Err(format!(
+            "--smoothing {}: must be non-negative",
+            args.smoothing
+        ));
+    }
+    if !(args.via_std.is_finite() && args.via_std >= 0.0) {
+        return Err(format!("--via-std {}: must be non-negative", args.via_std));
+    }
+    let mut vias = Vec::with_capacity(args.vias.len());
+    for text in &args.vias {
+        let mut via: SequenceVia = text.parse().map_err(|e: Error| format!("--via: {e}"))?;
+        via.std = args.via_std;
+        vias.push(via);
+    }
+    let execution = Execution {
+        mean: args.mean,
+        covariance_scale: args.scale_cov,
+        velocity_continuity: true,
+        rows: args.rows,
+    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(args.seed);
+    let mut samples = Vec::with_capacity(args.count);
+    let mut sequences = Vec::with_capacity(args.count);
+    for _ in 0..args.count {
+        let sequence = match &args.sequence {
+            Some(s) => s.clone(),
+            None => library
+                .transitions
+                .sample_sequence(&mut rng, args.smoothing, args.max_length)
+                .map_err(|e| e.to_string())?,
+        };
+        let executed = execute(&library, &sequence, &vias, &execution, &mut rng)
+            .map_err(|e| format!("--sequence: {e}"))?;
+        samples.push(executed);
+        sequences.push(sequence);
+    }
+    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    for (i, (executed, sequence)) in samples.iter().zip(&sequences).enumerate() {
+        let mut text = format!("t,{}\n", library.columns.join(","));
+        for t in 0..executed.trajectory.nrows() {
+            text.push_str(&format!("{}", t as f64 * library.dt));
+            for d in 0..library.dims() {
+                text.push_str(&format!(",{}", executed.trajectory[(t, d)]));
+            }
+            text.push('\n');
+        }
+        let path = args.out.join(format!("sample_{i:03}.csv"));
+        probs::io::write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string())?;
+        let ids: Vec<String> = sequence.iter().map(usize::to_string).collect();
+        eprintln!("{}: primitives {}", path.display(), ids.join(","));
+    }
+    // The training demonstrations, where they can still be read, as grey context.
+    let demonstrations: Vec<Trajectory> = library
+        .training
+        .iter()
+        .filter_map(|name| probs::read_trajectory(Path::new(name)).ok())
+        .filter_map(|t| t.select_columns(&library.columns).ok())
+        .collect();
+    let svg = probs::plots::samples_svg(&demonstrations, &samples, &sequences, library.dt);
+    probs::io::write_atomic(&args.out.join("samples.svg"), svg.as_bytes())
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}

@@ -1,0 +1,871 @@
+//! The ProbS EM driver (Algorithm 1): iteration 0 is the EM-GMM baseline, then E-steps
+//! (segment weights `α` by message passing, Eq. 12) alternate with M-steps (G-means and a
+//! weighted EM-GMM on the projections of all segments, Eqs. 19–22).
+
+use crate::data::Trajectory;
+use crate::error::{Error, Result};
+use crate::library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
+use crate::params::{Params, Start};
+use crate::sequencing::Transitions;
+use faer::Mat;
+use mixture::{GMeans, Init, WeightedEm};
+use promp::{Projector, Promp, RbfBasis};
+use rayon::prelude::*;
+use segment_graph::{CutPrior, Cuts, Segment, SegmentGraph};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Segments whose weight `α` is below this are left out of the M-step's weighted EM: their
+/// total contribution to the weighted log-likelihood is negligible next to the segments kept.
+const ALPHA_FLOOR: f64 = 1e-9;
+
+/// One segment of a most probable segmentation with the primitive that explains it best.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AssignedSegment {
+    /// First row (0-based, inclusive).
+    pub start: usize,
+    /// Last row (inclusive; the next segment starts here).
+    pub end: usize,
+    /// Index of the primitive in the library.
+    pub primitive: usize,
+}
+
+/// The most probable segmentation `S*` of one trajectory under the final library.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrajectorySegmentation {
+    /// Active interior cuts (rows).
+    pub cuts: Vec<usize>,
+    /// Its segments in order.
+    pub segments: Vec<AssignedSegment>,
+    /// `log p(τ | Θ)`, the log normaliser `log Z` of the trajectory (Eq. 11).
+    pub log_likelihood: f64,
+}
+
+/// What happened in one iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Iteration {
+    /// 0 for the EM-GMM baseline.
+    pub iteration: usize,
+    /// `Σ_τ log p(τ | Θ)` with the library of this iteration.
+    pub log_likelihood: f64,
+    /// Library size `|M|`.
+    pub primitives: usize,
+    /// Active cuts of the most probable segmentation of each trajectory.
+    pub active_cuts: Vec<usize>,
+    /// Wall-clock seconds of this iteration.
+    pub seconds: f64,
+    /// Why the library size changed, or why the run stopped here.
+    pub note: Option<String>,
+}
+
+/// A learned library with the segmentations that come with it.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The library.
+    pub library: Library,
+    /// Most probable segmentation of every trajectory.
+    pub segmentations: Vec<TrajectorySegmentation>,
+}
+
+/// The result of [`Params::fit`].
+#[derive(Debug, Clone)]
+pub struct Fit {
+    /// ProbS's library and segmentations.
+    pub probs: Model,
+    /// The EM-GMM baseline (iteration 0: all candidate cuts active).
+    pub baseline: Model,
+    /// Candidate cuts of every trajectory.
+    pub candidates: Vec<Vec<usize>>,
+    /// Per-iteration history of the run that was kept (iteration 0 first).
+    pub history: Vec<Iteration>,
+    /// The start that was kept.
+    pub start: Start,
+    /// Total wall-clock seconds.
+    pub seconds: f64,
+}
+
+/// Everything that does not change between iterations: preprocessed data, graphs, priors and
+/// the projections `W` of all segments (Eq. 19).
+struct Context {
+    data: Vec<Mat<f64>>,
+    graphs: Vec<SegmentGraph>,
+    log_priors: Vec<Vec<f64>>,
+    /// First global segment index of each trajectory.
+    offsets: Vec<usize>,
+    /// All projections, one row per segment of every trajectory (global order).
+    projections: Mat<f64>,
+    /// Shape length (rows) of every global segment.
+    lengths: Vec<usize>,
+    /// Global segment indices grouped by shape length.
+    by_length: Vec<(usize, Vec<usize>)>,
+    /// (trajectory, local segment index) of each global segment.
+    owner: Vec<(usize, usize)>,
+    basis: RbfBasis,
+    noise: Vec<f64>,
+    regularization: f64,
+    preprocessing: Preprocessing,
+}
+
+/// The result of one E-step.
+#[derive(Clone)]
+struct EStep {
+    alpha: Vec<f64>,
+    map: Vec<Vec<Segment>>,
+    /// Best primitive for every global segment.
+    best: Vec<usize>,
+    log_z: Vec<f64>,
+}
+
+impl EStep {
+    fn total(&self) -> f64 {
+        self.log_z.iter().sum()
+    }
+
+    fn active_cuts(&self) -> Vec<usize> {
+        self.map.iter().map(|s| s.len() - 1).collect()
+    }
+}
+
+/// A library as the driver uses it: ProMPs and log mixing weights.
+#[derive(Clone)]
+struct Mixture {
+    promps: Vec<Promp>,
+    log_weights: Vec<f64>,
+    gmm: mixture::GaussianMixture,
+}
+
+impl Params {
+    /// Learns a library from `trajectories` with the candidate cuts `cuts` (one per trajectory).
+    ///
+    /// # Errors
+    /// [`Error::Config`] for bad settings, [`Error::Trajectory`] / [`Error::Cuts`] naming the
+    /// trajectory for bad input, and the wrapped errors of the lower crates.
+    pub fn fit(&self, trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<Fit> {
+        self.fit_with_progress(trajectories, cuts, &mut |_| {})
+    }
+
+    /// [`Params::fit`] calling `progress` after every iteration.
+    ///
+    /// # Errors
+    /// As [`Params::fit`].
+    pub fn fit_with_progress(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
+        self.validate()?;
+        check_input(trajectories, cuts)?;
+        let mut builder = rayon::ThreadPoolBuilder::new();
+        if let Some(threads) = self.threads {
+            builder = builder.num_threads(threads);
+        }
+        let pool = builder
+            .build()
+            .map_err(|e| Error::config("threads", e.to_string()))?;
+        pool.install(|| self.run(trajectories, cuts, progress))
+    }
+
+    fn run(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
+        let clock = Instant::now();
+        let context = self.prepare(trajectories, cuts)?;
+
+        // Iteration 0: the EM-GMM baseline, all candidate cuts active.
+        let started = Instant::now();
+        let all_cuts: Vec<Vec<Segment>> =
+            context.graphs.iter().map(all_cuts_segmentation).collect();
+        let alpha0 = segmentation_weights(&context, &all_cuts);
+        let baseline_mixture = self.m_step(&context, &alpha0, &all_cuts, None, 0)?;
+        let baseline_e = self.e_step(&context, &baseline_mixture)?;
+        let baseline_record = Iteration {
+            iteration: 0,
+            log_likelihood: baseline_e.total(),
+            primitives: baseline_mixture.promps.len(),
+            active_cuts: all_cuts.iter().map(|s| s.len() - 1).collect(),
+            seconds: started.elapsed().as_secs_f64(),
+            note: Some("EM-GMM baseline: all candidate cuts active".into()),
+        };
+        progress(&baseline_record);
+        let baseline_assignment = EStep {
+            alpha: alpha0,
+            map: all_cuts.clone(),
+            ..baseline_e.clone()
+        };
+        let baseline = self.model(
+            &context,
+            trajectories,
+            &baseline_mixture,
+            &baseline_assignment,
+        );
+
+        let starts: Vec<Start> = match self.start {
+            Start::Best => vec![Start::AllCuts, Start::AllSegments],
+            other => vec![other],
+        };
+        let mut best: Option<(f64, Start, Mixture, EStep, Vec<Iteration>)> = None;
+        for start in starts {
+            let mut history = vec![baseline_record.clone()];
+            let (mixture, e) = match start {
+                Start::AllSegments => {
+                    let started = Instant::now();
+                    let uniform = vec![1.0; context.lengths.len()];
+                    let mixture = self.m_step(&context, &uniform, &all_cuts, None, 0)?;
+                    let e = self.e_step(&context, &mixture)?;
+                    let record = Iteration {
+                        iteration: 1,
+                        log_likelihood: e.total(),
+                        primitives: mixture.promps.len(),
+                        active_cuts: e.active_cuts(),
+                        seconds: started.elapsed().as_secs_f64(),
+                        note: Some(
+                            "start: library fitted on all segments with uniform weights".into(),
+                        ),
+                    };
+                    progress(&record);
+                    history.push(record);
+                    (mixture, e)
+                }
+                _ => (baseline_mixture.clone(), baseline_e.clone()),
+            };
+            let (mixture, e) = self.iterate(&context, mixture, e, &mut history, progress)?;
+            let objective = e.total();
+            if best.as_ref().is_none_or(|(b, ..)| objective > *b) {
+                best = Some((objective, start, mixture, e, history));
+            }
+        }
+        let (_, start, mixture, e, history) = best.expect("at least one start");
+        let probs = self.model(&context, trajectories, &mixture, &e);
+        Ok(Fit {
+            probs,
+            baseline,
+            candidates: cuts.iter().map(|c| c.interior().to_vec()).collect(),
+            history,
+            start,
+            seconds: clock.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Alternates M- and E-steps from `(mixture, e)` until converged. An M-step that lowers
+    /// `Σ log p(τ|Θ)` without changing the library size is rejected and ends the run, so the
+    /// objective never decreases at a fixed library size.
+    fn iterate(
+        &self,
+        context: &Context,
+        mut mixture: Mixture,
+        mut e: EStep,
+        history: &mut Vec<Iteration>,
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<(Mixture, EStep)> {
+        for _ in 0..self.max_iterations {
+            let iteration = history.len();
+            let started = Instant::now();
+            let previous = e.total();
+            let next_mixture = self.m_step(context, &e.alpha, &e.map, Some(&mixture), iteration)?;
+            let next_e = self.e_step(context, &next_mixture)?;
+            let objective = next_e.total();
+            let same_size = next_mixture.promps.len() == mixture.promps.len();
+            let noise = 1e-9 * previous.abs().max(1.0);
+            if same_size && objective < previous - noise {
+                let record = Iteration {
+                    iteration,
+                    log_likelihood: previous,
+                    primitives: mixture.promps.len(),
+                    active_cuts: e.active_cuts(),
+                    seconds: started.elapsed().as_secs_f64(),
+                    note: Some(format!(
+                        "stopped: the M-step would lower log p from {previous:.6e} to {objective:.6e}; kept the previous library"
+                    )),
+                };
+                progress(&record);
+                history.push(record);
+                break;
+            }
+            let note = if same_size {
+                None
+            } else {
+                Some(format!(
+                    "library size {} -> {}: G-means on the most probable segmentation's segments",
+                    mixture.promps.len(),
+                    next_mixture.promps.len()
+                ))
+            };
+            let stable = same_size && next_e.map == e.map;
+            let small = (objective - previous).abs() <= self.tolerance * previous.abs().max(1.0);
+            let record = Iteration {
+                iteration,
+                log_likelihood: objective,
+                primitives: next_mixture.promps.len(),
+                active_cuts: next_e.active_cuts(),
+                seconds: started.elapsed().as_secs_f64(),
+                note,
+            };
+            progress(&record);
+            history.push(record);
+            mixture = next_mixture;
+            e = next_e;
+            if stable && small {
+                break;
+            }
+        }
+        Ok((mixture, e))
+    }
+
+    /// Validates the input, preprocesses the data and projects every segment (Eq. 1, Eq. 19).
+    fn prepare(&self, trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<Context> {
+        let dims = trajectories[0].dims();
+        let preprocessing = self.preprocessing(trajectories);
+        let data: Vec<Mat<f64>> = trajectories
+            .iter()
+            .map(|t| Mat::from_fn(t.len(), dims, |i, d| preprocessing.apply(d, t.data[(i, d)])))
+            .collect();
+        let variance = per_dimension_variance(&data);
+        let mean_variance = variance.iter().sum::<f64>() / dims as f64;
+        let noise: Vec<f64> = variance
+            .iter()
+            .map(|v| self.noise * v.max(1e-12 * mean_variance.max(1e-300)))
+            .collect();
+        let regularization = self.regularization * mean_variance.max(1e-300);
+
+        let prior = CutPrior::new(self.p_cut).map_err(|source| Error::Graph {
+            context: "cut prior".into(),
+            source: Box::new(source),
+        })?;
+        let mut graphs = Vec::with_capacity(cuts.len());
+        for (index, (trajectory, cut)) in trajectories.iter().zip(cuts).enumerate() {
+            let graph =
+                SegmentGraph::new(cut.clone(), self.max_span).map_err(|source| Error::Cuts {
+                    index,
+                    name: trajectory.name.clone(),
+                    source: Box::new(source),
+                })?;
+            graphs.push(graph);
+        }
+        let log_priors: Vec<Vec<f64>> = graphs.iter().map(|g| g.log_priors(&prior)).collect();
+        let mut offsets = Vec::with_capacity(graphs.len());
+        let mut owner = Vec::new();
+        let mut lengths = Vec::new();
+        for (t, graph) in graphs.iter().enumerate() {
+            offsets.push(owner.len());
+            for (k, segment) in graph.segments().iter().enumerate() {
+                let (start, end) = graph.rows(*segment);
+                owner.push((t, k));
+                lengths.push(end - start + 1);
+            }
+        }
+        let basis =
+            RbfBasis::new(self.basis_count, self.basis_width).map_err(|source| Error::Promp {
+                context: "basis".into(),
+                source: Box::new(source),
+            })?;
+        let projector =
+            Projector::new(basis.clone(), self.ridge).map_err(|source| Error::Promp {
+                context: "projection".into(),
+                source: Box::new(source),
+            })?;
+        let width = dims * self.basis_count;
+        let rows: Vec<Vec<f64>> = owner
+            .par_iter()
+            .map(|&(t, k)| {
+                let graph = &graphs[t];
+                let (start, end) = graph.rows(graph.segments()[k]);
+                let shape = self.shape(&data[t], start, end);
+                let operator = projector
+                    .operator(end - start + 1)
+                    .expect("length >= 2 by construction");
+                let mut w = vec![0.0; width];
+                operator.project_into(shape.as_ref(), &mut w);
+                w
+            })
+            .collect();
+        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i][j]);
+        let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (g, &n) in lengths.iter().enumerate() {
+            groups.entry(n).or_default().push(g);
+        }
+        Ok(Context {
+            data,
+            graphs,
+            log_priors,
+            offsets,
+            projections,
+            lengths,
+            by_length: groups.into_iter().collect(),
+            owner,
+            basis,
+            noise,
+            regularization,
+            preprocessing,
+        })
+    }
+
+    fn preprocessing(&self, trajectories: &[Trajectory]) -> Preprocessing {
+        let dims = trajectories[0].dims();
+        let mut pre = Preprocessing::identity(dims);
+        pre.translation_invariant = self.translation_invariant;
+        if self.scale {
+            let raw: Vec<Mat<f64>> = trajectories.iter().map(|t| t.data.clone()).collect();
+            let (mean, variance) = per_dimension_moments(&raw);
+            for d in 0..dims {
+                pre.offset[d] = mean[d];
+                pre.scale[d] = if variance[d] > 0.0 {
+                    variance[d].sqrt()
+                } else {
+                    1.0
+                };
+            }
+        }
+        pre
+    }
+
+    fn shape(&self, data: &Mat<f64>, start: usize, end: usize) -> Mat<f64> {
+        segment_shape(data.as_ref(), start, end, self.translation_invariant)
+    }
+
+    fn scored(&self, graph: &SegmentGraph, segment: Segment) -> std::ops::Range<usize> {
+        let (start, end) = graph.rows(segment);
+        scored_rows(
+            end - start + 1,
+            segment.end == graph.cuts().count() + 1,
+            self.translation_invariant,
+        )
+    }
+
+    /// E-step: `log p(s|Θ) = logsumexp_k(log λ_k + Σ_t log p(s_t|θ_k))` for every segment,
+    /// grouped by length so the per-step marginals of each (length, primitive) are computed
+    /// once; then `α` (Eq. 12), `log Z` and the most probable segmentation per trajectory.
+    fn e_step(&self, context: &Context, mixture: &Mixture) -> Result<EStep> {
+        let k_count = mixture.promps.len();
+        let scored: Vec<Vec<(usize, f64, usize)>> =
+            context
+                .by_length
+                .par_iter()
+                .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
+                    let marginals = mixture
+                        .promps
+                        .iter()
+                        .map(|p| p.marginals(*n))
+                        .collect::<std::result::Result<Vec<_>, _>>()
+                        .map_err(|source| Error::Promp {
+                            context: format!("marginals of length {n}"),
+                            source: Box::new(source),
+                        })?;
+                    let mut out = Vec::with_capacity(members.len());
+                    let mut per_k = vec![0.0; k_count];
+                    for &g in members {
+                        let (t, k) = context.owner[g];
+                        let graph = &context.graphs[t];
+                        let segment = graph.segments()[k];
+                        let (start, end) = graph.rows(segment);
+                        let shape = self.shape(&context.data[t], start, end);
+                        let range = self.scored(graph, segment);
+                        for (c, m) in marginals.iter().enumerate() {
+                            per_k[c] = mixture.log_weights[c]
+                                + m.log_likelihood(shape.as_ref(), range.clone());
+                        }
+                        let (best, _) = per_k.iter().enumerate().fold(
+                            (0, f64::NEG_INFINITY),
+                            |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
+                        );
+                        out.push((g, log_sum_exp(&per_k), best));
+                    }
+                    Ok(out)
+                })
+                .collect::<Result<Vec<_>>>()?;
+        let total = context.lengths.len();
+        let mut log_score = vec![0.0; total];
+        let mut best = vec![0; total];
+        for group in scored {
+            for (g, score, b) in group {
+                log_score[g] = score;
+                best[g] = b;
+            }
+        }
+        let per_trajectory: Vec<(Vec<f64>, Vec<Segment>, f64)> = context
+            .graphs
+            .par_iter()
+            .enumerate()
+            .map(|(t, graph)| -> Result<(Vec<f64>, Vec<Segment>, f64)> {
+                let offset = context.offsets[t];
+                let factors: Vec<f64> = (0..graph.len())
+                    .map(|k| log_score[offset + k] + context.log_priors[t][k])
+                    .collect();
+                let wrap = |source: segment_graph::Error| Error::Graph {
+                    context: format!("trajectory {t}"),
+                    source: Box::new(source),
+                };
+                let posterior = segment_graph::posterior(graph, &factors).map_err(wrap)?;
+                let map = segment_graph::most_probable(graph, &factors).map_err(wrap)?;
+                Ok((posterior.alpha, map.segments, posterior.log_z))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut alpha = Vec::with_capacity(total);
+        let mut map = Vec::with_capacity(per_trajectory.len());
+        let mut log_z = Vec::with_capacity(per_trajectory.len());
+        for (a, m, z) in per_trajectory {
+            alpha.extend(a);
+            map.push(m);
+            log_z.push(z);
+        }
+        Ok(EStep {
+            alpha,
+            map,
+            best,
+            log_z,
+        })
+    }
+
+    /// M-step (Algorithm 1): G-means on the projections of the current most probable
+    /// segmentation gives `K` and the labelling `L` (each `w` labelled by its nearest centre);
+    /// a weighted EM-GMM on all `W` with weights `α` (Eq. 22) gives the library. When G-means
+    /// keeps the current size, EM continues from the current model instead, so that the
+    /// weighted likelihood cannot fall.
+    fn m_step(
+        &self,
+        context: &Context,
+        alpha: &[f64],
+        map: &[Vec<Segment>],
+        current: Option<&Mixture>,
+        iteration: usize,
+    ) -> Result<Mixture> {
+        let map_rows: Vec<usize> = map
+            .iter()
+            .enumerate()
+            .flat_map(|(t, segments)| {
+                let graph = &context.graphs[t];
+                segments.iter().map(move |s| {
+                    context.offsets[t] + graph.index(*s).expect("segment of this graph")
+                })
+            })
+            .collect();
+        let width = context.projections.ncols();
+        let map_points = Mat::from_fn(map_rows.len(), width, |i, j| {
+            context.projections[(map_rows[i], j)]
+        });
+        let gmeans = GMeans::new()
+            .critical_value(self.critical_value)
+            .min_cluster_size(self.min_cluster_size)
+            .max_k(self.max_primitives)
+            .seed(self.seed.wrapping_add(iteration as u64));
+        let clusters = gmeans
+            .fit(map_points.as_ref(), None)
+            .map_err(|source| Error::Mixture {
+                context: format!("G-means, iteration {iteration}"),
+                source: Box::new(source),
+            })?;
+        let active: Vec<usize> = (0..alpha.len())
+            .filter(|&g| alpha[g] > ALPHA_FLOOR)
+            .collect();
+        let points = Mat::from_fn(active.len(), width, |i, j| {
+            context.projections[(active[i], j)]
+        });
+        let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
+        let centers = &clusters.centers;
+        let k = centers.nrows();
+        let init = match current {
+            Some(mixture) if mixture.gmm.k() == k => Init::Model(mixture.gmm.clone()),
+            _ => Init::Labels(
+                (0..points.nrows())
+                    .map(|i| {
+                        (0..k)
+                            .map(|c| {
+                                (0..width)
+                                    .map(|j| (points[(i, j)] - centers[(c, j)]).powi(2))
+                                    .sum::<f64>()
+                            })
+                            .enumerate()
+                            .fold(
+                                (0, f64::INFINITY),
+                                |acc, (c, d)| if d < acc.1 { (c, d) } else { acc },
+                            )
+                            .0
+                    })
+                    .collect(),
+            ),
+        };
+        let em = WeightedEm::new()
+            .tolerance(self.em_tolerance)
+            .max_iterations(self.em_max_iterations)
+            .regularization(context.regularization);
+        let fit = em
+            .fit(points.as_ref(), &weights, init)
+            .map_err(|source| Error::Mixture {
+                context: format!("weighted EM-GMM, iteration {iteration}"),
+                source: Box::new(source),
+            })?;
+        let gmm = fit.model;
+        let dims = context.data[0].ncols();
+        let mut promps = Vec::with_capacity(gmm.k());
+        for c in 0..gmm.k() {
+            let promp = Promp::new(
+                context.basis.clone(),
+                dims,
+                gmm.mean(c).to_vec(),
+                gmm.covariance(c).to_owned(),
+                context.noise.clone(),
+            )
+            .map_err(|source| Error::Promp {
+                context: format!("primitive {c}, iteration {iteration}"),
+                source: Box::new(source),
+            })?;
+            promps.push(promp);
+        }
+        let log_weights = gmm.weights().iter().map(|w| w.ln()).collect();
+        Ok(Mixture {
+            promps,
+            log_weights,
+            gmm,
+        })
+    }
+
+    /// The library and segmentations of a mixture and its E-step.
+    fn model(
+        &self,
+        context: &Context,
+        trajectories: &[Trajectory],
+        mixture: &Mixture,
+        e: &EStep,
+    ) -> Model {
+        let mut lengths: Vec<Vec<usize>> = vec![Vec::new(); mixture.promps.len()];
+        let mut segmentations = Vec::with_capacity(e.map.len());
+        for (t, segments) in e.map.iter().enumerate() {
+            let graph = &context.graphs[t];
+            let mut assigned = Vec::with_capacity(segments.len());
+            for segment in segments {
+                let g = context.offsets[t] + graph.index(*segment).expect("segment of this graph");
+                let (start, end) = graph.rows(*segment);
+                let primitive = e.best[g];
+                lengths[primitive].push(end - start + 1);
+                assigned.push(AssignedSegment {
+                    start,
+                    end,
+                    primitive,
+                });
+            }
+            let cuts = assigned.iter().skip(1).map(|s| s.start).collect();
+            segmentations.push(TrajectorySegmentation {
+                cuts,
+                segments: assigned,
+                log_likelihood: e.log_z[t],
+            });
+        }
+        let primitives = mixture
+            .promps
+            .iter()
+            .zip(mixture.gmm.weights())
+            .zip(&lengths)
+            .map(|((promp, &weight), lengths)| Primitive {
+                weight,
+                promp: promp.clone(),
+                duration: DurationStats::from_lengths(lengths),
+            })
+            .collect();
+        let library = Library {
+            format_version: FORMAT_VERSION,
+            columns: trajectories[0].columns.clone(),
+            dt: trajectories[0].dt,
+            preprocessing: context.preprocessing.clone(),
+            basis: context.basis.clone(),
+            ridge: self.ridge,
+            transitions: Transitions::count(mixture.promps.len(), &segmentations)
+                .expect("primitive ids come from this mixture"),
+            training: trajectories.iter().map(|t| t.name.clone()).collect(),
+            primitives,
+        };
+        Model {
+            library,
+            segmentations,
+        }
+    }
+}
+
+/// The rows `start ..= end` of a trajectory as the segment's shape, relative to its first
+/// sample when `translation_invariant`.
+pub(crate) fn segment_shape(
+    data: faer::MatRef<'_, f64>,
+    start: usize,
+    end: usize,
+    translation_invariant: bool,
+) -> Mat<f64> {
+    let n = end - start + 1;
+    if translation_invariant {
+        Mat::from_fn(n, data.ncols(), |i, d| {
+            data[(start + i, d)] - data[(start, d)]
+        })
+    } else {
+        data.subrows(start, n).to_owned()
+    }
+}
+
+/// The rows of a segment's shape (of `n` rows) that its likelihood scores, so that every sample
+/// is scored exactly once along a segmentation (`algorithm-notes.md`, "Entities"): rows
+/// `0 .. n−1` (the last row is the next segment's first), all rows for the trajectory's last
+/// segment, and rows `1 .. n` for translation-invariant segments (row 0 is the origin).
+pub(crate) fn scored_rows(
+    n: usize,
+    last: bool,
+    translation_invariant: bool,
+) -> std::ops::Range<usize> {
+    if translation_invariant {
+        1..n
+    } else if last {
+        0..n
+    } else {
+        0..n - 1
+    }
+}
+
+/// The segmentation with every candidate cut active.
+fn all_cuts_segmentation(graph: &SegmentGraph) -> Vec<Segment> {
+    (0..=graph.cuts().count())
+        .map(|i| Segment {
+            start: i,
+            end: i + 1,
+        })
+        .collect()
+}
+
+/// `α = 1` for the segments of the given segmentations, 0 for all others.
+fn segmentation_weights(context: &Context, segmentations: &[Vec<Segment>]) -> Vec<f64> {
+    let mut alpha = vec![0.0; context.lengths.len()];
+    for (t, segments) in segmentations.iter().enumerate() {
+        for segment in segments {
+            alpha[context.offsets[t]
+                + context.graphs[t]
+                    .index(*segment)
+                    .expect("segment of this graph")] = 1.0;
+        }
+    }
+    alpha
+}
+
+pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
+
+fn per_dimension_moments(data: &[Mat<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let dims = data[0].ncols();
+    let count: usize = data.iter().map(|m| m.nrows()).sum();
+    let mut mean = vec![0.0; dims];
+    for m in data {
+        for i in 0..m.nrows() {
+            for d in 0..dims {
+                mean[d] += m[(i, d)];
+            }
+        }
+    }
+    mean.iter_mut().for_each(|v| *v /= count as f64);
+    let mut variance = vec![0.0; dims];
+    for m in data {
+        for i in 0..m.nrows() {
+            for d in 0..dims {
+                variance[d] += (m[(i, d)] - mean[d]).powi(2);
+            }
+        }
+    }
+    variance
+        .iter_mut()
+        .for_each(|v| *v /= count.saturating_sub(1).max(1) as f64);
+    (mean, variance)
+}
+
+fn per_dimension_variance(data: &[Mat<f64>]) -> Vec<f64> {
+    per_dimension_moments(data).1
+}
+
+/// Checks the trajectories and cuts before any work.
+fn check_input(trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<()> {
+    if trajectories.is_empty() {
+        return Err(Error::NoTrajectories);
+    }
+    let dims = trajectories[0].dims();
+    let bad = |index: usize, message: String| {
+        Err(Error::Trajectory {
+            index,
+            name: trajectories[index].name.clone(),
+            message,
+        })
+    };
+    if cuts.len() != trajectories.len() {
+        return Err(Error::config(
+            "cuts",
+            format!(
+                "{} cut lists for {} trajectories",
+                cuts.len(),
+                trajectories.len()
+            ),
+        ));
+    }
+    for (index, trajectory) in trajectories.iter().enumerate() {
+        if trajectory.dims() == 0 {
+            return bad(index, "no dimensions".into());
+        }
+        if trajectory.dims() != dims {
+            return bad(
+                index,
+                format!(
+                    "{} dimensions, but trajectory 0 has {dims}",
+                    trajectory.dims()
+                ),
+            );
+        }
+        if trajectory.columns.len() != trajectory.dims() {
+            return bad(
+                index,
+                format!(
+                    "{} column names for {} dimensions",
+                    trajectory.columns.len(),
+                    trajectory.dims()
+                ),
+            );
+        }
+        if trajectory.len() < 2 {
+            return bad(
+                index,
+                format!(
+                    "{} samples: a trajectory needs at least 2",
+                    trajectory.len()
+                ),
+            );
+        }
+        if !(trajectory.dt.is_finite() && trajectory.dt > 0.0) {
+            return bad(
+                index,
+                format!("sampling interval {} is not positive", trajectory.dt),
+            );
+        }
+        for t in 0..trajectory.len() {
+            for d in 0..dims {
+                if !trajectory.data[(t, d)].is_finite() {
+                    return bad(
+                        index,
+                        format!(
+                            "non-finite value at row {t}, column {}",
+                            trajectory.columns[d]
+                        ),
+                    );
+                }
+            }
+        }
+        if cuts[index].len() != trajectory.len() {
+            return bad(
+                index,
+                format!(
+                    "cut candidates are for {} samples, the trajectory has {}",
+                    cuts[index].len(),
+                    trajectory.len()
+                ),
+            );
+        }
+    }
+    Ok(())
+}

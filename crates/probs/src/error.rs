@@ -1,0 +1,131 @@
+//! Errors of the probs crate: every variant names the file, row, trajectory or option at fault.
+
+use std::path::PathBuf;
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Everything that can go wrong when loading demonstrations, learning or storing a library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A demonstration file is malformed.
+    #[error("{path}{}: {message}", row.map(|r| format!(", row {r}")).unwrap_or_default())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number (header = line 1), when the problem is in one row.
+        row: Option<usize>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A library file is malformed, of another format version or holds an invalid model.
+    #[error("library {path}: {message}")]
+    Library {
+        /// The file (or `<memory>`).
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+    /// No trajectories were given.
+    #[error("no trajectories given")]
+    NoTrajectories,
+    /// A trajectory is unusable (too short, non-finite, wrong number of dimensions).
+    #[error("trajectory {index} ({name}): {message}")]
+    Trajectory {
+        /// Index of the trajectory in the input.
+        index: usize,
+        /// Its name (file name for loaded data).
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A setting is out of its valid range.
+    #[error("invalid setting {name}: {message}")]
+    Config {
+        /// The setting (as named in [`crate::Params`] and on the command line).
+        name: &'static str,
+        /// What is wrong.
+        message: String,
+    },
+    /// The cut candidates of a trajectory are invalid.
+    #[error("trajectory {index} ({name}): cut candidates: {source}")]
+    Cuts {
+        /// Index of the trajectory.
+        index: usize,
+        /// Its name.
+        name: String,
+        /// The segment-graph error.
+        source: Box<segment_graph::Error>,
+    },
+    /// A heuristic failed.
+    #[error("trajectory {index} ({name}): {source}")]
+    Heuristic {
+        /// Index of the trajectory.
+        index: usize,
+        /// Its name.
+        name: String,
+        /// The heuristics error.
+        source: Box<heuristics::Error>,
+    },
+    /// A ProMP operation failed.
+    #[error("{context}: {source}")]
+    Promp {
+        /// Where it happened.
+        context: String,
+        /// The promp error.
+        source: Box<promp::Error>,
+    },
+    /// The mixture fit failed.
+    #[error("{context}: {source}")]
+    Mixture {
+        /// Where it happened.
+        context: String,
+        /// The mixture error.
+        source: Box<mixture::Error>,
+    },
+    /// Message passing failed.
+    #[error("{context}: {source}")]
+    Graph {
+        /// Where it happened.
+        context: String,
+        /// The segment-graph error.
+        source: Box<segment_graph::Error>,
+    },
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Self::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub(crate) fn parse(
+        path: impl Into<PathBuf>,
+        row: Option<usize>,
+        message: impl Into<String>,
+    ) -> Self {
+        Self::Parse {
+            path: path.into(),
+            row,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn config(name: &'static str, message: impl Into<String>) -> Self {
+        Self::Config {
+            name,
+            message: message.into(),
+        }
+    }
+}

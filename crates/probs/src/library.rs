@@ -1,0 +1,395 @@
+//! The learned movement primitive library and its files (JSON and bincode, with a format
+//! version; loading re-checks shapes and positive-definiteness).
+
+use crate::error::{Error, Result};
+use crate::io::write_atomic;
+use crate::sequencing::Transitions;
+use promp::{Promp, RbfBasis};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Version of the library file format written by this crate. Files of another version are
+/// refused with a message that names both versions.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// How the data were transformed before learning: `x' = (x − offset) / scale` per dimension.
+/// Primitives live in the transformed space; [`Preprocessing::restore`] maps back.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Preprocessing {
+    /// Per-dimension offset.
+    pub offset: Vec<f64>,
+    /// Per-dimension scale (positive).
+    pub scale: Vec<f64>,
+    /// Whether each segment was expressed relative to its first sample.
+    pub translation_invariant: bool,
+}
+
+impl Preprocessing {
+    /// The identity transformation for `dims` dimensions.
+    pub fn identity(dims: usize) -> Self {
+        Self {
+            offset: vec![0.0; dims],
+            scale: vec![1.0; dims],
+            translation_invariant: false,
+        }
+    }
+
+    /// Maps a value of dimension `d` from the learning space back to data units.
+    pub fn restore(&self, d: usize, value: f64) -> f64 {
+        value * self.scale[d] + self.offset[d]
+    }
+
+    /// Maps a value of dimension `d` from data units to the learning space.
+    pub fn apply(&self, d: usize, value: f64) -> f64 {
+        (value - self.offset[d]) / self.scale[d]
+    }
+}
+
+/// Duration statistics of a primitive over the segments assigned to it in the most probable
+/// segmentations, in samples (rows `c_i ..= c_j`, so a segment of `n` rows lasts `(n − 1)·dt`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct DurationStats {
+    /// Number of segments.
+    pub count: usize,
+    /// Mean number of rows.
+    pub mean: f64,
+    /// Standard deviation of the number of rows (0 for fewer than two segments).
+    pub std: f64,
+    /// Shortest segment.
+    pub min: usize,
+    /// Longest segment.
+    pub max: usize,
+}
+
+impl DurationStats {
+    /// Statistics of a list of segment lengths (rows).
+    pub fn from_lengths(lengths: &[usize]) -> Self {
+        if lengths.is_empty() {
+            return Self::default();
+        }
+        let count = lengths.len();
+        let mean = lengths.iter().sum::<usize>() as f64 / count as f64;
+        let var = if count > 1 {
+            lengths
+                .iter()
+                .map(|&n| (n as f64 - mean).powi(2))
+                .sum::<f64>()
+                / (count - 1) as f64
+        } else {
+            0.0
+        };
+        Self {
+            count,
+            mean,
+            std: var.sqrt(),
+            min: *lengths.iter().min().unwrap_or(&0),
+            max: *lengths.iter().max().unwrap_or(&0),
+        }
+    }
+}
+
+/// One movement primitive `m_k` of the library: its mixing weight `λ_k` (Eq. 4) and its ProMP
+/// `N(w | μ_k, Σ_k)` (Eq. 2).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Primitive {
+    /// Mixing weight `λ_k`.
+    pub weight: f64,
+    /// The ProMP.
+    pub promp: Promp,
+    /// Durations of its segments.
+    pub duration: DurationStats,
+}
+
+/// A learned movement primitive library `M` with everything needed to use it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Library {
+    /// File format version ([`FORMAT_VERSION`]).
+    pub format_version: u32,
+    /// Names of the dimensions.
+    pub columns: Vec<String>,
+    /// Sampling interval of the training data.
+    pub dt: f64,
+    /// Preprocessing applied before learning.
+    pub preprocessing: Preprocessing,
+    /// Basis of every primitive.
+    pub basis: RbfBasis,
+    /// Ridge `ε` of the projection (Eq. 1).
+    pub ridge: f64,
+    /// The primitives.
+    pub primitives: Vec<Primitive>,
+    /// Transitions between primitives in the most probable segmentations of the training data.
+    pub transitions: Transitions,
+    /// Names of the training demonstrations (file paths for loaded data), for plots.
+    pub training: Vec<String>,
+}
+
+impl Library {
+    /// Number of primitives `|M|`.
+    pub fn len(&self) -> usize {
+        self.primitives.len()
+    }
+
+    /// True for a library without primitives (never produced by ProbS).
+    pub fn is_empty(&self) -> bool {
+        self.primitives.is_empty()
+    }
+
+    /// Number of dimensions `D`.
+    pub fn dims(&self) -> usize {
+        self.columns.len()
+    }
+
+    /// Checks the format version, the shapes, the mixing weights and every ProMP (finite,
+    /// positive-definite covariance, positive noise).
+    ///
+    /// # Errors
+    /// [`Error::Library`] saying what is wrong (`path` is only used in the message).
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let fail = |message: String| {
+            Err(Error::Library {
+                path: path.to_path_buf(),
+                message,
+            })
+        };
+        if self.format_version != FORMAT_VERSION {
+            return fail(format!(
+                "format version {} is not supported (this build reads version {FORMAT_VERSION})",
+                self.format_version
+            ));
+        }
+        let dims = self.columns.len();
+        if dims == 0 {
+            return fail("no columns".into());
+        }
+        if self.primitives.is_empty() {
+            return fail("no primitives".into());
+        }
+        if self.preprocessing.offset.len() != dims || self.preprocessing.scale.len() != dims {
+            return fail(format!(
+                "preprocessing has {} offsets and {} scales for {dims} columns",
+                self.preprocessing.offset.len(),
+                self.preprocessing.scale.len()
+            ));
+        }
+        if self
+            .preprocessing
+            .scale
+            .iter()
+            .any(|s| !(s.is_finite() && *s > 0.0))
+            || self.preprocessing.offset.iter().any(|o| !o.is_finite())
+        {
+            return fail("preprocessing has a non-finite offset or a non-positive scale".into());
+        }
+        if !(self.dt.is_finite() && self.dt > 0.0) {
+            return fail(format!("sampling interval {} is not positive", self.dt));
+        }
+        let mut total = 0.0;
+        for (k, primitive) in self.primitives.iter().enumerate() {
+            if !(primitive.weight.is_finite() && primitive.weight >= 0.0) {
+                return fail(format!(
+                    "primitive {k}: mixing weight {} is not a probability",
+                    primitive.weight
+                ));
+            }
+            total += primitive.weight;
+            let promp = &primitive.promp;
+            if promp.dims() != dims {
+                return fail(format!(
+                    "primitive {k}: {} dimensions, but the library has {dims} columns",
+                    promp.dims()
+                ));
+            }
+            if promp.basis() != &self.basis {
+                return fail(format!(
+                    "primitive {k}: its basis differs from the library's"
+                ));
+            }
+            // Re-run the ProMP's own checks: shapes, finiteness, positive-definiteness.
+            if let Err(e) = Promp::new(
+                promp.basis().clone(),
+                dims,
+                promp.mean().to_vec(),
+                promp.covariance().to_owned(),
+                promp.noise().to_vec(),
+            ) {
+                return fail(format!("primitive {k}: {e}"));
+            }
+        }
+        let size = self.primitives.len() + 1;
+        if self.transitions.primitives != self.primitives.len()
+            || self.transitions.counts.len() != size * size
+        {
+            return fail(format!(
+                "transition table is for {} primitives, the library has {}",
+                self.transitions.primitives,
+                self.primitives.len()
+            ));
+        }
+        if self
+            .transitions
+            .counts
+            .iter()
+            .any(|c| !(c.is_finite() && *c >= 0.0))
+        {
+            return fail("transition table holds a negative or non-finite count".into());
+        }
+        if (total - 1.0).abs() > 1e-6 {
+            return fail(format!("mixing weights sum to {total}, not 1"));
+        }
+        Ok(())
+    }
+
+    /// `log p(s | Θ) = logsumexp_k(log λ_k + Σ_t log p(s_t | θ_k))` (Eq. 4) of the rows
+    /// `start ..= end` of a trajectory in data units, scoring the rows exactly as ProbS does
+    /// (`last` marks the trajectory's final segment, whose end row is its own).
+    ///
+    /// # Errors
+    /// [`Error::Trajectory`] for a wrong number of columns or rows out of range, and
+    /// [`Error::Promp`] when the likelihood cannot be computed.
+    pub fn segment_log_likelihood(
+        &self,
+        data: faer::MatRef<'_, f64>,
+        start: usize,
+        end: usize,
+        last: bool,
+    ) -> Result<f64> {
+        let bad = |message: String| Error::Trajectory {
+            index: 0,
+            name: "segment".into(),
+            message,
+        };
+        if data.ncols() != self.dims() {
+            return Err(bad(format!(
+                "{} columns, the library has {}",
+                data.ncols(),
+                self.dims()
+            )));
+        }
+        if start >= end || end >= data.nrows() {
+            return Err(bad(format!(
+                "rows {start}..={end} are not a segment of {} rows",
+                data.nrows()
+            )));
+        }
+        let pre = &self.preprocessing;
+        let scaled = faer::Mat::from_fn(end - start + 1, self.dims(), |i, d| {
+            pre.apply(d, data[(start + i, d)])
+        });
+        let n = scaled.nrows();
+        let shape =
+            crate::driver::segment_shape(scaled.as_ref(), 0, n - 1, pre.translation_invariant);
+        let range = crate::driver::scored_rows(n, last, pre.translation_invariant);
+        let mut terms = Vec::with_capacity(self.primitives.len());
+        for (k, primitive) in self.primitives.iter().enumerate() {
+            let ll = primitive
+                .promp
+                .log_likelihood(shape.as_ref(), range.clone())
+                .map_err(|source| Error::Promp {
+                    context: format!("primitive {k}"),
+                    source: Box::new(source),
+                })?;
+            terms.push(primitive.weight.ln() + ll);
+        }
+        Ok(crate::driver::log_sum_exp(&terms))
+    }
+
+    /// Serialises to pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a library always serialises")
+    }
+
+    /// Serialises to bincode (standard configuration).
+    pub fn to_bincode(&self) -> Vec<u8> {
+        bincode::serde::encode_to_vec(self, bincode::config::standard())
+            .expect("a library always serialises")
+    }
+
+    /// Writes the library atomically: bincode when the extension is `.bin` or `.bincode`,
+    /// JSON otherwise.
+    ///
+    /// # Errors
+    /// [`Error::Io`] naming the file.
+    pub fn save(&self, path: &Path) -> Result<()> {
+        if is_bincode(path) {
+            write_atomic(path, &self.to_bincode())
+        } else {
+            write_atomic(path, self.to_json().as_bytes())
+        }
+    }
+
+    /// Reads and validates a library file (bincode for `.bin`/`.bincode`, JSON otherwise).
+    ///
+    /// # Errors
+    /// [`Error::Io`] when unreadable, [`Error::Library`] when malformed or invalid.
+    pub fn load(path: &Path) -> Result<Self> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let library = if is_bincode(path) {
+            Self::from_bincode(&bytes, path)?
+        } else {
+            Self::from_json(&bytes, path)?
+        };
+        Ok(library)
+    }
+
+    /// Parses and validates JSON bytes.
+    ///
+    /// # Errors
+    /// [`Error::Library`] when malformed or invalid.
+    pub fn from_json(bytes: &[u8], path: &Path) -> Result<Self> {
+        // Check the version first so that a future file gets the right message.
+        let value: serde_json::Value =
+            serde_json::from_slice(bytes).map_err(|e| Error::Library {
+                path: path.to_path_buf(),
+                message: format!("not JSON: {e}"),
+            })?;
+        match value
+            .get("format_version")
+            .and_then(serde_json::Value::as_u64)
+        {
+            Some(v) if v == u64::from(FORMAT_VERSION) => {}
+            Some(v) => {
+                return Err(Error::Library {
+                    path: path.to_path_buf(),
+                    message: format!(
+                        "format version {v} is not supported (this build reads version {FORMAT_VERSION})"
+                    ),
+                });
+            }
+            None => {
+                return Err(Error::Library {
+                    path: path.to_path_buf(),
+                    message: "no format_version field".into(),
+                });
+            }
+        }
+        let library: Self = serde_json::from_value(value).map_err(|e| Error::Library {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        library.validate(path)?;
+        Ok(library)
+    }
+
+    /// Parses and validates bincode bytes.
+    ///
+    /// # Errors
+    /// [`Error::Library`] when malformed or invalid.
+    pub fn from_bincode(bytes: &[u8], path: &Path) -> Result<Self> {
+        let (library, _): (Self, usize) =
+            bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| {
+                Error::Library {
+                    path: path.to_path_buf(),
+                    message: format!("not a bincode library: {e}"),
+                }
+            })?;
+        library.validate(path)?;
+        Ok(library)
+    }
+}
+
+fn is_bincode(path: &Path) -> bool {
+    matches!(
+        path.extension().and_then(|e| e.to_str()),
+        Some("bin") | Some("bincode")
+    )
+}

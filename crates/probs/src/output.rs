@@ -1,0 +1,167 @@
+//! The files `probs segment` writes: `segmentation.csv` and `report.json`.
+
+use crate::driver::{Fit, Model};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Encoding length of one trajectory (paper, "Encoding Lengths"):
+/// `N_τ = |S_τ| · ⌈log₂ |M|⌉` bits. A library of one primitive needs 0 bits per segment.
+pub fn encoding_bits(segments: usize, library_size: usize) -> f64 {
+    if library_size <= 1 {
+        return 0.0;
+    }
+    let bits_per_segment = (library_size as f64).log2().ceil();
+    segments as f64 * bits_per_segment
+}
+
+/// `segmentation.csv`: header `file,segment,start,end,primitive`, one row per segment of the
+/// most probable segmentation; `end` is inclusive and consecutive segments share the cut row.
+pub fn segmentation_csv(names: &[String], model: &Model) -> String {
+    let mut out = String::from("file,segment,start,end,primitive\n");
+    for (name, segmentation) in names.iter().zip(&model.segmentations) {
+        for (k, s) in segmentation.segments.iter().enumerate() {
+            out.push_str(&format!(
+                "{},{k},{},{},{}\n",
+                csv_field(name),
+                s.start,
+                s.end,
+                s.primitive
+            ));
+        }
+    }
+    out
+}
+
+fn csv_field(value: &str) -> String {
+    if value.contains([',', '"', '\n']) {
+        format!("\"{}\"", value.replace('"', "\"\""))
+    } else {
+        value.to_string()
+    }
+}
+
+/// One iteration in `report.json`.
+#[derive(Debug, Serialize)]
+pub struct ReportIteration {
+    /// Iteration number (0 = EM-GMM baseline).
+    pub iteration: usize,
+    /// `Σ_τ log p(τ | Θ)`.
+    pub log_likelihood: f64,
+    /// Library size.
+    pub primitives: usize,
+    /// Active cuts per file.
+    pub active_cuts: BTreeMap<String, usize>,
+    /// Seconds.
+    pub seconds: f64,
+    /// Why the size changed or the run stopped.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// `report.json`.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    /// Method that produced the library (`probs` or `em-gmm`).
+    pub method: String,
+    /// Library size `K`.
+    pub primitives: usize,
+    /// Per-iteration history.
+    pub iterations: Vec<ReportIteration>,
+    /// Encoding bits per file.
+    pub encoding_bits: BTreeMap<String, f64>,
+    /// Candidate cuts per file.
+    pub candidate_cuts: BTreeMap<String, usize>,
+    /// Active cuts per file in the result.
+    pub active_cuts: BTreeMap<String, usize>,
+    /// `Σ_τ log p(τ | Θ)` of the result.
+    pub log_likelihood: f64,
+    /// Which start ProbS kept.
+    pub start: String,
+    /// Total seconds.
+    pub seconds: f64,
+    /// The settings.
+    pub params: crate::Params,
+}
+
+impl Report {
+    /// The report of a fit; `baseline_only` reports the EM-GMM baseline (iteration 0).
+    pub fn new(names: &[String], fit: &Fit, params: &crate::Params, baseline_only: bool) -> Self {
+        let model = if baseline_only {
+            &fit.baseline
+        } else {
+            &fit.probs
+        };
+        let k = model.library.len();
+        let per_file = |f: &dyn Fn(usize) -> f64| -> BTreeMap<String, f64> {
+            names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| (n.clone(), f(i)))
+                .collect()
+        };
+        let as_count = |m: BTreeMap<String, f64>| -> BTreeMap<String, usize> {
+            m.into_iter().map(|(n, v)| (n, v as usize)).collect()
+        };
+        let history = if baseline_only {
+            &fit.history[..1]
+        } else {
+            &fit.history[..]
+        };
+        Self {
+            method: if baseline_only {
+                "em-gmm".into()
+            } else {
+                "probs".into()
+            },
+            primitives: k,
+            iterations: history
+                .iter()
+                .map(|it| ReportIteration {
+                    iteration: it.iteration,
+                    log_likelihood: it.log_likelihood,
+                    primitives: it.primitives,
+                    active_cuts: names
+                        .iter()
+                        .cloned()
+                        .zip(it.active_cuts.iter().copied())
+                        .collect(),
+                    seconds: it.seconds,
+                    note: it.note.clone(),
+                })
+                .collect(),
+            encoding_bits: per_file(&|i| encoding_bits(model.segmentations[i].segments.len(), k)),
+            candidate_cuts: as_count(per_file(&|i| fit.candidates[i].len() as f64)),
+            active_cuts: as_count(per_file(&|i| model.segmentations[i].cuts.len() as f64)),
+            log_likelihood: model.segmentations.iter().map(|s| s.log_likelihood).sum(),
+            start: format!("{:?}", fit.start),
+            seconds: fit.seconds,
+            params: params.clone(),
+        }
+    }
+
+    /// Pretty JSON.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a report always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn encoding_bits_follow_the_paper() {
+        // 6 primitives need 3 bits per segment; 5 segments -> 15 bits (the paper's ProbS figure).
+        assert_eq!(encoding_bits(5, 6), 15.0);
+        assert_eq!(encoding_bits(12, 16), 48.0);
+        assert_eq!(encoding_bits(12, 17), 60.0);
+        assert_eq!(encoding_bits(4, 1), 0.0);
+        assert_eq!(encoding_bits(4, 2), 4.0);
+    }
+
+    #[test]
+    fn csv_fields_are_quoted_when_needed() {
+        assert_eq!(csv_field("a.csv"), "a.csv");
+        assert_eq!(csv_field("a,b.csv"), "\"a,b.csv\"");
+    }
+}

@@ -1,0 +1,271 @@
+//! The settings of a ProbS run ([`Params`]), a checked builder with documented defaults.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Which library the first E-step of ProbS starts from.
+///
+/// Iteration 0 is always the EM-GMM baseline (all candidate cuts active); this setting only
+/// chooses where ProbS's own EM continues from (`algorithm-notes.md`, "Initialisation decides
+/// the fixed point").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum Start {
+    /// The paper: continue from the EM-GMM baseline's library.
+    AllCuts,
+    /// A library fitted with uniform weights on *all* segments `s_{i,j}` (G-means' `K` and
+    /// labels from the all-cuts segmentation), which escapes the over-segmented fixed point.
+    AllSegments,
+    /// Run both starts and keep the run with the higher final `Σ_τ log p(τ | Θ)`.
+    Best,
+}
+
+impl std::str::FromStr for Start {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "all-cuts" => Ok(Self::AllCuts),
+            "all-segments" => Ok(Self::AllSegments),
+            "best" => Ok(Self::Best),
+            _ => Err(Error::config(
+                "start",
+                format!("`{s}`: expected all-cuts, all-segments or best"),
+            )),
+        }
+    }
+}
+
+/// Settings of ProbS (Algorithm 1) with documented defaults; build with the setters, checked by
+/// [`Params::validate`] (called by [`Params::fit`](crate::Params::fit)).
+///
+/// Scales are relative to the data so that the defaults do not depend on its units: the
+/// observation noise `Σ_y` and the covariance regularisation are fractions of the data's
+/// per-dimension variance (after the optional scaling).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Params {
+    /// `p_c` of the cut prior (Eq. 8), `0 < p_c < 1`: how probable a candidate cut is a true one.
+    pub p_cut: f64,
+    /// Basis functions per dimension `B`.
+    pub basis_count: usize,
+    /// Width of each RBF relative to the spacing of the centres.
+    pub basis_width: f64,
+    /// Ridge `ε` of the projection (Eq. 1).
+    pub ridge: f64,
+    /// Observation noise `Σ_y` of each dimension as a fraction of that dimension's variance.
+    pub noise: f64,
+    /// Covariance regularisation `r·I` added to every `Σ_k`, as a fraction of the mean
+    /// per-dimension variance of the data.
+    pub regularization: f64,
+    /// G-means critical value of `A*²` (1.8692 is α = 0.0001, as in the paper).
+    pub critical_value: f64,
+    /// G-means does not split clusters smaller than this.
+    pub min_cluster_size: usize,
+    /// Optional upper bound on the number of primitives.
+    pub max_primitives: Option<usize>,
+    /// Stop when `Σ_τ log p(τ|Θ)` changes by less than this fraction between iterations.
+    pub tolerance: f64,
+    /// Maximum number of ProbS iterations after iteration 0.
+    pub max_iterations: usize,
+    /// Tolerance of the weighted EM-GMM inside each M-step (mean log-likelihood).
+    pub em_tolerance: f64,
+    /// Iteration cap of the weighted EM-GMM inside each M-step.
+    pub em_max_iterations: usize,
+    /// Seed of every random choice (G-means, k-means++).
+    pub seed: u64,
+    /// Worker threads (`None`: as many as cores). Results do not depend on it.
+    pub threads: Option<usize>,
+    /// A segment may skip at most this many candidate cuts (`None`: any number, as in the paper).
+    pub max_span: Option<usize>,
+    /// Express each segment relative to its first sample (beyond the paper).
+    pub translation_invariant: bool,
+    /// Centre and scale every dimension to unit variance before learning (beyond the paper).
+    pub scale: bool,
+    /// Where ProbS's EM starts.
+    pub start: Start,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            p_cut: 0.5,
+            basis_count: 8,
+            basis_width: 1.0,
+            ridge: 1e-6,
+            noise: 1e-3,
+            regularization: 1e-3,
+            critical_value: 1.8692,
+            min_cluster_size: 4,
+            max_primitives: None,
+            tolerance: 1e-6,
+            max_iterations: 30,
+            em_tolerance: 1e-6,
+            em_max_iterations: 200,
+            seed: 0,
+            threads: None,
+            max_span: None,
+            translation_invariant: false,
+            scale: false,
+            start: Start::Best,
+        }
+    }
+}
+
+macro_rules! setters {
+    ($($(#[$doc:meta])* $name:ident: $ty:ty),* $(,)?) => {
+        impl Params {
+            $(
+                $(#[$doc])*
+                #[must_use]
+                pub fn $name(mut self, value: $ty) -> Self {
+                    self.$name = value;
+                    self
+                }
+            )*
+        }
+    };
+}
+
+setters! {
+    /// Sets [`Params::p_cut`].
+    p_cut: f64,
+    /// Sets [`Params::basis_count`].
+    basis_count: usize,
+    /// Sets [`Params::basis_width`].
+    basis_width: f64,
+    /// Sets [`Params::ridge`].
+    ridge: f64,
+    /// Sets [`Params::noise`].
+    noise: f64,
+    /// Sets [`Params::regularization`].
+    regularization: f64,
+    /// Sets [`Params::critical_value`].
+    critical_value: f64,
+    /// Sets [`Params::min_cluster_size`].
+    min_cluster_size: usize,
+    /// Sets [`Params::max_primitives`].
+    max_primitives: Option<usize>,
+    /// Sets [`Params::tolerance`].
+    tolerance: f64,
+    /// Sets [`Params::max_iterations`].
+    max_iterations: usize,
+    /// Sets [`Params::em_tolerance`].
+    em_tolerance: f64,
+    /// Sets [`Params::em_max_iterations`].
+    em_max_iterations: usize,
+    /// Sets [`Params::seed`].
+    seed: u64,
+    /// Sets [`Params::threads`].
+    threads: Option<usize>,
+    /// Sets [`Params::max_span`].
+    max_span: Option<usize>,
+    /// Sets [`Params::translation_invariant`].
+    translation_invariant: bool,
+    /// Sets [`Params::scale`].
+    scale: bool,
+    /// Sets [`Params::start`].
+    start: Start,
+}
+
+impl Params {
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the first setting out of range.
+    pub fn validate(&self) -> Result<()> {
+        let positive = |name: &'static str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::config(
+                    name,
+                    format!("{value}: must be positive and finite"),
+                ))
+            }
+        };
+        if !(self.p_cut > 0.0 && self.p_cut < 1.0) {
+            return Err(Error::config(
+                "p_cut",
+                format!("{}: must lie strictly between 0 and 1", self.p_cut),
+            ));
+        }
+        if self.basis_count == 0 {
+            return Err(Error::config(
+                "basis_count",
+                "0: need at least one basis function",
+            ));
+        }
+        positive("basis_width", self.basis_width)?;
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return Err(Error::config(
+                "ridge",
+                format!("{}: must be non-negative and finite", self.ridge),
+            ));
+        }
+        positive("noise", self.noise)?;
+        positive("regularization", self.regularization)?;
+        positive("critical_value", self.critical_value)?;
+        positive("tolerance", self.tolerance)?;
+        positive("em_tolerance", self.em_tolerance)?;
+        if self.em_max_iterations == 0 {
+            return Err(Error::config(
+                "em_max_iterations",
+                "0: need at least one iteration",
+            ));
+        }
+        if self.min_cluster_size < 2 {
+            return Err(Error::config(
+                "min_cluster_size",
+                format!("{}: must be at least 2", self.min_cluster_size),
+            ));
+        }
+        if self.max_primitives == Some(0) {
+            return Err(Error::config(
+                "max_primitives",
+                "0: need at least one primitive",
+            ));
+        }
+        if self.threads == Some(0) {
+            return Err(Error::config("threads", "0: need at least one thread"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_round_trip() {
+        let params = Params::default();
+        params.validate().unwrap();
+        let json = serde_json::to_string(&params).unwrap();
+        let back: Params = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, params);
+        // Missing fields take their defaults.
+        let partial: Params = serde_json::from_str(r#"{"p_cut": 0.25}"#).unwrap();
+        assert_eq!(partial, Params::default().p_cut(0.25));
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let cases = [
+            (Params::default().p_cut(1.0), "p_cut"),
+            (Params::default().p_cut(f64::NAN), "p_cut"),
+            (Params::default().basis_count(0), "basis_count"),
+            (Params::default().noise(-1.0), "noise"),
+            (Params::default().regularization(0.0), "regularization"),
+            (Params::default().threads(Some(0)), "threads"),
+            (Params::default().ridge(f64::INFINITY), "ridge"),
+        ];
+        for (params, name) in cases {
+            match params.validate() {
+                Err(Error::Config { name: got, .. }) => assert_eq!(got, name),
+                other => panic!("{name}: expected a config error, got {other:?}"),
+            }
+        }
+    }
+}

@@ -1,0 +1,423 @@
+//! SVG figures like the paper's: each trajectory coloured by primitive with its candidate and
+//! kept cuts (Fig. 9/11), each primitive's mean ± 2σ over its segments (Fig. 8/13/16), and
+//! active cuts and library size per iteration (Fig. 7a).
+
+use crate::data::Trajectory;
+use crate::driver::{Iteration, Model};
+use plotters::prelude::*;
+
+/// At most this many dimensions are drawn per figure (the first ones).
+const MAX_PANELS: usize = 8;
+
+type DrawResult<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+fn color(k: usize) -> RGBColor {
+    let c = Palette99::pick(k).to_rgba();
+    RGBColor(c.0, c.1, c.2)
+}
+
+fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() || !hi.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9 * hi.abs().max(1.0));
+    (lo - pad, hi + pad)
+}
+
+/// One trajectory: every dimension over time, coloured by the primitive of each segment of the
+/// most probable segmentation; candidate cuts thin grey, kept cuts black. A 2-D trajectory also
+/// gets its path in the plane.
+pub fn trajectory_svg(
+    trajectory: &Trajectory,
+    candidates: &[usize],
+    model: &Model,
+    index: usize,
+) -> String {
+    let mut svg = String::new();
+    let segmentation = &model.segmentations[index];
+    let dims = trajectory.dims().min(MAX_PANELS);
+    let planar = trajectory.dims() == 2;
+    let panels = dims + usize::from(planar);
+    let height = 180 * dims + if planar { 360 } else { 0 };
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, height as u32)).into_drawing_area();
+        let _ = draw_trajectory(
+            &root,
+            trajectory,
+            candidates,
+            segmentation,
+            dims,
+            planar,
+            panels,
+        );
+    }
+    svg
+}
+
+fn draw_trajectory(
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    trajectory: &Trajectory,
+    candidates: &[usize],
+    segmentation: &crate::driver::TrajectorySegmentation,
+    dims: usize,
+    planar: bool,
+    panels: usize,
+) -> DrawResult<()> {
+    root.fill(&WHITE)?;
+    let (top, bottom) = if planar {
+        root.split_vertically(180 * dims as u32)
+    } else {
+        (root.clone(), root.clone())
+    };
+    let areas = top.split_evenly((dims, 1));
+    let _ = panels;
+    let dt = trajectory.dt;
+    let t_max = (trajectory.len() - 1) as f64 * dt;
+    for (d, area) in areas.iter().enumerate() {
+        let (lo, hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, d)]));
+        let caption = if d == 0 {
+            format!(
+                "{} — {} primitives used, {} of {} cuts kept",
+                trajectory.name,
+                segmentation
+                    .segments
+                    .iter()
+                    .map(|s| s.primitive)
+                    .collect::<std::collections::BTreeSet<_>>()
+                    .len(),
+                segmentation.cuts.len(),
+                candidates.len()
+            )
+        } else {
+            String::new()
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 14))
+            .margin(6)
+            .x_label_area_size(24)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..t_max.max(dt), lo..hi)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .y_desc(trajectory.columns[d].as_str())
+            .draw()?;
+        for &c in candidates {
+            let x = c as f64 * dt;
+            chart.draw_series(LineSeries::new(
+                vec![(x, lo), (x, hi)],
+                RGBColor(200, 200, 200).stroke_width(1),
+            ))?;
+        }
+        for &c in &segmentation.cuts {
+            let x = c as f64 * dt;
+            chart.draw_series(LineSeries::new(
+                vec![(x, lo), (x, hi)],
+                BLACK.stroke_width(2),
+            ))?;
+        }
+        for s in &segmentation.segments {
+            let points: Vec<(f64, f64)> = (s.start..=s.end)
+                .map(|t| (t as f64 * dt, trajectory.data[(t, d)]))
+                .collect();
+            chart.draw_series(LineSeries::new(points, color(s.primitive).stroke_width(2)))?;
+        }
+    }
+    if planar {
+        let (x_lo, x_hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, 0)]));
+        let (y_lo, y_hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, 1)]));
+        let mut chart = ChartBuilder::on(&bottom)
+            .caption(
+                "path (dots: kept cuts, crosses: dropped candidates)",
+                ("sans-serif", 14),
+            )
+            .margin(6)
+            .x_label_area_size(24)
+            .y_label_area_size(50)
+            .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(trajectory.columns[0].as_str())
+            .y_desc(trajectory.columns[1].as_str())
+            .draw()?;
+        for s in &segmentation.segments {
+            let points: Vec<(f64, f64)> = (s.start..=s.end)
+                .map(|t| (trajectory.data[(t, 0)], trajectory.data[(t, 1)]))
+                .collect();
+            chart.draw_series(LineSeries::new(points, color(s.primitive).stroke_width(2)))?;
+        }
+        let kept: std::collections::BTreeSet<usize> = segmentation.cuts.iter().copied().collect();
+        for &c in candidates {
+            let p = (trajectory.data[(c, 0)], trajectory.data[(c, 1)]);
+            if kept.contains(&c) {
+                chart.draw_series(std::iter::once(Circle::new(p, 4, BLACK.filled())))?;
+            } else {
+                chart.draw_series(std::iter::once(Cross::new(p, 3, RGBColor(150, 150, 150))))?;
+            }
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Every primitive (rows) in every dimension (columns, at most [`MAX_PANELS`]): the mean ± 2σ
+/// band of its ProMP over the phase, in data units, with the segments assigned to it drawn thin.
+pub fn primitives_svg(trajectories: &[Trajectory], model: &Model) -> String {
+    let mut svg = String::new();
+    let library = &model.library;
+    let k = library.len();
+    let dims = library.dims().min(MAX_PANELS);
+    {
+        let root =
+            SVGBackend::with_string(&mut svg, ((220 * dims) as u32 + 40, (170 * k) as u32 + 20))
+                .into_drawing_area();
+        let _ = draw_primitives(&root, trajectories, model, dims);
+    }
+    svg
+}
+
+fn draw_primitives(
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    trajectories: &[Trajectory],
+    model: &Model,
+    dims: usize,
+) -> DrawResult<()> {
+    root.fill(&WHITE)?;
+    let library = &model.library;
+    let areas = root.split_evenly((library.len(), dims));
+    let steps = 100;
+    let pre = &library.preprocessing;
+    for (k, primitive) in library.primitives.iter().enumerate() {
+        let mean = primitive.promp.mean_trajectory(steps)?;
+        let covariances = primitive.promp.step_covariances(steps)?;
+        // Segments of this primitive, phase-normalised.
+        let mut segments: Vec<Vec<Vec<(f64, f64)>>> = vec![Vec::new(); dims];
+        for (t, segmentation) in model.segmentations.iter().enumerate() {
+            for s in segmentation.segments.iter().filter(|s| s.primitive == k) {
+                let n = s.end - s.start;
+                for d in 0..dims {
+                    let origin = if pre.translation_invariant {
+                        trajectories[t].data[(s.start, d)] - pre.offset[d]
+                    } else {
+                        0.0
+                    };
+                    segments[d].push(
+                        (s.start..=s.end)
+                            .map(|r| {
+                                (
+                                    (r - s.start) as f64 / n as f64,
+                                    trajectories[t].data[(r, d)] - origin,
+                                )
+                            })
+                            .collect(),
+                    );
+                }
+            }
+        }
+        for d in 0..dims {
+            let area = &areas[k * dims + d];
+            let band: Vec<(f64, f64, f64)> = (0..steps)
+                .map(|i| {
+                    let z = i as f64 / (steps - 1) as f64;
+                    let sigma = covariances[i][(d, d)].max(0.0).sqrt() * pre.scale[d];
+                    (z, pre.restore(d, mean[(i, d)]), 2.0 * sigma)
+                })
+                .collect();
+            let (lo, hi) = range_of(
+                band.iter()
+                    .flat_map(|&(_, m, s)| [m - s, m + s])
+                    .chain(segments[d].iter().flatten().map(|p| p.1)),
+            );
+            let title = if d == 0 {
+                format!(
+                    "primitive {k} (λ = {:.2}, {} segments)",
+                    primitive.weight, primitive.duration.count
+                )
+            } else {
+                String::new()
+            };
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 12))
+                .margin(4)
+                .x_label_area_size(18)
+                .y_label_area_size(40)
+                .build_cartesian_2d(0.0..1.0, lo..hi)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .y_desc(library.columns[d].as_str())
+                .draw()?;
+            let c = color(k);
+            let mut outline: Vec<(f64, f64)> = band.iter().map(|&(z, m, s)| (z, m + s)).collect();
+            outline.extend(band.iter().rev().map(|&(z, m, s)| (z, m - s)));
+            chart.draw_series(std::iter::once(Polygon::new(outline, c.mix(0.25).filled())))?;
+            for segment in &segments[d] {
+                chart.draw_series(LineSeries::new(
+                    segment.clone(),
+                    RGBColor(90, 90, 90).mix(0.5),
+                ))?;
+            }
+            chart.draw_series(LineSeries::new(
+                band.iter().map(|&(z, m, _)| (z, m)),
+                c.stroke_width(2),
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Mean active cuts per trajectory and library size per iteration (paper Fig. 7a).
+pub fn history_svg(history: &[Iteration]) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (800, 500)).into_drawing_area();
+        let _ = draw_history(&root, history);
+    }
+    svg
+}
+
+fn draw_history(
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    history: &[Iteration],
+) -> DrawResult<()> {
+    root.fill(&WHITE)?;
+    let areas = root.split_evenly((2, 1));
+    let last = history.len().saturating_sub(1).max(1) as f64;
+    let cuts: Vec<(f64, f64)> = history
+        .iter()
+        .map(|it| {
+            (
+                it.iteration as f64,
+                it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64,
+            )
+        })
+        .collect();
+    let sizes: Vec<(f64, f64)> = history
+        .iter()
+        .map(|it| (it.iteration as f64, it.primitives as f64))
+        .collect();
+    for (area, (series, label)) in areas
+        .iter()
+        .zip([(cuts, "active cuts per trajectory"), (sizes, "primitives")])
+    {
+        let (_, hi) = range_of(series.iter().map(|p| p.1));
+        let mut chart = ChartBuilder::on(area)
+            .caption(label, ("sans-serif", 14))
+            .margin(8)
+            .x_label_area_size(28)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..last, 0.0..hi.max(1.0))?;
+        chart
+            .configure_mesh()
+            .x_desc("iteration (0 = EM-GMM baseline)")
+            .draw()?;
+        chart.draw_series(LineSeries::new(series.clone(), BLUE.stroke_width(2)))?;
+        chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, BLUE.filled())))?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Generated trajectories (coloured by primitive) over the training demonstrations (grey): the
+/// path in the plane of the first two dimensions, or the first dimension over time (sampling
+/// interval `dt`) for 1-D data. Each executed primitive is one polyline, rows
+/// `starts[i] ..= starts[i + 1]` of its trajectory, coloured by `sequences[s][i]`.
+/// Demonstrations with too few columns are left out.
+pub fn samples_svg(
+    demonstrations: &[Trajectory],
+    samples: &[crate::sequencing::Executed],
+    sequences: &[Vec<usize>],
+    dt: f64,
+) -> String {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        let _ = draw_samples(&root, demonstrations, samples, sequences, dt);
+    }
+    svg
+}
+
+fn draw_samples(
+    root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
+    demonstrations: &[Trajectory],
+    samples: &[crate::sequencing::Executed],
+    sequences: &[Vec<usize>],
+    dt: f64,
+) -> DrawResult<()> {
+    root.fill(&WHITE)?;
+    let planar = !samples.is_empty() && samples.iter().all(|s| s.trajectory.ncols() >= 2);
+    let needed = if planar { 2 } else { 1 };
+    let dt = if dt.is_finite() && dt > 0.0 { dt } else { 1.0 };
+    let point = |m: &faer::Mat<f64>, t: usize| {
+        if planar {
+            (m[(t, 0)], m[(t, 1)])
+        } else {
+            (t as f64 * dt, m[(t, 0)])
+        }
+    };
+    let demonstrations: Vec<&faer::Mat<f64>> = demonstrations
+        .iter()
+        .map(|d| &d.data)
+        .filter(|m| m.ncols() >= needed)
+        .collect();
+    let points: Vec<(f64, f64)> = demonstrations
+        .iter()
+        .copied()
+        .chain(
+            samples
+                .iter()
+                .map(|s| &s.trajectory)
+                .filter(|m| m.ncols() >= needed),
+        )
+        .flat_map(|m| (0..m.nrows()).map(move |t| point(m, t)))
+        .collect();
+    let (x_lo, x_hi) = range_of(points.iter().map(|p| p.0));
+    let (y_lo, y_hi) = range_of(points.iter().map(|p| p.1));
+    let mut chart = ChartBuilder::on(root)
+        .caption(
+            "generated trajectories (colour: primitive) over the demonstrations (grey)",
+            ("sans-serif", 14),
+        )
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(50)
+        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+    chart.configure_mesh().disable_mesh().draw()?;
+    for demo in &demonstrations {
+        chart.draw_series(LineSeries::new(
+            (0..demo.nrows()).map(|t| point(demo, t)),
+            RGBColor(200, 200, 200),
+        ))?;
+    }
+    for (sample, sequence) in samples.iter().zip(sequences) {
+        let rows = sample.trajectory.nrows();
+        if rows == 0 || sample.trajectory.ncols() < needed {
+            continue;
+        }
+        for (i, &start) in sample.starts.iter().enumerate() {
+            let end = sample
+                .starts
+                .get(i + 1)
+                .copied()
+                .unwrap_or(rows - 1)
+                .min(rows - 1);
+            if start > end {
+                continue;
+            }
+            let k = sequence.get(i).copied().unwrap_or(i);
+            chart.draw_series(LineSeries::new(
+                (start..=end).map(|t| point(&sample.trajectory, t)),
+                color(k).stroke_width(2),
+            ))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}

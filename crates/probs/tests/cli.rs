@@ -1,0 +1,334 @@
+//! Tests of the `probs` command-line tool on temporary directories.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn probs() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_probs"))
+}
+
+/// Writes the synthetic task as CSV files (`t,x,y`) and its candidates as a cuts file.
+fn write_task(dir: &Path, count: usize) -> (Vec<PathBuf>, PathBuf, common::Synthetic) {
+    let task = common::synthetic(count, 4, 21);
+    let mut files = Vec::new();
+    let mut cuts = String::from("file,index\n");
+    for (i, trajectory) in task.trajectories.iter().enumerate() {
+        let path = dir.join(format!("demo{i:02}.csv"));
+        let mut text = String::from("t,x,y\n");
+        for t in 0..trajectory.len() {
+            text.push_str(&format!(
+                "{},{},{}\n",
+                t as f64 * 0.01,
+                trajectory.data[(t, 0)],
+                trajectory.data[(t, 1)]
+            ));
+        }
+        std::fs::write(&path, text).unwrap();
+        for c in &task.candidates[i] {
+            cuts.push_str(&format!("{},{c}\n", path.display()));
+        }
+        files.push(path);
+    }
+    let cuts_path = dir.join("cuts.csv");
+    std::fs::write(&cuts_path, cuts).unwrap();
+    (files, cuts_path, task)
+}
+
+fn run_ok(command: &mut Command) -> String {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+fn run_err(command: &mut Command) -> String {
+    let output = command.output().unwrap();
+    assert!(!output.status.success(), "unexpected success");
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert_eq!(
+        stderr.trim().lines().count(),
+        1,
+        "not a one-line error: {stderr}"
+    );
+    stderr
+}
+
+#[test]
+fn segment_writes_every_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, task) = write_task(dir.path(), 6);
+    let out = dir.path().join("out");
+    let summary = run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts),
+    );
+    assert!(summary.contains("primitives"), "{summary}");
+
+    let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("file,segment,start,end,primitive"));
+    // Segments of each file tile it: first starts at 0, consecutive share the cut row, last ends at T-1.
+    for (i, file) in files.iter().enumerate() {
+        let name = file.display().to_string();
+        let rows: Vec<Vec<usize>> = csv
+            .lines()
+            .skip(1)
+            .filter(|l| l.starts_with(&format!("{name},")))
+            .map(|l| {
+                l.rsplitn(4, ',')
+                    .take(3)
+                    .map(|v| v.parse().unwrap())
+                    .collect::<Vec<usize>>()
+            })
+            .map(|mut v| {
+                v.reverse();
+                v
+            })
+            .collect();
+        assert!(!rows.is_empty());
+        assert_eq!(rows[0][0], 0);
+        assert_eq!(rows.last().unwrap()[1], task.trajectories[i].len() - 1);
+        for pair in rows.windows(2) {
+            assert_eq!(pair[0][1], pair[1][0]);
+        }
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let k = report["primitives"].as_u64().unwrap();
+    assert!(k >= 1);
+    let iterations = report["iterations"].as_array().unwrap();
+    assert!(!iterations.is_empty());
+    assert!(iterations[0]["log_likelihood"].is_f64());
+    assert_eq!(
+        iterations[0]["active_cuts"][files[0].display().to_string()]
+            .as_u64()
+            .unwrap() as usize,
+        task.candidates[0].len()
+    );
+    assert!(report["encoding_bits"][files[0].display().to_string()].is_f64());
+    assert!(report["seconds"].is_f64());
+    let library = probs::Library::load(&out.join("library.json")).unwrap();
+    assert_eq!(library.len() as u64, k);
+    assert_eq!(library.columns, vec!["x", "y"]);
+    for plot in [
+        "primitives.svg",
+        "iterations.svg",
+        "trajectory_000_demo00.svg",
+    ] {
+        let svg = std::fs::read_to_string(out.join("plots").join(plot)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("</svg>") && svg.contains("<polyline"),
+            "{plot}"
+        );
+    }
+    let inspect = probs()
+        .arg("inspect")
+        .arg(out.join("library.json"))
+        .output()
+        .unwrap();
+    assert!(inspect.status.success());
+    let text = String::from_utf8_lossy(&inspect.stdout);
+    assert!(
+        text.contains(&format!("{k} primitives over 2 dimensions")),
+        "{text}"
+    );
+}
+
+#[test]
+fn baseline_keeps_every_cut_and_directories_are_read_sorted() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    let (_, _, task) = write_task(&data, 4);
+    // The cuts file names files as given on the command line: here inside the directory.
+    let cuts = dir.path().join("cuts.csv");
+    let mut text = String::from("file,index\n");
+    for (i, c) in task.candidates.iter().enumerate() {
+        for c in c {
+            text.push_str(&format!(
+                "{},{c}\n",
+                data.join(format!("demo{i:02}.csv")).display()
+            ));
+        }
+    }
+    std::fs::write(&cuts, text).unwrap();
+    std::fs::remove_file(data.join("cuts.csv")).unwrap();
+    let out = dir.path().join("out");
+    run_ok(
+        probs()
+            .arg("segment")
+            .arg(&data)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts)
+            .args(["--baseline", "em-gmm", "--quiet"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
+    for (i, c) in task.candidates.iter().enumerate() {
+        let name = data.join(format!("demo{i:02}.csv")).display().to_string();
+        assert_eq!(
+            report["active_cuts"][&name].as_u64().unwrap() as usize,
+            c.len()
+        );
+    }
+}
+
+#[test]
+fn npy_input_is_read() {
+    let dir = tempfile::tempdir().unwrap();
+    let task = common::synthetic(4, 3, 2);
+    let mut files = Vec::new();
+    for (i, trajectory) in task.trajectories.iter().enumerate() {
+        let path = dir.path().join(format!("d{i}.npy"));
+        let (rows, cols) = (trajectory.len(), 2);
+        let header =
+            format!("{{'descr': '<f8', 'fortran_order': False, 'shape': ({rows}, {cols}), }}");
+        let mut header = header.into_bytes();
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(b' ');
+        }
+        header.push(b'\n');
+        let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+        bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        bytes.extend_from_slice(&header);
+        for t in 0..rows {
+            for d in 0..cols {
+                bytes.extend_from_slice(&trajectory.data[(t, d)].to_le_bytes());
+            }
+        }
+        std::fs::write(&path, bytes).unwrap();
+        files.push(path);
+    }
+    let loaded = probs::read_trajectory(&files[0]).unwrap();
+    assert_eq!(loaded.len(), task.trajectories[0].len());
+    assert_eq!(loaded.data[(3, 1)], task.trajectories[0].data[(3, 1)]);
+    let out = dir.path().join("out");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .args(["--heuristic", "velocity-extrema", "--quiet"]),
+    );
+    assert!(out.join("library.json").exists());
+}
+
+#[test]
+fn same_files_for_one_and_two_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, _) = write_task(dir.path(), 5);
+    let mut outputs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("out{threads}"));
+        run_ok(
+            probs()
+                .arg("segment")
+                .args(&files)
+                .arg("--out")
+                .arg(&out)
+                .arg("--cuts")
+                .arg(&cuts)
+                .args(["--threads", threads, "--seed", "5", "--quiet"]),
+        );
+        outputs.push(out);
+    }
+    for name in ["library.json", "segmentation.csv"] {
+        assert_eq!(
+            std::fs::read(outputs[0].join(name)).unwrap(),
+            std::fs::read(outputs[1].join(name)).unwrap(),
+            "{name}"
+        );
+    }
+}
+
+#[test]
+fn bad_input_gives_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, task) = write_task(dir.path(), 3);
+    let out = dir.path().join("out");
+    let segment = || {
+        let mut c = probs();
+        c.arg("segment").arg("--out").arg(&out).arg("--quiet");
+        c
+    };
+    let message = run_err(segment().arg(dir.path().join("missing.csv")));
+    assert!(message.contains("missing.csv"), "{message}");
+
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(&bad, "x,y\n1,2\n3,NaN\n4,5\n").unwrap();
+    let message = run_err(segment().arg(&bad));
+    assert!(
+        message.contains("bad.csv") && message.contains("row 3"),
+        "{message}"
+    );
+
+    let message = run_err(segment().args(&files).args(["--heuristic", "nonsense"]));
+    assert!(message.contains("--heuristic nonsense"), "{message}");
+
+    let message = run_err(
+        segment()
+            .args(&files)
+            .arg("--cuts")
+            .arg(&cuts)
+            .args(["--p-cut", "2"]),
+    );
+    assert!(message.contains("--p-cut"), "{message}");
+
+    let far = dir.path().join("far.csv");
+    std::fs::write(
+        &far,
+        format!(
+            "file,index\n{},{}\n",
+            files[0].display(),
+            task.trajectories[0].len() + 5
+        ),
+    )
+    .unwrap();
+    let message = run_err(segment().args(&files).arg("--cuts").arg(&far));
+    assert!(
+        message.contains("far.csv") && message.contains("not strictly inside"),
+        "{message}"
+    );
+
+    let stranger = dir.path().join("stranger.csv");
+    std::fs::write(&stranger, "file,index\nnobody.csv,3\n").unwrap();
+    let message = run_err(segment().args(&files).arg("--cuts").arg(&stranger));
+    assert!(message.contains("nobody.csv"), "{message}");
+
+    let other = dir.path().join("other.csv");
+    std::fs::write(&other, "a,b,c\n1,2,3\n4,5,6\n7,8,9\n").unwrap();
+    let message = run_err(segment().arg(&files[0]).arg(&other));
+    assert!(
+        message.contains("other.csv") && message.contains("differ"),
+        "{message}"
+    );
+
+    let message = run_err(
+        segment()
+            .args(&files)
+            .arg("--cuts")
+            .arg(&cuts)
+            .args(["--quaternion", "x,y,z,w"]),
+    );
+    assert!(
+        message.contains("--quaternion") && message.contains('z'),
+        "{message}"
+    );
+
+    let message = run_err(probs().arg("inspect").arg(&cuts));
+    assert!(message.contains("cuts.csv"), "{message}");
+}

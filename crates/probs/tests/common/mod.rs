@@ -1,0 +1,80 @@
+//! Synthetic demonstrations made from known primitives, shared by the integration tests.
+#![allow(dead_code)]
+
+use faer::Mat;
+use probs::Trajectory;
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::{Distribution, Normal};
+
+/// Minimum-jerk profile s(z) on [0, 1].
+pub fn min_jerk(z: f64) -> f64 {
+    z * z * z * (10.0 - 15.0 * z + 6.0 * z * z)
+}
+
+/// The three known primitives in 2-D, as functions of the phase: A goes from (0, 0) to (1, 0)
+/// over a bump, B returns straight below, C returns along a high arc.
+pub fn primitive(kind: usize, z: f64) -> [f64; 2] {
+    let s = min_jerk(z);
+    match kind {
+        0 => [s, 0.6 * (std::f64::consts::PI * s).sin()],
+        1 => [1.0 - s, -0.4 * (std::f64::consts::PI * s).sin()],
+        _ => [1.0 - s, 1.2 * (std::f64::consts::PI * s).sin().powi(2)],
+    }
+}
+
+/// A synthetic task: demonstrations, their true interior cuts, their true labels, and the
+/// candidate cuts (the true ones plus one false cut inside every segment).
+pub struct Synthetic {
+    pub trajectories: Vec<Trajectory>,
+    pub true_cuts: Vec<Vec<usize>>,
+    pub labels: Vec<Vec<usize>>,
+    pub candidates: Vec<Vec<usize>>,
+}
+
+/// `count` demonstrations of `segments` primitives each (A, then B or C at random, then A, …).
+pub fn synthetic(count: usize, segments: usize, seed: u64) -> Synthetic {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, 0.004).unwrap();
+    let mut out = Synthetic {
+        trajectories: vec![],
+        true_cuts: vec![],
+        labels: vec![],
+        candidates: vec![],
+    };
+    for index in 0..count {
+        let mut rows: Vec<[f64; 2]> = Vec::new();
+        let mut cuts = Vec::new();
+        let mut candidates = Vec::new();
+        let mut labels = Vec::new();
+        for k in 0..segments {
+            let kind = if k % 2 == 0 {
+                0
+            } else {
+                rng.random_range(1..3)
+            };
+            let n: usize = rng.random_range(35..60);
+            let start = rows.len().saturating_sub(1);
+            let first = if rows.is_empty() { 0 } else { 1 };
+            for t in first..n {
+                rows.push(primitive(kind, t as f64 / (n - 1) as f64));
+            }
+            let fraction: f64 = rng.random_range(0.35..0.65);
+            candidates.push(start + (fraction * (n - 1) as f64).round() as usize);
+            if k + 1 < segments {
+                cuts.push(rows.len() - 1);
+                candidates.push(rows.len() - 1);
+            }
+            labels.push(kind);
+        }
+        let data = Mat::from_fn(rows.len(), 2, |t, d| rows[t][d] + noise.sample(&mut rng));
+        let mut trajectory = Trajectory::new(format!("demo{index:02}"), data);
+        trajectory.columns = vec!["x".into(), "y".into()];
+        trajectory.dt = 0.01;
+        out.trajectories.push(trajectory);
+        out.true_cuts.push(cuts);
+        out.labels.push(labels);
+        out.candidates.push(candidates);
+    }
+    out
+}

@@ -1,0 +1,202 @@
+//! End-to-end tests of the ProbS driver on demonstrations made from known primitives.
+
+mod common;
+
+use probs::{Params, Start};
+use segment_graph::Cuts;
+use std::collections::BTreeMap;
+
+fn cuts_of(task: &common::Synthetic) -> Vec<Cuts> {
+    task.trajectories
+        .iter()
+        .zip(&task.candidates)
+        .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
+        .collect()
+}
+
+#[test]
+fn recovers_true_cuts_and_primitives() {
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let fit = Params::default()
+        .seed(3)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+
+    // Every true cut kept, every false cut dropped: boundary F1 = 1.
+    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
+        assert_eq!(
+            segmentation.cuts, task.true_cuts[i],
+            "trajectory {i}: kept cuts differ from the true cuts"
+        );
+    }
+    // Three primitives, and the labels agree with the truth up to a renaming.
+    assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+    let mut mapping: BTreeMap<usize, usize> = BTreeMap::new();
+    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
+        for (s, truth) in segmentation.segments.iter().zip(&task.labels[i]) {
+            let seen = *mapping.entry(*truth).or_insert(s.primitive);
+            assert_eq!(
+                seen, s.primitive,
+                "true primitive {truth} split over two learned primitives"
+            );
+        }
+    }
+    let distinct: std::collections::BTreeSet<_> = mapping.values().collect();
+    assert_eq!(distinct.len(), 3, "two true primitives merged");
+}
+
+#[test]
+fn baseline_keeps_every_candidate_cut() {
+    let task = common::synthetic(6, 4, 11);
+    let cuts = cuts_of(&task);
+    let fit = Params::default()
+        .seed(1)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    for (i, segmentation) in fit.baseline.segmentations.iter().enumerate() {
+        assert_eq!(segmentation.cuts, task.candidates[i]);
+    }
+    assert_eq!(fit.history[0].iteration, 0);
+    assert_eq!(
+        fit.history[0].active_cuts,
+        task.candidates.iter().map(Vec::len).collect::<Vec<_>>()
+    );
+    assert_eq!(fit.history[0].primitives, fit.baseline.library.len());
+}
+
+#[test]
+fn log_likelihood_never_decreases_at_fixed_library_size() {
+    for start in [Start::AllCuts, Start::AllSegments] {
+        let task = common::synthetic(8, 5, 5);
+        let cuts = cuts_of(&task);
+        let fit = Params::default()
+            .start(start)
+            .seed(2)
+            .fit(&task.trajectories, &cuts)
+            .unwrap();
+        for pair in fit.history.windows(2) {
+            let new_start = pair[1]
+                .note
+                .as_deref()
+                .is_some_and(|n| n.starts_with("start:"));
+            if pair[0].primitives == pair[1].primitives && pair[1].iteration > 0 && !new_start {
+                let noise = 1e-9 * pair[0].log_likelihood.abs();
+                assert!(
+                    pair[1].log_likelihood >= pair[0].log_likelihood - noise,
+                    "{start:?}: log-likelihood fell from {} to {} at iteration {}",
+                    pair[0].log_likelihood,
+                    pair[1].log_likelihood,
+                    pair[1].iteration
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn identical_results_for_one_and_two_threads() {
+    let task = common::synthetic(6, 4, 9);
+    let cuts = cuts_of(&task);
+    let one = Params::default()
+        .seed(4)
+        .threads(Some(1))
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    let two = Params::default()
+        .seed(4)
+        .threads(Some(2))
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    assert_eq!(one.probs.segmentations, two.probs.segmentations);
+    assert_eq!(one.probs.library.to_json(), two.probs.library.to_json());
+    let strip = |h: &[probs::Iteration]| {
+        h.iter()
+            .map(|i| {
+                (
+                    i.log_likelihood.to_bits(),
+                    i.primitives,
+                    i.active_cuts.clone(),
+                )
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&one.history), strip(&two.history));
+}
+
+#[test]
+fn library_files_round_trip_and_are_checked() {
+    let task = common::synthetic(6, 3, 13);
+    let cuts = cuts_of(&task);
+    let fit = Params::default().fit(&task.trajectories, &cuts).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let library = &fit.probs.library;
+    for name in ["lib.json", "lib.bin"] {
+        let path = dir.path().join(name);
+        library.save(&path).unwrap();
+        let back = probs::Library::load(&path).unwrap();
+        assert!(
+            back.to_json() == library.to_json(),
+            "{name}: the library changed in a round trip"
+        );
+    }
+    // A future version is refused with both versions named.
+    let mut value: serde_json::Value = serde_json::from_str(&library.to_json()).unwrap();
+    value["format_version"] = serde_json::json!(99);
+    let err =
+        probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
+            .unwrap_err();
+    assert!(
+        err.to_string().contains("99") && err.to_string().contains("version 1"),
+        "{err}"
+    );
+    // Mixing weights that are not a distribution are refused.
+    let mut broken = library.clone();
+    broken.primitives[0].weight += 1.0;
+    let err = broken
+        .validate(std::path::Path::new("mem"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("sum to"), "{err}");
+    // Garbage is refused, not panicked on.
+    assert!(probs::Library::from_bincode(b"garbage", std::path::Path::new("x.bin")).is_err());
+    assert!(probs::Library::from_json(b"{", std::path::Path::new("x.json")).is_err());
+}
+
+#[test]
+fn bad_input_is_named() {
+    let task = common::synthetic(3, 3, 1);
+    let cuts = cuts_of(&task);
+    let params = Params::default();
+    assert!(matches!(
+        params.fit(&[], &[]),
+        Err(probs::Error::NoTrajectories)
+    ));
+    let mut bad = task.trajectories.clone();
+    bad[1].data[(5, 0)] = f64::NAN;
+    let err = params.fit(&bad, &cuts).unwrap_err().to_string();
+    assert!(
+        err.contains("trajectory 1") && err.contains("row 5"),
+        "{err}"
+    );
+    let err = params
+        .fit(&task.trajectories, &cuts[..2])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("2 cut lists for 3 trajectories"), "{err}");
+    let mut mismatched = task.trajectories.clone();
+    mismatched[2] = probs::Trajectory::new("flat", faer::Mat::zeros(mismatched[2].len(), 3));
+    let err = params.fit(&mismatched, &cuts).unwrap_err().to_string();
+    assert!(
+        err.contains("trajectory 2") && err.contains("3 dimensions"),
+        "{err}"
+    );
+    let wrong_length = vec![cuts[0].clone(), cuts[0].clone(), cuts[2].clone()];
+    if task.trajectories[1].len() != task.trajectories[0].len() {
+        let err = params
+            .fit(&task.trajectories, &wrong_length)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("trajectory 1"), "{err}");
+    }
+}

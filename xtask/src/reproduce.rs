@@ -1,0 +1,655 @@
+//! `cargo xtask reproduce-paper`: the paper's evaluation on the built-in tasks and on real data,
+//! written up as `REPORT.md` with SVG figures.
+
+use datasets::Task;
+use eval::bparhmm::BpArHmm;
+use eval::metrics;
+use probs::sequencing::{Execution, SequenceVia, execute};
+use probs::{Fit, Params, Trajectory};
+use rand::SeedableRng;
+use segment_graph::Cuts;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Boundary tolerance (rows) of the ground-truth scores.
+const TOLERANCE: usize = 3;
+
+/// One method on one task.
+struct Row {
+    method: &'static str,
+    primitives: usize,
+    cuts_per_observation: f64,
+    bits_per_observation: f64,
+    loocv: Option<f64>,
+    truth: Option<TruthScores>,
+    seconds: f64,
+}
+
+struct TruthScores {
+    precision: f64,
+    recall: f64,
+    f1: f64,
+    hamming: f64,
+    nmi: f64,
+    ari: f64,
+}
+
+struct Section {
+    title: String,
+    text: String,
+    rows: Vec<Row>,
+    figures: Vec<(String, String)>,
+}
+
+fn to_trajectories(task: &Task) -> Vec<Trajectory> {
+    task.demonstrations
+        .iter()
+        .map(|d| Trajectory {
+            name: d.name.clone(),
+            columns: d.columns.clone(),
+            data: d.data.clone(),
+            dt: d.dt,
+        })
+        .collect()
+}
+
+/// Per-row labels of a segmentation given as (start, end, label) with `end` inclusive and shared.
+fn row_labels(len: usize, segments: &[(usize, usize, usize)]) -> Vec<usize> {
+    let mut labels = vec![0; len];
+    for &(start, end, label) in segments {
+        for row in labels.iter_mut().take(end + 1).skip(start) {
+            *row = label;
+        }
+    }
+    labels
+}
+
+/// Ground-truth scores of estimated cuts and per-row labels against a task's truth.
+fn truth_scores(task: &Task, cuts: &[Vec<usize>], labels: &[Vec<usize>]) -> Option<TruthScores> {
+    let mut true_cuts = Vec::new();
+    let mut estimated = Vec::new();
+    let mut true_labels = Vec::new();
+    let mut estimated_labels = Vec::new();
+    let mut offset = 0;
+    for (i, demo) in task.demonstrations.iter().enumerate() {
+        let truth = demo.true_cuts.as_ref()?;
+        let rows = demo.sample_labels()?;
+        true_cuts.extend(truth.iter().map(|c| c + offset));
+        estimated.extend(cuts[i].iter().map(|c| c + offset));
+        true_labels.extend(rows);
+        estimated_labels.extend(labels[i].iter().copied());
+        // A gap wider than the tolerance keeps cuts of different trajectories from matching.
+        offset += demo.data.nrows() + 10 * TOLERANCE;
+    }
+    let boundary = metrics::boundary_scores(&true_cuts, &estimated, TOLERANCE);
+    Some(TruthScores {
+        precision: boundary.precision,
+        recall: boundary.recall,
+        f1: boundary.f1,
+        hamming: metrics::hamming_distance(&true_labels, &estimated_labels).ok()?,
+        nmi: metrics::normalized_mutual_information(&true_labels, &estimated_labels).ok()?,
+        ari: metrics::adjusted_rand_index(&true_labels, &estimated_labels).ok()?,
+    })
+}
+
+fn model_row(
+    method: &'static str,
+    task: &Task,
+    model: &probs::Model,
+    params: &Params,
+    trajectories: &[Trajectory],
+    seconds: f64,
+) -> Result<Row, String> {
+    let n = model.segmentations.len() as f64;
+    let k = model.library.len();
+    let cuts: Vec<Vec<usize>> = model.segmentations.iter().map(|s| s.cuts.clone()).collect();
+    let labels: Vec<Vec<usize>> = model
+        .segmentations
+        .iter()
+        .zip(trajectories)
+        .map(|(s, t)| {
+            row_labels(
+                t.len(),
+                &s.segments
+                    .iter()
+                    .map(|a| (a.start, a.end, a.primitive))
+                    .collect::<Vec<_>>(),
+            )
+        })
+        .collect();
+    let loocv = eval::loocv::loocv(params, trajectories, &cuts)
+        .map_err(|e| format!("{}: LOOCV: {e}", task.name))?;
+    Ok(Row {
+        method,
+        primitives: k,
+        cuts_per_observation: cuts.iter().map(Vec::len).sum::<usize>() as f64 / n,
+        bits_per_observation: model
+            .segmentations
+            .iter()
+            .map(|s| probs::encoding_bits(s.segments.len(), k))
+            .sum::<f64>()
+            / n,
+        loocv: Some(loocv.mean),
+        truth: truth_scores(task, &cuts, &labels),
+        seconds,
+    })
+}
+
+fn bparhmm_row(
+    task: &Task,
+    trajectories: &[Trajectory],
+    params: &Params,
+    sampler: &BpArHmm,
+) -> Result<Row, String> {
+    // On standardised velocities, as the paper (and Niekum et al.) used it.
+    let velocities: Vec<faer::Mat<f64>> = trajectories
+        .iter()
+        .map(|t| {
+            faer::Mat::from_fn(t.len() - 1, t.dims(), |i, d| {
+                (t.data[(i + 1, d)] - t.data[(i, d)]) / t.dt
+            })
+        })
+        .collect();
+    let dims = velocities[0].ncols();
+    let count: usize = velocities.iter().map(|v| v.nrows()).sum();
+    let mut scale = vec![0.0; dims];
+    for v in &velocities {
+        for i in 0..v.nrows() {
+            for (d, s) in scale.iter_mut().enumerate() {
+                *s += v[(i, d)] * v[(i, d)];
+            }
+        }
+    }
+    let scale: Vec<f64> = scale
+        .iter()
+        .map(|s| (s / count as f64).sqrt().max(1e-12))
+        .collect();
+    let standardised: Vec<faer::Mat<f64>> = velocities
+        .iter()
+        .map(|v| faer::Mat::from_fn(v.nrows(), dims, |i, d| v[(i, d)] / scale[d]))
+        .collect();
+    let started = Instant::now();
+    let fit = sampler
+        .fit(&standardised)
+        .map_err(|e| format!("{}: BP-AR-HMM: {e}", task.name))?;
+    let seconds = started.elapsed().as_secs_f64();
+    let mut cuts = Vec::new();
+    let mut labels = Vec::new();
+    let mut segments = 0usize;
+    for (t, sequence) in fit.labels.iter().enumerate() {
+        // Velocity row i lies between samples i and i+1: label sample i+1 with it, sample 0 with row 0.
+        let mut rows = Vec::with_capacity(trajectories[t].len());
+        rows.push(sequence[0]);
+        rows.extend(sequence.iter().copied());
+        let c: Vec<usize> = (1..rows.len() - 1)
+            .filter(|&i| rows[i] != rows[i - 1])
+            .collect();
+        segments += c.len() + 1;
+        cuts.push(c);
+        labels.push(rows);
+    }
+    let used: std::collections::BTreeSet<usize> = fit.labels.iter().flatten().copied().collect();
+    let n = trajectories.len() as f64;
+    let loocv = eval::loocv::loocv(params, trajectories, &cuts)
+        .ok()
+        .map(|l| l.mean);
+    Ok(Row {
+        method: "BP-AR-HMM",
+        primitives: used.len(),
+        cuts_per_observation: cuts.iter().map(Vec::len).sum::<usize>() as f64 / n,
+        bits_per_observation: probs::encoding_bits(segments, used.len()) / n,
+        loocv,
+        truth: truth_scores(task, &cuts, &labels),
+        seconds,
+    })
+}
+
+fn save(out: &Path, name: &str, svg: &str) -> Result<String, String> {
+    let path = out.join("figures").join(name);
+    probs::io::write_atomic(&path, svg.as_bytes()).map_err(|e| e.to_string())?;
+    Ok(format!("figures/{name}"))
+}
+
+/// ProbS, EM-GMM and BP-AR-HMM on one task.
+fn evaluate(
+    task: &Task,
+    heuristic: &str,
+    add_true_cuts: bool,
+    params: &Params,
+    sampler: &BpArHmm,
+    out: &Path,
+) -> Result<(Section, Fit, Vec<Trajectory>), String> {
+    let trajectories = to_trajectories(task);
+    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
+    let finder = heuristics::Candidates::new(vec![spec]);
+    let mut cuts = Vec::with_capacity(trajectories.len());
+    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
+        let mut c = finder
+            .find(t.data.as_ref(), t.dt)
+            .map_err(|e| format!("{}: {e}", t.name))?;
+        if add_true_cuts && let Some(truth) = &demo.true_cuts {
+            c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
+        }
+        cuts.push(c);
+    }
+    let recall = candidate_recall(task, &cuts);
+    let started = Instant::now();
+    let fit = params
+        .fit(&trajectories, &cuts)
+        .map_err(|e| format!("{}: {e}", task.name))?;
+    let seconds = started.elapsed().as_secs_f64();
+    let mut rows = vec![
+        model_row("ProbS", task, &fit.probs, params, &trajectories, seconds)?,
+        model_row(
+            "EM-GMM",
+            task,
+            &fit.baseline,
+            params,
+            &trajectories,
+            fit.history[0].seconds,
+        )?,
+    ];
+    rows.push(bparhmm_row(task, &trajectories, params, sampler)?);
+    let slug = task
+        .name
+        .to_lowercase()
+        .replace(|c: char| !c.is_ascii_alphanumeric(), "_");
+    let mut figures = vec![
+        (
+            "active cuts and library size per iteration (Fig. 7a)".to_string(),
+            save(
+                out,
+                &format!("{slug}_iterations.svg"),
+                &probs::plots::history_svg(&fit.history),
+            )?,
+        ),
+        (
+            "primitives: mean ± 2σ over their segments (Fig. 8)".to_string(),
+            save(
+                out,
+                &format!("{slug}_primitives.svg"),
+                &probs::plots::primitives_svg(&trajectories, &fit.probs),
+            )?,
+        ),
+    ];
+    for i in 0..trajectories.len().min(2) {
+        let svg = probs::plots::trajectory_svg(&trajectories[i], &fit.candidates[i], &fit.probs, i);
+        figures.push((
+            format!("{}: segmentation (Fig. 9)", trajectories[i].name),
+            save(out, &format!("{slug}_trajectory_{i}.svg"), &svg)?,
+        ));
+    }
+    let candidates =
+        fit.candidates.iter().map(Vec::len).sum::<usize>() as f64 / trajectories.len() as f64;
+    let mut text = format!(
+        "{} demonstrations, {} dimensions; heuristic `{heuristic}`{}: {candidates:.1} candidate cuts per demonstration",
+        trajectories.len(),
+        trajectories[0].dims(),
+        if add_true_cuts {
+            " plus the true boundaries"
+        } else {
+            ""
+        },
+    );
+    if let Some(recall) = recall {
+        let _ = write!(
+            text,
+            ", containing {:.0} % of the true boundaries (±{TOLERANCE} rows)",
+            100.0 * recall
+        );
+    }
+    let _ = write!(
+        text,
+        ". ProbS kept the start `{:?}` after {} iterations.",
+        fit.start,
+        fit.history.len() - 1
+    );
+    Ok((
+        Section {
+            title: task.name.clone(),
+            text,
+            rows,
+            figures,
+        },
+        fit,
+        trajectories,
+    ))
+}
+
+/// Fraction of true boundaries with a candidate within the tolerance.
+fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
+    let mut found = 0usize;
+    let mut total = 0usize;
+    for (demo, c) in task.demonstrations.iter().zip(cuts) {
+        for &truth in demo.true_cuts.as_ref()? {
+            total += 1;
+            if c.interior().iter().any(|&x| x.abs_diff(truth) <= TOLERANCE) {
+                found += 1;
+            }
+        }
+    }
+    (total > 0).then(|| found as f64 / total as f64)
+}
+
+fn table(section: &Section) -> String {
+    let mut s = String::from(
+        "| method | primitives | active cuts / obs. | bits / obs. | LOOCV (nats / obs.) | boundary P / R / F1 | Hamming | NMI | ARI | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for row in &section.rows {
+        let truth = row.truth.as_ref().map_or("— | — | — | —".to_string(), |t| {
+            format!(
+                "{:.2} / {:.2} / {:.2} | {:.3} | {:.3} | {:.3}",
+                t.precision, t.recall, t.f1, t.hamming, t.nmi, t.ari
+            )
+        });
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.2} | {:.1} | {} | {truth} | {:.2} |",
+            row.method,
+            row.primitives,
+            row.cuts_per_observation,
+            row.bits_per_observation,
+            row.loocv.map_or("—".into(), |l| format!("{l:.1}")),
+            row.seconds
+        );
+    }
+    s
+}
+
+/// Issue 9's demonstrations: new words from the writing library, chair assembly in a new order.
+fn usage(
+    writing: Option<&(Fit, Vec<Trajectory>)>,
+    chair: Option<(&Task, &Fit)>,
+    out: &Path,
+) -> Result<String, String> {
+    let mut text = String::new();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    if let Some((fit, trajectories)) = writing {
+        let library = &fit.probs.library;
+        let mut samples = Vec::new();
+        let mut sequences = Vec::new();
+        let seen: std::collections::BTreeSet<Vec<usize>> = fit
+            .probs
+            .segmentations
+            .iter()
+            .map(|s| s.segments.iter().map(|a| a.primitive).collect())
+            .collect();
+        let mut attempts = 0;
+        while samples.len() < 4 && attempts < 200 {
+            attempts += 1;
+            let sequence = library
+                .transitions
+                .sample_sequence(&mut rng, 0.0, 12)
+                .map_err(|e| e.to_string())?;
+            if sequence.is_empty() || seen.contains(&sequence) || sequences.contains(&sequence) {
+                continue;
+            }
+            let executed = execute(library, &sequence, &[], &Execution::default(), &mut rng)
+                .map_err(|e| e.to_string())?;
+            samples.push(executed);
+            sequences.push(sequence);
+        }
+        let path = save(
+            out,
+            "writing_new_words.svg",
+            &probs::plots::samples_svg(trajectories, &samples, &sequences, library.dt),
+        )?;
+        let _ = writeln!(
+            text,
+            "**Writing.** {} new primitive sequences sampled from the learned transition table (only transitions seen in the data), none of them the sequence of a training word: {}. Each primitive is conditioned at its start on the previous end (position and velocity). ![new words]({path})\n",
+            sequences.len(),
+            sequences
+                .iter()
+                .map(|s| format!(
+                    "`{}`",
+                    s.iter().map(usize::to_string).collect::<Vec<_>>().join(",")
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if let Some((task, fit)) = chair {
+        // Which primitive explains each phase most often.
+        let library = &fit.probs.library;
+        let phases = task.label_names.len();
+        let mut votes = vec![vec![0usize; library.len()]; phases];
+        for (demo, segmentation) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
+            let Some(rows) = demo.sample_labels() else {
+                continue;
+            };
+            for s in &segmentation.segments {
+                votes[rows[(s.start + s.end) / 2]][s.primitive] += 1;
+            }
+        }
+        let phase_primitive: Vec<usize> = votes
+            .iter()
+            .map(|v| {
+                v.iter()
+                    .enumerate()
+                    .max_by_key(|(_, c)| **c)
+                    .map_or(0, |(k, _)| k)
+            })
+            .collect();
+        let order: Vec<usize> = if phases >= 4 {
+            vec![0, 2, 1, 3]
+        } else {
+            (0..phases).collect()
+        };
+        let sequence: Vec<usize> = order.iter().map(|&p| phase_primitive[p]).collect();
+        // New targets: the end of the first primitive moved by 5 cm along x, and the start of the
+        // whole motion at the demonstrations' mean start.
+        let first = &task.demonstrations[0].data;
+        let dims = first.ncols();
+        let mean_start: Vec<f64> = (0..dims)
+            .map(|d| {
+                task.demonstrations
+                    .iter()
+                    .map(|demo| demo.data[(0, d)])
+                    .sum::<f64>()
+                    / task.demonstrations.len() as f64
+            })
+            .collect();
+        let probe = execute(library, &sequence, &[], &Execution::default(), &mut rng)
+            .map_err(|e| e.to_string())?;
+        let mut target: Vec<f64> = (0..dims)
+            .map(|d| probe.trajectory[(probe.starts.get(1).copied().unwrap_or(0), d)])
+            .collect();
+        target[0] += 0.05;
+        let vias = vec![
+            SequenceVia {
+                index: 0,
+                phase: 0.0,
+                position: mean_start.clone(),
+                std: 0.0,
+            },
+            SequenceVia {
+                index: 0,
+                phase: 1.0,
+                position: target.clone(),
+                std: 0.0,
+            },
+        ];
+        let execution = Execution {
+            covariance_scale: 4.0,
+            ..Execution::default()
+        };
+        let executed =
+            execute(library, &sequence, &vias, &execution, &mut rng).map_err(|e| e.to_string())?;
+        let at = |row: usize| {
+            (0..dims)
+                .map(|d| executed.trajectory[(row, d)])
+                .collect::<Vec<f64>>()
+        };
+        let distance = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
+        let start_error = distance(&at(0), &mean_start);
+        let target_error = distance(&at(executed.starts.get(1).copied().unwrap_or(0)), &target);
+        let path = save(
+            out,
+            "chair_new_order.svg",
+            &probs::plots::samples_svg(
+                &to_trajectories(task),
+                &[executed],
+                std::slice::from_ref(&sequence),
+                library.dt,
+            ),
+        )?;
+        let _ = writeln!(
+            text,
+            "**Chair assembly in a new order.** Phases {:?} ({}) executed with primitives {:?}, covariances scaled by 4, the start conditioned on the demonstrations' mean start and the first primitive's end on a target moved 5 cm along x: distance to the start {start_error:.2e}, to the new target {target_error:.2e} (data units). ![chair]({path})\n",
+            order,
+            order
+                .iter()
+                .map(|&p| task.label_names.get(p).cloned().unwrap_or_default())
+                .collect::<Vec<_>>()
+                .join(" → "),
+            sequence
+        );
+    }
+    Ok(text)
+}
+
+/// Runs everything and writes `out/REPORT.md`.
+pub fn run(quick: bool, data_dir: Option<PathBuf>, out: &Path) -> Result<(), String> {
+    let clock = Instant::now();
+    std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    let data_dir = data_dir.or_else(datasets::default_data_dir);
+    let params = if quick {
+        Params::default().max_iterations(5)
+    } else {
+        Params::default()
+    };
+    let sampler = if quick {
+        BpArHmm::new().sweeps(20).chains(1)
+    } else {
+        BpArHmm::new().sweeps(300).chains(2)
+    };
+    let mut sections = Vec::new();
+    let mut writing_fit = None;
+    let mut chair = None;
+
+    let mut builtin = vec![
+        (datasets::writing(1), "curvature"),
+        (datasets::chair_assembly(1), "velocity-extrema"),
+        (datasets::table_tennis(1), "low-velocity"),
+    ];
+    if quick {
+        for (task, _) in &mut builtin {
+            task.demonstrations.truncate(6);
+        }
+    }
+    for (task, heuristic) in &builtin {
+        eprintln!("xtask: {} ...", task.name);
+        let (section, fit, trajectories) =
+            evaluate(task, heuristic, false, &params, &sampler, out)?;
+        sections.push(section);
+        if task.name.to_lowercase().contains("writ") {
+            writing_fit = Some((fit, trajectories));
+        } else if task.name.to_lowercase().contains("chair") {
+            chair = Some((task.clone(), fit));
+        }
+    }
+    let mut missing = Vec::new();
+    match &data_dir {
+        Some(dir) => {
+            let mut real: Vec<(Task, &str, bool)> = Vec::new();
+            match datasets::mocap6(&dir.join("mocap6")) {
+                Ok(task) => real.push((task, "velocity-extrema", false)),
+                Err(e) => missing.push(format!("mocap6: {e}")),
+            }
+            match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
+                Ok(task) => real.push((task, "curvature", true)),
+                Err(e) => missing.push(format!("character_trajectories: {e}")),
+            }
+            match datasets::fda(&dir.join("fda_handwriting")) {
+                Ok(task) => real.push((task, "curvature", false)),
+                Err(e) => missing.push(format!("fda_handwriting: {e}")),
+            }
+            if quick {
+                for (task, ..) in &mut real {
+                    task.demonstrations.truncate(4);
+                }
+            }
+            for (task, heuristic, add_truth) in &real {
+                eprintln!("xtask: {} ...", task.name);
+                sections.push(evaluate(task, heuristic, *add_truth, &params, &sampler, out)?.0);
+            }
+        }
+        None => missing.push(
+            "no data directory: pass --data-dir or place the data in ../shared/datasets".into(),
+        ),
+    }
+    let usage = usage(
+        writing_fit.as_ref(),
+        chair.as_ref().map(|(t, f)| (t, f)),
+        out,
+    )?;
+
+    let seconds = clock.elapsed().as_secs_f64();
+    let mut report = String::new();
+    let _ = writeln!(report, "# ProbS: reproduction of the paper's evaluation\n");
+    let _ = writeln!(
+        report,
+        "Generated by `cargo xtask reproduce-paper{}` in {seconds:.0} s. Settings: the defaults of `probs::Params` (no per-task flags){}. Boundary scores use a tolerance of ±{TOLERANCE} rows; Hamming distance is per row after Hungarian matching of labels. LOOCV is the mean held-out `Σ log p(s|Θ)` per observation in our units (not comparable with the paper's numbers).\n",
+        if quick { " --quick" } else { "" },
+        if quick {
+            ", at most 5 iterations and 6 demonstrations per task (smoke run)"
+        } else {
+            ""
+        }
+    );
+    let _ = writeln!(
+        report,
+        "The paper (writing task): ProbS reduced 11 candidate cuts to about 4 per word, needing 15 bits per word against 48 for EM-GMM and 113 for BP-AR-HMM; LOOCV 9272 (ProbS) vs 1021 (EM-GMM) and 4610 (BP-AR-HMM) in its units.\n"
+    );
+    for section in &sections {
+        let _ = writeln!(
+            report,
+            "## {}\n\n{}\n\n{}",
+            section.title,
+            section.text,
+            table(section)
+        );
+        for (caption, path) in &section.figures {
+            let _ = writeln!(report, "- [{caption}]({path})");
+        }
+        let _ = writeln!(report);
+        for row in &section.rows {
+            if let (Some(t), "ProbS") = (&row.truth, row.method)
+                && t.f1 < 0.95
+            {
+                let _ = writeln!(
+                    report,
+                    "> ProbS's boundary F1 here is {:.2}, below the 0.95 goal.\n",
+                    t.f1
+                );
+            }
+        }
+    }
+    let _ = writeln!(report, "## Using the learned libraries\n\n{usage}");
+    if !missing.is_empty() {
+        let _ = writeln!(report, "## Not run\n");
+        for m in &missing {
+            let _ = writeln!(report, "- {m}");
+        }
+    }
+    if !quick && seconds > 600.0 {
+        let _ = writeln!(
+            report,
+            "\n> This run took {seconds:.0} s, more than the 10-minute goal."
+        );
+    }
+    probs::io::write_atomic(&out.join("REPORT.md"), report.as_bytes())
+        .map_err(|e| e.to_string())?;
+    eprintln!(
+        "xtask: wrote {} in {seconds:.1} s",
+        out.join("REPORT.md").display()
+    );
+    Ok(())
+}

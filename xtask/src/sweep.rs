@@ -1,0 +1,271 @@
+//! `cargo xtask sweep`: ProbS over a grid of the settings that matter most (strength of the cut
+//! prior × covariance regularisation, for each start), on tasks with ground truth; writes
+//! `SWEEP.md` with tables and SVG heat maps (issue 10's sensitivity study).
+
+use datasets::Task;
+use eval::metrics;
+use plotters::prelude::*;
+use probs::{Params, Start, Trajectory};
+use segment_graph::Cuts;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+const TOLERANCE: usize = 3;
+
+struct Cell {
+    f1: f64,
+    recall: f64,
+    cuts: f64,
+    primitives: usize,
+    bits_ratio: f64,
+    log_likelihood: f64,
+    seconds: f64,
+}
+
+fn prepare(
+    task: &Task,
+    heuristic: &str,
+    add_truth: bool,
+) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
+    let trajectories: Vec<Trajectory> = task
+        .demonstrations
+        .iter()
+        .map(|d| Trajectory {
+            name: d.name.clone(),
+            columns: d.columns.clone(),
+            data: d.data.clone(),
+            dt: d.dt,
+        })
+        .collect();
+    let finder = heuristics::Candidates::new(vec![
+        heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?,
+    ]);
+    let mut cuts = Vec::new();
+    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
+        let mut c = finder
+            .find(t.data.as_ref(), t.dt)
+            .map_err(|e| format!("{}: {e}", t.name))?;
+        if add_truth && let Some(truth) = &demo.true_cuts {
+            c = heuristics::merge_cuts(&c, truth).map_err(|e| e.to_string())?;
+        }
+        cuts.push(c);
+    }
+    Ok((trajectories, cuts))
+}
+
+fn score(
+    task: &Task,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+    params: &Params,
+) -> Result<Cell, String> {
+    let started = Instant::now();
+    let fit = params.fit(trajectories, cuts).map_err(|e| e.to_string())?;
+    let seconds = started.elapsed().as_secs_f64();
+    let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
+    for (demo, s) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
+        truth.extend(
+            demo.true_cuts
+                .clone()
+                .unwrap_or_default()
+                .iter()
+                .map(|c| c + offset),
+        );
+        estimate.extend(s.cuts.iter().map(|c| c + offset));
+        offset += demo.data.nrows() + 10 * TOLERANCE;
+    }
+    let boundary = metrics::boundary_scores(&truth, &estimate, TOLERANCE);
+    let bits = |m: &probs::Model| {
+        m.segmentations
+            .iter()
+            .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
+            .sum::<f64>()
+    };
+    let n = trajectories.len() as f64;
+    Ok(Cell {
+        f1: boundary.f1,
+        recall: boundary.recall,
+        cuts: fit
+            .probs
+            .segmentations
+            .iter()
+            .map(|s| s.cuts.len())
+            .sum::<usize>() as f64
+            / n,
+        primitives: fit.probs.library.len(),
+        bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
+        log_likelihood: fit
+            .probs
+            .segmentations
+            .iter()
+            .map(|s| s.log_likelihood)
+            .sum(),
+        seconds,
+    })
+}
+
+fn heat_map(
+    path: &Path,
+    title: &str,
+    rows: &[String],
+    cols: &[String],
+    values: &[Vec<f64>],
+    lo: f64,
+    hi: f64,
+) -> Result<(), String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(
+            &mut svg,
+            (120 + 110 * cols.len() as u32, 90 + 50 * rows.len() as u32),
+        )
+        .into_drawing_area();
+        let draw = || -> Result<(), Box<dyn std::error::Error>> {
+            root.fill(&WHITE)?;
+            root.draw(&Text::new(title.to_string(), (10, 10), ("sans-serif", 16)))?;
+            for (j, c) in cols.iter().enumerate() {
+                root.draw(&Text::new(
+                    c.clone(),
+                    (120 + 110 * j as i32 + 10, 40),
+                    ("sans-serif", 12),
+                ))?;
+            }
+            for (i, r) in rows.iter().enumerate() {
+                let y = 60 + 50 * i as i32;
+                root.draw(&Text::new(r.clone(), (10, y + 18), ("sans-serif", 12)))?;
+                for (j, v) in values[i].iter().enumerate() {
+                    let x = 120 + 110 * j as i32;
+                    let t = ((v - lo) / (hi - lo)).clamp(0.0, 1.0);
+                    let colour = RGBColor((255.0 * (1.0 - t)) as u8, (200.0 * t + 55.0) as u8, 90);
+                    root.draw(&Rectangle::new(
+                        [(x, y), (x + 105, y + 45)],
+                        colour.filled(),
+                    ))?;
+                    root.draw(&Text::new(
+                        format!("{v:.2}"),
+                        (x + 30, y + 16),
+                        ("sans-serif", 14),
+                    ))?;
+                }
+            }
+            root.present()?;
+            Ok(())
+        };
+        draw().map_err(|e| e.to_string())?;
+    }
+    probs::io::write_atomic(path, svg.as_bytes()).map_err(|e| e.to_string())
+}
+
+/// Runs the sweep and writes `out/SWEEP.md`.
+pub fn run(quick: bool, data_dir: Option<PathBuf>, out: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
+    let data_dir = data_dir.or_else(datasets::default_data_dir);
+    let mut tasks: Vec<(Task, &str, bool)> = vec![(datasets::writing(1), "curvature", false)];
+    if let Some(dir) = &data_dir {
+        match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
+            Ok(task) => tasks.push((task, "curvature", true)),
+            Err(e) => eprintln!("xtask: real letter words not available: {e}"),
+        }
+    }
+    let priors: Vec<f64> = if quick {
+        vec![0.5, 1e-8]
+    } else {
+        vec![0.5, 1e-2, 1e-4, 1e-8]
+    };
+    let regularizations: Vec<f64> = if quick {
+        vec![1e-3]
+    } else {
+        vec![3e-4, 1e-3, 3e-3, 1e-2]
+    };
+    let starts = [Start::AllCuts, Start::AllSegments];
+    let mut report = String::from(
+        "# ProbS sensitivity sweep\n\nGenerated by `cargo xtask sweep`. Rows: prior `p_c` (Eq. 8); columns: covariance regularisation (fraction of the data variance). Boundary F1 at ±3 rows; bits relative to the EM-GMM baseline (lower is better).\n\n",
+    );
+    for (task, heuristic, add_truth) in &mut tasks {
+        if quick {
+            task.demonstrations.truncate(9);
+        }
+        let (trajectories, cuts) = prepare(task, heuristic, *add_truth)?;
+        for start in starts {
+            eprintln!("xtask: sweep {} ({start:?})", task.name);
+            let _ = writeln!(
+                report,
+                "## {} — start {start:?}\n\n| p_c \\ reg | {} |\n|---|{}",
+                task.name,
+                regularizations
+                    .iter()
+                    .map(|r| format!("{r:e}"))
+                    .collect::<Vec<_>>()
+                    .join(" | "),
+                "---|".repeat(regularizations.len())
+            );
+            let mut f1 = Vec::new();
+            let mut ratio = Vec::new();
+            for &p in &priors {
+                let mut line = format!("| {p:e} |");
+                let (mut f1_row, mut ratio_row) = (Vec::new(), Vec::new());
+                for &r in &regularizations {
+                    let params = Params::default()
+                        .p_cut(p)
+                        .regularization(r)
+                        .start(start)
+                        .max_iterations(if quick { 5 } else { 30 });
+                    let cell = score(task, &trajectories, &cuts, &params)?;
+                    let _ = write!(
+                        line,
+                        " F1 {:.2} (R {:.2}), {:.1} cuts, K {}, bits ×{:.2}, log p {:.3e}, {:.0} s |",
+                        cell.f1,
+                        cell.recall,
+                        cell.cuts,
+                        cell.primitives,
+                        cell.bits_ratio,
+                        cell.log_likelihood,
+                        cell.seconds
+                    );
+                    f1_row.push(cell.f1);
+                    ratio_row.push(cell.bits_ratio);
+                }
+                let _ = writeln!(report, "{line}");
+                f1.push(f1_row);
+                ratio.push(ratio_row);
+            }
+            let slug = format!(
+                "{}_{start:?}",
+                task.name
+                    .to_lowercase()
+                    .replace(|c: char| !c.is_ascii_alphanumeric(), "_")
+            );
+            let rows: Vec<String> = priors.iter().map(|p| format!("p_c {p:e}")).collect();
+            let cols: Vec<String> = regularizations
+                .iter()
+                .map(|r| format!("reg {r:e}"))
+                .collect();
+            heat_map(
+                &out.join("figures").join(format!("sweep_{slug}_f1.svg")),
+                &format!("{} ({start:?}): boundary F1", task.name),
+                &rows,
+                &cols,
+                &f1,
+                0.0,
+                1.0,
+            )?;
+            heat_map(
+                &out.join("figures").join(format!("sweep_{slug}_bits.svg")),
+                &format!("{} ({start:?}): bits / EM-GMM bits", task.name),
+                &rows,
+                &cols,
+                &ratio,
+                1.0,
+                0.0,
+            )?;
+            let _ = writeln!(
+                report,
+                "\n![F1](figures/sweep_{slug}_f1.svg) ![bits](figures/sweep_{slug}_bits.svg)\n"
+            );
+        }
+    }
+    probs::io::write_atomic(&out.join("SWEEP.md"), report.as_bytes()).map_err(|e| e.to_string())?;
+    eprintln!("xtask: wrote {}", out.join("SWEEP.md").display());
+    Ok(())
+}
