@@ -110,5 +110,48 @@ fn likelihood(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, projection, likelihood);
+/// A primitive fitted to 20 noisy sine segments of `steps × dims`, `basis` functions per DoF.
+fn fitted_primitive(rng: &mut StdRng, dims: usize, basis: usize, steps: usize) -> Promp {
+    let projector = Projector::new(RbfBasis::new(basis, 0.5).unwrap(), 1e-6).unwrap();
+    let samples: Vec<Vec<f64>> = (0..20)
+        .map(|_| {
+            let phases: Vec<f64> = (0..dims).map(|_| StandardNormal.sample(rng)).collect();
+            let segment = Mat::from_fn(steps, dims, |t, d| {
+                let z = t as f64 / (steps - 1) as f64;
+                let noise: f64 = StandardNormal.sample(rng);
+                (std::f64::consts::TAU * z + phases[d]).sin() + 0.01 * noise
+            });
+            projector.project(segment.as_ref()).unwrap()
+        })
+        .collect();
+    let weights = Mat::from_fn(samples.len(), dims * basis, |i, k| samples[i][k]);
+    let options = FitOptions::new(dims)
+        .regularization(1e-3)
+        .noise(vec![1e-3; dims]);
+    Promp::fit(
+        projector.basis().clone(),
+        dims,
+        weights.as_ref(),
+        &[1.0; 20],
+        &options,
+    )
+    .unwrap()
+}
+
+/// `Promp::marginals(n)` alone (feature matrix, means, step covariances, Cholesky factors), at
+/// the handwriting shape of the ProbS E-step (D = 2, B = 8, n = 700) and the 7-DoF shape
+/// (D = 7, B = 10, n = 60).
+fn marginals(c: &mut Criterion) {
+    let mut rng = StdRng::seed_from_u64(3);
+    let mut group = c.benchmark_group("promp_marginals");
+    for (dims, basis, steps) in [(2, 8, 700), (7, 10, 60)] {
+        let primitive = fitted_primitive(&mut rng, dims, basis, steps);
+        group.bench_function(format!("d{dims}_b{basis}_n{steps}"), |b| {
+            b.iter(|| black_box(primitive.marginals(black_box(steps)).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, projection, likelihood, marginals);
 criterion_main!(benches);

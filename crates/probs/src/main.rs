@@ -134,6 +134,10 @@ struct SampleArgs {
     /// Longest sampled sequence.
     #[arg(long, default_value_t = 12)]
     max_length: usize,
+    /// Sampling interval of the output (default: the training data's); each primitive keeps
+    /// its duration in time.
+    #[arg(long)]
+    dt: Option<f64>,
     /// Rows per primitive (default: the primitive's mean duration).
     #[arg(long)]
     rows: Option<usize>,
@@ -510,7 +514,7 @@ fn inspect(path: &Path) -> Result<(), String> {
 }
 
 fn sample(args: &SampleArgs) -> Result<(), String> {
-    use probs::sequencing::{Execution, SequenceVia, execute};
+    use probs::sequencing::{Execution, SequenceVia, execute_at};
     use rand::SeedableRng;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     if !(args.scale_cov.is_finite() && args.scale_cov > 0.0) {
@@ -548,8 +552,9 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
                 .sample_sequence(&mut rng, args.smoothing, args.max_length)
                 .map_err(|e| e.to_string())?,
         };
-        let executed = execute(&library, &sequence, &vias, &execution, &mut rng)
-            .map_err(|e| format!("--sequence: {e}"))?;
+        let dt = args.dt.unwrap_or(library.dt);
+        let executed = execute_at(&library, &sequence, &vias, &execution, dt, &mut rng)
+            .map_err(|e| e.to_string())?;
         samples.push(executed);
         sequences.push(sequence);
     }
@@ -557,7 +562,7 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
     for (i, (executed, sequence)) in samples.iter().zip(&sequences).enumerate() {
         let mut text = format!("t,{}\n", library.columns.join(","));
         for t in 0..executed.trajectory.nrows() {
-            text.push_str(&format!("{}", t as f64 * library.dt));
+            text.push_str(&format!("{}", t as f64 * executed.dt));
             for d in 0..library.dims() {
                 text.push_str(&format!(",{}", executed.trajectory[(t, d)]));
             }

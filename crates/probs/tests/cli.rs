@@ -332,3 +332,87 @@ fn bad_input_gives_one_line_errors() {
     let message = run_err(probs().arg("inspect").arg(&cuts));
     assert!(message.contains("cuts.csv"), "{message}");
 }
+
+#[test]
+fn sample_writes_trajectories_through_via_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, _) = write_task(dir.path(), 6);
+    let out = dir.path().join("out");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--quiet"),
+    );
+    let library = out.join("library.json");
+    let samples = dir.path().join("samples");
+    run_ok(
+        probs()
+            .arg("sample")
+            .arg("--library")
+            .arg(&library)
+            .arg("--out")
+            .arg(&samples)
+            .args([
+                "--sequence",
+                "0,0",
+                "--via",
+                "1:1:0.25,0.5",
+                "--mean",
+                "--count",
+                "2",
+            ]),
+    );
+    for i in 0..2 {
+        let text = std::fs::read_to_string(samples.join(format!("sample_{i:03}.csv"))).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,x,y"));
+        let last: Vec<f64> = text
+            .lines()
+            .last()
+            .unwrap()
+            .split(',')
+            .map(|v| v.parse().unwrap())
+            .collect();
+        assert!(
+            (last[1] - 0.25).abs() < 1e-6 && (last[2] - 0.5).abs() < 1e-6,
+            "end {last:?} misses the via point"
+        );
+    }
+    let svg = std::fs::read_to_string(samples.join("samples.svg")).unwrap();
+    assert!(svg.contains("<polyline"));
+    // Sequences sampled from the transition table work too.
+    run_ok(
+        probs()
+            .arg("sample")
+            .arg("--library")
+            .arg(&library)
+            .arg("--out")
+            .arg(&samples)
+            .args(["--count", "3", "--seed", "2"]),
+    );
+    let message = run_err(
+        probs()
+            .arg("sample")
+            .arg("--library")
+            .arg(&library)
+            .arg("--out")
+            .arg(&samples)
+            .args(["--via", "0:2:1,1"]),
+    );
+    assert!(message.contains("--via"), "{message}");
+    let message = run_err(
+        probs()
+            .arg("sample")
+            .arg("--library")
+            .arg(&library)
+            .arg("--out")
+            .arg(&samples)
+            .args(["--sequence", "99"]),
+    );
+    assert!(message.contains("99"), "{message}");
+}
