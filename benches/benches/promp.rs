@@ -7,7 +7,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use faer::Mat;
-use promp::{FitOptions, ProjectionOperator, Projector, Promp, RbfBasis};
+use promp::{FitOptions, ProjectionOperator, Projector, Promp, RbfBasis, feature_matrix};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -148,6 +148,17 @@ fn marginals(c: &mut Criterion) {
         let primitive = fitted_primitive(&mut rng, dims, basis, steps);
         group.bench_function(format!("d{dims}_b{basis}_n{steps}"), |b| {
             b.iter(|| black_box(primitive.marginals(black_box(steps)).unwrap()))
+        });
+        // The E-step's path: one feature matrix per length, shared by all primitives.
+        let features = feature_matrix(primitive.basis(), steps).unwrap();
+        group.bench_function(format!("d{dims}_b{basis}_n{steps}_shared_features"), |b| {
+            b.iter(|| {
+                black_box(
+                    primitive
+                        .marginals_with_features(black_box(features.as_ref()))
+                        .unwrap(),
+                )
+            })
         });
     }
     group.finish();

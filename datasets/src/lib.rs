@@ -45,7 +45,9 @@ pub use loaders::{
     CHARACTER_TRAJECTORIES_DT, Letter, character_trajectories, fda, idiap_letters, mocap6,
     mocap6_120hz, real_letter_words, real_letter_words_with,
 };
-pub use synthetic::{CHAIR_DT, TENNIS_DT, WRITING_DT, chair_assembly, table_tennis, writing};
+pub use synthetic::{
+    CHAIR_DT, TENNIS_DT, WRITING_DT, chair_assembly, table_tennis, table_tennis_swings, writing,
+};
 
 /// One recorded (or generated) demonstration.
 #[derive(Clone, Debug)]

@@ -326,3 +326,32 @@ fn sample_labels_expand_segments() {
     };
     assert!(unknown.sample_labels().is_none());
 }
+
+#[test]
+fn table_tennis_swings_cut_in_the_middle_of_waits() {
+    let waits = table_tennis(3);
+    let swings = datasets::table_tennis_swings(3);
+    assert_eq!(swings.label_names, ["forehand", "backhand"]);
+    for (w, s) in waits.demonstrations.iter().zip(&swings.demonstrations) {
+        let wait_cuts = w.true_cuts.as_ref().unwrap();
+        let swing_cuts = s.true_cuts.as_ref().unwrap();
+        let wait_labels = w.segment_labels.as_ref().unwrap();
+        let swing_labels = s.segment_labels.as_ref().unwrap();
+        let kinds: Vec<usize> = wait_labels
+            .iter()
+            .filter(|&&l| l != 0)
+            .map(|&l| l - 1)
+            .collect();
+        assert_eq!(swing_labels, &kinds);
+        assert_eq!(swing_cuts.len(), kinds.len() - 1);
+        for (k, &c) in swing_cuts.iter().enumerate() {
+            // Between the end of swing k and the start of swing k + 1.
+            assert!(
+                c > wait_cuts[2 * k + 1] && c < wait_cuts[2 * k + 2],
+                "{}: cut {c}",
+                s.name
+            );
+        }
+        assert_eq!(s.sample_labels().unwrap().len(), s.data.nrows());
+    }
+}

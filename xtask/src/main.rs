@@ -32,6 +32,9 @@ enum Task {
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Only the tasks whose name contains this text.
+        #[arg(long)]
+        only: Option<String>,
     },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
@@ -54,7 +57,8 @@ fn main() -> ExitCode {
             quick,
             data_dir,
             out,
-        } => reproduce::run(quick, data_dir, &out),
+            only,
+        } => reproduce::run(quick, data_dir, &out, only.as_deref()),
         Task::Sweep {
             quick,
             data_dir,

@@ -446,11 +446,15 @@ impl Params {
                 .by_length
                 .par_iter()
                 .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
-                    let marginals = mixture
-                        .promps
-                        .iter()
-                        .map(|p| p.marginals(*n))
-                        .collect::<std::result::Result<Vec<_>, _>>()
+                    // The features depend only on the length: once for every primitive.
+                    let marginals = promp::feature_matrix(&context.basis, *n)
+                        .and_then(|features| {
+                            mixture
+                                .promps
+                                .iter()
+                                .map(|p| p.marginals_with_features(features.as_ref()))
+                                .collect::<std::result::Result<Vec<_>, _>>()
+                        })
                         .map_err(|source| Error::Promp {
                             context: format!("marginals of length {n}"),
                             source: Box::new(source),

@@ -62,65 +62,55 @@ pub(crate) fn cholesky_lower(matrix: MatRef<'_, f64>) -> Option<Mat<f64>> {
     positive.then_some(factor)
 }
 
-/// In-place Cholesky of a row-major `size × size` block: on success the lower triangle holds
-/// `L` (the strict upper triangle is zeroed). Returns `false` if the block is not positive
-/// definite.
-pub(crate) fn cholesky_packed(block: &mut [f64], size: usize) -> bool {
-    debug_assert_eq!(block.len(), size * size);
-    for j in 0..size {
-        let mut diagonal = block[j * size + j];
-        for k in 0..j {
-            diagonal -= block[j * size + k] * block[j * size + k];
-        }
-        if !(diagonal > 0.0 && diagonal.is_finite()) {
-            return false;
-        }
-        let pivot = diagonal.sqrt();
-        block[j * size + j] = pivot;
-        for i in (j + 1)..size {
-            let mut value = block[i * size + j];
-            for k in 0..j {
-                value -= block[i * size + k] * block[j * size + k];
-            }
-            block[i * size + j] = value / pivot;
-        }
-        for k in (j + 1)..size {
-            block[j * size + k] = 0.0;
-        }
-    }
-    true
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn packed_cholesky_reconstructs_and_agrees_with_faer() {
+    fn step_cholesky_reconstructs_and_agrees_with_faer() {
+        use crate::marginals::StepMarginals;
         let size = 5;
         let base = Mat::<f64>::from_fn(size, size, |i, j| ((i * 7 + j * 3) % 5) as f64 - 1.5);
         let spd = Mat::<f64>::from_fn(size, size, |i, j| {
             (0..size).map(|k| base[(i, k)] * base[(j, k)]).sum::<f64>()
                 + if i == j { 0.5 } else { 0.0 }
         });
-        let mut packed: Vec<f64> = (0..size * size)
+        let packed: Vec<f64> = (0..size * size)
             .map(|k| spd[(k / size, k % size)])
             .collect();
-        assert!(cholesky_packed(&mut packed, size));
+        // Two steps: the matrix and 4 times it (L doubles, ln det grows by size · ln 4).
+        let steps: Vec<f64> = packed
+            .iter()
+            .copied()
+            .chain(packed.iter().map(|v| 4.0 * v))
+            .collect();
+        let marginals =
+            StepMarginals::from_covariances(size, 2, vec![0.0; 2 * size], steps).unwrap();
         let faer_lower = cholesky_lower(spd.as_ref()).unwrap();
-        for i in 0..size {
-            for j in 0..size {
-                assert!((packed[i * size + j] - faer_lower[(i, j)]).abs() < 1e-12);
-                let product: f64 = (0..size)
-                    .map(|k| packed[i * size + k] * packed[j * size + k])
-                    .sum();
-                assert!((product - spd[(i, j)]).abs() < 1e-12);
+        let faer_log_det: f64 = (0..size).map(|i| 2.0 * faer_lower[(i, i)].ln()).sum();
+        for (t, scale) in [(0, 1.0), (1, 2.0)] {
+            let lower = marginals.cholesky(t);
+            for i in 0..size {
+                for j in 0..size {
+                    assert!((lower[i * size + j] - scale * faer_lower[(i, j)]).abs() < 1e-12);
+                    let product: f64 = (0..size)
+                        .map(|k| lower[i * size + k] * lower[j * size + k])
+                        .sum();
+                    assert!((product - scale * scale * spd[(i, j)]).abs() < 1e-11);
+                }
             }
+            let expected = faer_log_det + size as f64 * (scale * scale).ln();
+            assert!((marginals.log_det(t) - expected).abs() < 1e-12);
         }
-        let mut indefinite = vec![1.0, 2.0, 2.0, 1.0];
-        assert!(!cholesky_packed(&mut indefinite, 2));
-        let mut nan = vec![f64::NAN];
-        assert!(!cholesky_packed(&mut nan, 1));
+        let indefinite = vec![1.0, 0.0, 0.0, 1.0, 1.0, 2.0, 2.0, 1.0];
+        assert_eq!(
+            StepMarginals::from_covariances(2, 2, vec![0.0; 4], indefinite),
+            Err(1)
+        );
+        assert_eq!(
+            StepMarginals::from_covariances(1, 1, vec![0.0], vec![f64::NAN]),
+            Err(0)
+        );
         assert!(
             cholesky_lower(Mat::from_fn(2, 2, |i, j| [[1.0, 2.0], [2.0, 1.0]][i][j]).as_ref())
                 .is_none()

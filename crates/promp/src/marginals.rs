@@ -30,37 +30,82 @@ pub struct StepMarginals {
     log_normalisers: Vec<f64>,
 }
 
+/// In-place Cholesky of a row-major `size × size` block: on success the lower triangle holds
+/// `L` (the strict upper triangle is zeroed). Returns `false` if the block is not positive
+/// definite.
+fn cholesky_in_place(block: &mut [f64], size: usize) -> bool {
+    debug_assert_eq!(block.len(), size * size);
+    for j in 0..size {
+        let mut diagonal = block[j * size + j];
+        for k in 0..j {
+            diagonal -= block[j * size + k] * block[j * size + k];
+        }
+        if !(diagonal > 0.0 && diagonal.is_finite()) {
+            return false;
+        }
+        let pivot = diagonal.sqrt();
+        block[j * size + j] = pivot;
+        for i in (j + 1)..size {
+            let mut value = block[i * size + j];
+            for k in 0..j {
+                value -= block[i * size + k] * block[j * size + k];
+            }
+            block[i * size + j] = value / pivot;
+        }
+        for k in (j + 1)..size {
+            block[j * size + k] = 0.0;
+        }
+    }
+    true
+}
+
 impl StepMarginals {
-    /// Builds from per-step means (`len × dims`, row-major) and Cholesky factors
-    /// (lower, row-major blocks).
-    pub(crate) fn from_parts(
+    /// Builds from per-step means (`len × dims`, row-major) and covariances `C_t` (`len` blocks
+    /// `dims × dims`, row-major, symmetric), factorising each in place, `C_t = L_t L_tᵀ`
+    /// (Cholesky–Banachiewicz).
+    ///
+    /// # Errors
+    /// The index of the first step whose covariance is not (numerically) positive definite.
+    pub(crate) fn from_covariances(
         dims: usize,
         len: usize,
         means: Vec<f64>,
-        cholesky: Vec<f64>,
-    ) -> StepMarginals {
+        mut cholesky: Vec<f64>,
+    ) -> std::result::Result<StepMarginals, usize> {
         debug_assert_eq!(means.len(), len * dims);
         debug_assert_eq!(cholesky.len(), len * dims * dims);
+        for (t, block) in cholesky.chunks_exact_mut(dims * dims).enumerate() {
+            if !cholesky_in_place(block, dims) {
+                return Err(t);
+            }
+        }
+        // A separate pass: independent steps, so the logarithms and divisions overlap.
         let mut inverse_diagonals = Vec::with_capacity(len * dims);
         let mut log_normalisers = Vec::with_capacity(len);
-        for t in 0..len {
-            let block = &cholesky[t * dims * dims..(t + 1) * dims * dims];
-            let mut half_log_det = 0.0;
-            for i in 0..dims {
-                let diagonal = block[i * dims + i];
-                half_log_det += diagonal.ln();
+        let constant = -0.5 * dims as f64 * LN_2PI;
+        for block in cholesky.chunks_exact(dims * dims) {
+            // ½ ln det C_t = Σ_i ln (L_t)_ii, as one logarithm of the product when that is a
+            // normal number (no overflow or underflow), else term by term.
+            let mut product = 1.0;
+            for diagonal in block.iter().step_by(dims + 1) {
+                product *= diagonal;
                 inverse_diagonals.push(1.0 / diagonal);
             }
-            log_normalisers.push(-0.5 * dims as f64 * LN_2PI - half_log_det);
+            let half_log_det = if product.is_normal() {
+                product.ln()
+            } else {
+                block.iter().step_by(dims + 1).map(|d| d.ln()).sum()
+            };
+            log_normalisers.push(constant - half_log_det);
         }
-        StepMarginals {
+        Ok(StepMarginals {
             dims,
             len,
             means,
             cholesky,
             inverse_diagonals,
             log_normalisers,
-        }
+        })
     }
 
     /// Number of time steps `n`.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::basis::{Basis, RbfBasis, feature_matrix, phase};
 use crate::error::{Error, Result, check_finite_matrix, check_finite_slice};
-use crate::gaussian::{check_symmetric, cholesky_lower, cholesky_packed, symmetrised};
+use crate::gaussian::{check_symmetric, cholesky_lower, symmetrised};
 use crate::marginals::StepMarginals;
 
 /// Default covariance regularisation of [`FitOptions::new`].
@@ -40,6 +40,9 @@ pub struct Promp {
     /// Lower Cholesky factor of `covariance`.
     cholesky: Mat<f64>,
     noise: Vec<f64>,
+    /// `covariance` as packed blocks for the step covariances, see [`packed_blocks`]:
+    /// `B(B+1)/2 × D(D+1)/2`, one column per `(d, e ≤ d)`.
+    step_blocks: Mat<f64>,
 }
 
 /// The serialized form of a [`Promp`].
@@ -190,24 +193,36 @@ fn check_noise(noise: &[f64], dims: usize) -> Result<()> {
     Ok(())
 }
 
-/// Dot product with four independent accumulators (lets the compiler vectorise).
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    debug_assert_eq!(a.len(), b.len());
-    let mut sums = [0.0f64; 4];
-    let (a_chunks, b_chunks) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (a_rest, b_rest) = (a_chunks.remainder(), b_chunks.remainder());
-    for (x, y) in a_chunks.zip(b_chunks) {
-        for k in 0..4 {
-            sums[k] += x[k] * y[k];
+/// The `B × B` blocks `Σ_{de}` (rows of dimension `d`, columns of dimension `e`) of a symmetric
+/// `D·B × D·B` covariance for `e ≤ d`, in the order `(0,0), (1,0), (1,1), (2,0), …`, each
+/// folded onto its packed upper triangle: `P[b,b] = Σ_{de}[b,b]` and
+/// `P[b,c] = Σ_{de}[b,c] + Σ_{de}[c,b]` for `b < c` (row by row), so that
+/// `φᵀ Σ_{de} φ = Σ_{b ≤ c} P[b,c] φ_b φ_c`. One column per block: `B(B+1)/2 × D(D+1)/2`.
+fn packed_blocks(covariance: MatRef<'_, f64>, dims: usize, size: usize) -> Mat<f64> {
+    let triangle = size * (size + 1) / 2;
+    let mut blocks = Mat::<f64>::zeros(triangle, dims * (dims + 1) / 2);
+    let mut q = 0;
+    for d in 0..dims {
+        for e in 0..=d {
+            let column = blocks.col_as_slice_mut(q);
+            let mut k = 0;
+            for b in 0..size {
+                column[k] = covariance[(d * size + b, e * size + b)];
+                k += 1;
+                for c in (b + 1)..size {
+                    column[k] = covariance[(d * size + b, e * size + c)]
+                        + covariance[(d * size + c, e * size + b)];
+                    k += 1;
+                }
+            }
+            q += 1;
         }
     }
-    let mut total = (sums[0] + sums[1]) + (sums[2] + sums[3]);
-    for (x, y) in a_rest.iter().zip(b_rest) {
-        total += x * y;
-    }
-    total
+    blocks
 }
+
+/// Steps per tile of `Promp::step_moments`.
+const TILE: usize = 8;
 
 fn check_len(n: usize) -> Result<()> {
     if n < 2 {
@@ -255,6 +270,7 @@ impl Promp {
             what: "covariance",
             index: None,
         })?;
+        let step_blocks = packed_blocks(covariance.as_ref(), dims, basis.count());
         Ok(Promp {
             basis,
             dims,
@@ -262,6 +278,7 @@ impl Promp {
             covariance,
             cholesky,
             noise,
+            step_blocks,
         })
     }
 
@@ -394,68 +411,96 @@ impl Promp {
     }
 
     fn mean_from_features(&self, features: MatRef<'_, f64>) -> Mat<f64> {
-        let (n, size) = (features.nrows(), self.basis.count());
-        let mut means = Mat::<f64>::zeros(n, self.dims);
-        for d in 0..self.dims {
-            let weights = &self.mean[d * size..(d + 1) * size];
-            for t in 0..n {
-                let row = features.row(t);
-                let mut value = 0.0;
-                for b in 0..size {
-                    value += row[b] * weights[b];
-                }
-                means[(t, d)] = value;
-            }
-        }
-        means
+        let (n, dims) = (features.nrows(), self.dims);
+        let (means, _) = self.step_moments(features, false);
+        Mat::from_fn(n, dims, |t, d| means[t * dims + d])
     }
 
-    /// Per-step covariances `C_t = Φ_tᵀ Σ Φ_t + Σ_y`, `n` blocks `D × D` packed row-major.
-    /// Entry `(d, e)` is `φ_tᵀ Σ_{de} φ_t = ⟨Σ_{de}, φ_t φ_tᵀ⟩` with `Σ_{de}` the `B × B` block of
-    /// dimensions `d, e`; the blocks are packed contiguously once and each entry is one dot
-    /// product of length `B²` (only `e ≤ d`, the rest by symmetry).
-    fn packed_step_covariances(&self, features: MatRef<'_, f64>) -> Vec<f64> {
+    /// Per-step means `Φ_tᵀ μ` (`n × D`, row-major) and, if `with_covariances`, covariances
+    /// `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (`n` blocks `D × D`, row-major; else empty) from the `n × B`
+    /// features.
+    ///
+    /// Entry `(d, e)` of `C_t` is `φ_tᵀ Σ_{de} φ_t = ⟨P_{de}, u_t⟩` with
+    /// `u_t = (φ_b φ_c)_{b ≤ c}` the packed upper triangle of the outer product and `P_{de}` the
+    /// cached packed block (see [`packed_blocks`]), only for `e ≤ d` (the rest by symmetry).
+    /// The steps are processed in tiles of [`TILE`]: the inner loops run over the steps of a
+    /// tile (contiguous, fixed length, so they vectorise) with the scalar `P_{de}[k]` or `μ_d[b]`
+    /// broadcast.
+    fn step_moments(
+        &self,
+        features: MatRef<'_, f64>,
+        with_covariances: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let (n, size, dims) = (features.nrows(), self.basis.count(), self.dims);
-        let block_len = size * size;
-        let mut blocks = vec![0.0; dims * dims * block_len];
-        for d in 0..dims {
-            for e in 0..=d {
-                let block = &mut blocks[(d * dims + e) * block_len..(d * dims + e + 1) * block_len];
-                for b in 0..size {
-                    for c in 0..size {
-                        // Symmetrised, so that C_t is symmetric by construction.
-                        block[b * size + c] = 0.5
-                            * (self.covariance[(d * size + b, e * size + c)]
-                                + self.covariance[(e * size + c, d * size + b)]);
+        let triangle = size * (size + 1) / 2;
+        let block_stride = dims * dims;
+        let mut means = vec![0.0; n * dims];
+        let (covariance_len, outer_len) = if with_covariances {
+            (n * block_stride, triangle)
+        } else {
+            (0, 0)
+        };
+        let mut covariances = vec![0.0; covariance_len];
+        let mut phi = vec![[0.0f64; TILE]; size];
+        let mut outer = vec![[0.0f64; TILE]; outer_len];
+        for start in (0..n).step_by(TILE) {
+            let len = TILE.min(n - start);
+            for (b, tile) in phi.iter_mut().enumerate() {
+                let column = features.col(b);
+                for (i, slot) in tile.iter_mut().enumerate() {
+                    *slot = if i < len { column[start + i] } else { 0.0 };
+                }
+            }
+            let means = &mut means[start * dims..(start + len) * dims];
+            for (d, weights) in self.mean.chunks_exact(size).enumerate() {
+                let mut acc = [0.0f64; TILE];
+                for (&weight, tile) in weights.iter().zip(&phi) {
+                    for (a, &p) in acc.iter_mut().zip(tile) {
+                        *a += weight * p;
+                    }
+                }
+                for (step, &value) in means.chunks_exact_mut(dims).zip(&acc) {
+                    step[d] = value;
+                }
+            }
+            if !with_covariances {
+                continue;
+            }
+            let mut slots = outer.iter_mut();
+            for (b, tile_b) in phi.iter().enumerate() {
+                // `phi[b..]` first: zip stops on it without consuming an extra slot.
+                for (tile_c, slot) in phi[b..].iter().zip(slots.by_ref()) {
+                    for ((o, &x), &y) in slot.iter_mut().zip(tile_b).zip(tile_c) {
+                        *o = x * y;
                     }
                 }
             }
-        }
-        let mut packed = vec![0.0; n * dims * dims];
-        let mut phi = vec![0.0; size];
-        let mut outer = vec![0.0; block_len];
-        for t in 0..n {
-            let row = features.row(t);
-            for b in 0..size {
-                phi[b] = row[b];
-            }
-            for b in 0..size {
-                for c in 0..size {
-                    outer[b * size + c] = phi[b] * phi[c];
-                }
-            }
-            let step = &mut packed[t * dims * dims..(t + 1) * dims * dims];
+            let covariances = &mut covariances[start * block_stride..(start + len) * block_stride];
+            let mut q = 0;
             for d in 0..dims {
                 for e in 0..=d {
-                    let block = &blocks[(d * dims + e) * block_len..(d * dims + e + 1) * block_len];
-                    let value = dot(block, &outer);
-                    step[d * dims + e] = value;
-                    step[e * dims + d] = value;
+                    let block = self.step_blocks.col_as_slice(q);
+                    let mut acc = [0.0f64; TILE];
+                    for (&weight, tile) in block.iter().zip(&outer) {
+                        for (a, &u) in acc.iter_mut().zip(tile) {
+                            *a += weight * u;
+                        }
+                    }
+                    if d == e {
+                        let noise = self.noise[d];
+                        for a in acc.iter_mut() {
+                            *a += noise;
+                        }
+                    }
+                    for (step, &value) in covariances.chunks_exact_mut(block_stride).zip(&acc) {
+                        step[d * dims + e] = value;
+                        step[e * dims + d] = value;
+                    }
+                    q += 1;
                 }
-                step[d * dims + d] += self.noise[d];
             }
         }
-        packed
+        (means, covariances)
     }
 
     /// The per-step covariances `Φ_tᵀ Σ Φ_t + Σ_y` (each `D × D`) for `n` steps.
@@ -465,7 +510,7 @@ impl Promp {
     pub fn step_covariances(&self, n: usize) -> Result<Vec<Mat<f64>>> {
         check_len(n)?;
         let features = feature_matrix(&self.basis, n)?;
-        let packed = self.packed_step_covariances(features.as_ref());
+        let (_, packed) = self.step_moments(features.as_ref(), true);
         let dims = self.dims;
         Ok((0..n)
             .map(|t| Mat::from_fn(dims, dims, |d, e| packed[t * dims * dims + d * dims + e]))
@@ -476,30 +521,61 @@ impl Promp {
     /// log-determinants); compute once per `(n, primitive)` and score many segments with
     /// [`StepMarginals::log_likelihood`].
     ///
+    /// Computes [`feature_matrix`]`(self.basis(), n)` and calls
+    /// [`Self::marginals_with_features`]; when scoring one length under several primitives
+    /// with the same basis, compute the features once and call that instead.
+    ///
     /// # Errors
     /// [`Error::TooShort`] if `n < 2`, [`Error::NotPositiveDefinite`] (with the step index) if
     /// round-off made a step covariance indefinite.
     pub fn marginals(&self, n: usize) -> Result<StepMarginals> {
         check_len(n)?;
         let features = feature_matrix(&self.basis, n)?;
-        let means = self.mean_from_features(features.as_ref());
-        let dims = self.dims;
-        let mut packed_means = Vec::with_capacity(n * dims);
-        for t in 0..n {
-            for d in 0..dims {
-                packed_means.push(means[(t, d)]);
-            }
+        self.marginals_with_features(features.as_ref())
+    }
+
+    /// [`Self::marginals`] for `n = features.nrows()` steps from a precomputed feature matrix
+    /// `features = `[`feature_matrix`]`(self.basis(), n)` (`n × B`, row `t` is `φ(z_t)ᵀ`), so
+    /// that one feature matrix serves every primitive sharing the basis (the E-step scores each
+    /// segment length under all primitives). Per step `t`: mean `Φ_tᵀ μ` and the Cholesky
+    /// factor of `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (paper, Eq. 2 marginalised over the weights).
+    ///
+    /// The features are used as given: passing a matrix that is not this basis' feature matrix
+    /// gives the marginals of that other feature matrix.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `features.ncols()` is not the basis count `B`,
+    /// [`Error::TooShort`] if `features.nrows() < 2`, [`Error::NonFinite`] for a NaN or
+    /// infinite feature, [`Error::NotPositiveDefinite`] (with the step index) if round-off made
+    /// a step covariance indefinite.
+    pub fn marginals_with_features(&self, features: MatRef<'_, f64>) -> Result<StepMarginals> {
+        let size = self.basis.count();
+        if features.ncols() != size {
+            return Err(Error::DimensionMismatch {
+                what: "feature columns",
+                expected: size,
+                found: features.ncols(),
+            });
         }
-        let mut cholesky = self.packed_step_covariances(features.as_ref());
-        for t in 0..n {
-            if !cholesky_packed(&mut cholesky[t * dims * dims..(t + 1) * dims * dims], dims) {
-                return Err(Error::NotPositiveDefinite {
-                    what: "step covariance",
-                    index: Some(t),
-                });
-            }
+        let n = features.nrows();
+        if n < 2 {
+            return Err(Error::TooShort {
+                what: "feature matrix",
+                rows: n,
+            });
         }
-        Ok(StepMarginals::from_parts(dims, n, packed_means, cholesky))
+        let (means, covariances) = self.step_moments(features, true);
+        // A NaN or infinite feature makes the means of its step non-finite (`0 · ∞` is NaN):
+        // only then scan the features for its location.
+        if means.iter().any(|m| !m.is_finite()) {
+            check_finite_matrix("features", features)?;
+        }
+        StepMarginals::from_covariances(self.dims, n, means, covariances).map_err(|t| {
+            Error::NotPositiveDefinite {
+                what: "step covariance",
+                index: Some(t),
+            }
+        })
     }
 
     /// `Σ_{t ∈ scored} ln N(s_t | Φ_tᵀ μ, Φ_tᵀ Σ Φ_t + Σ_y)`, the phase running over all
@@ -691,6 +767,7 @@ impl Promp {
                 reason: "scaled covariance overflows",
             });
         }
+        let step_blocks = packed_blocks(covariance.as_ref(), self.dims, self.basis.count());
         Ok(Promp {
             basis: self.basis.clone(),
             dims: self.dims,
@@ -698,6 +775,7 @@ impl Promp {
             covariance,
             cholesky,
             noise: self.noise.clone(),
+            step_blocks,
         })
     }
 

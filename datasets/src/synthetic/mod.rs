@@ -10,7 +10,7 @@ mod tennis;
 mod writing;
 
 pub use chair::{CHAIR_DT, chair_assembly};
-pub use tennis::{TENNIS_DT, table_tennis};
+pub use tennis::{TENNIS_DT, table_tennis, table_tennis_swings};
 pub use writing::{WRITING_DT, writing};
 
 use faer::Mat;

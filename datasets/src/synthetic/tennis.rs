@@ -68,6 +68,35 @@ pub fn table_tennis(seed: u64) -> Task {
     }
 }
 
+/// [`table_tennis`] with the ground truth the paper's table tennis experiment asks for: one
+/// segment per swing, the waiting periods split at their middle between the neighbouring
+/// swings (the first and last waits belong to the first and last swing). That is where the
+/// "all joints below a velocity threshold" heuristic puts its cuts, and the primitives the
+/// paper reports are forehand and backhand swings. `label_names = ["forehand", "backhand"]`.
+pub fn table_tennis_swings(seed: u64) -> Task {
+    let mut task = table_tennis(seed);
+    for demo in &mut task.demonstrations {
+        let cuts = demo.true_cuts.take().unwrap_or_default();
+        let labels = demo.segment_labels.take().unwrap_or_default();
+        // Segments alternate wait, swing, wait, …, wait: wait k (k ≥ 1) spans
+        // cuts[2k-1] ..= cuts[2k] for the interior waits.
+        let interior_waits = labels.len().saturating_sub(1) / 2;
+        let middles = (1..interior_waits)
+            .map(|k| (cuts[2 * k - 1] + cuts[2 * k]) / 2)
+            .collect();
+        let swings = labels
+            .iter()
+            .filter(|&&l| l != WAIT)
+            .map(|&l| l - FOREHAND)
+            .collect();
+        demo.true_cuts = Some(middles);
+        demo.segment_labels = Some(swings);
+    }
+    task.name = "table_tennis".into();
+    task.label_names = vec!["forehand".into(), "backhand".into()];
+    task
+}
+
 fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstration {
     let drift = Normal::new(0.0, 0.012).expect("valid");
     let pose_jitter = Normal::new(0.0, 0.05).expect("valid");
