@@ -41,6 +41,9 @@ enum Task {
         /// A small grid on a few demonstrations.
         #[arg(long)]
         quick: bool,
+        /// Which segments G-means runs on: most-probable (default) or weighted.
+        #[arg(long, default_value = "most-probable")]
+        gmeans_on: String,
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
@@ -63,7 +66,11 @@ fn main() -> ExitCode {
             quick,
             data_dir,
             out,
-        } => sweep::run(quick, data_dir, &out),
+            gmeans_on,
+        } => match gmeans_on.parse() {
+            Ok(on) => sweep::run(quick, data_dir, &out, on),
+            Err(e) => Err(format!("--gmeans-on: {e}")),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -5,7 +5,7 @@
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
-use crate::params::{Params, Start};
+use crate::params::{GMeansOn, Params, Start};
 use crate::sequencing::Transitions;
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
@@ -556,12 +556,6 @@ impl Params {
             .min_cluster_size(self.min_cluster_size)
             .max_k(self.max_primitives)
             .seed(self.seed.wrapping_add(iteration as u64));
-        let clusters = gmeans
-            .fit(map_points.as_ref(), None)
-            .map_err(|source| Error::Mixture {
-                context: format!("G-means, iteration {iteration}"),
-                source: Box::new(source),
-            })?;
         let active: Vec<usize> = (0..alpha.len())
             .filter(|&g| alpha[g] > ALPHA_FLOOR)
             .collect();
@@ -569,6 +563,14 @@ impl Params {
             context.projections[(active[i], j)]
         });
         let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
+        let clusters = match self.gmeans_on {
+            GMeansOn::MostProbable => gmeans.fit(map_points.as_ref(), None),
+            GMeansOn::Weighted => gmeans.fit(points.as_ref(), Some(&weights)),
+        }
+        .map_err(|source| Error::Mixture {
+            context: format!("G-means, iteration {iteration}"),
+            source: Box::new(source),
+        })?;
         let centers = &clusters.centers;
         let k = centers.nrows();
         let init = match current {

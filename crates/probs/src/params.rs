@@ -37,6 +37,33 @@ impl std::str::FromStr for Start {
     }
 }
 
+/// Which segments G-means runs on in the M-step to choose the library size `K`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum GMeansOn {
+    /// The projections of the current most probable segmentation (`algorithm-notes.md`).
+    MostProbable,
+    /// All projections weighted by their `α` (weights enter the split test through the
+    /// effective sample size).
+    Weighted,
+}
+
+impl std::str::FromStr for GMeansOn {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "most-probable" => Ok(Self::MostProbable),
+            "weighted" => Ok(Self::Weighted),
+            _ => Err(Error::config(
+                "gmeans_on",
+                format!("`{s}`: expected most-probable or weighted"),
+            )),
+        }
+    }
+}
+
 /// Settings of ProbS (Algorithm 1) with documented defaults; build with the setters, checked by
 /// [`Params::validate`] (called by [`Params::fit`](crate::Params::fit)).
 ///
@@ -85,6 +112,8 @@ pub struct Params {
     pub scale: bool,
     /// Where ProbS's EM starts.
     pub start: Start,
+    /// Which segments G-means runs on.
+    pub gmeans_on: GMeansOn,
 }
 
 impl Default for Params {
@@ -109,6 +138,7 @@ impl Default for Params {
             translation_invariant: false,
             scale: false,
             start: Start::Best,
+            gmeans_on: GMeansOn::MostProbable,
         }
     }
 }
@@ -167,6 +197,8 @@ setters! {
     scale: bool,
     /// Sets [`Params::start`].
     start: Start,
+    /// Sets [`Params::gmeans_on`].
+    gmeans_on: GMeansOn,
 }
 
 impl Params {

@@ -200,3 +200,20 @@ fn bad_input_is_named() {
         assert!(err.contains("trajectory 1"), "{err}");
     }
 }
+
+#[test]
+fn weighted_gmeans_leaves_the_baseline_unchanged() {
+    // At iteration 0, α is 1 on the all-cuts segmentation and 0 elsewhere, so G-means on the
+    // α-weighted set sees exactly the most probable segmentation's segments.
+    let task = common::synthetic(6, 4, 17);
+    let cuts = cuts_of(&task);
+    let map = Params::default().seed(2).fit(&task.trajectories, &cuts).unwrap();
+    let weighted = Params::default()
+        .seed(2)
+        .gmeans_on("weighted".parse().unwrap())
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    assert!(map.baseline.library.to_json() == weighted.baseline.library.to_json());
+    assert!(weighted.probs.library.validate(std::path::Path::new("mem")).is_ok());
+    assert!("sideways".parse::<probs::GMeansOn>().is_err());
+}
