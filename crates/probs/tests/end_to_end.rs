@@ -207,13 +207,22 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
     // α-weighted set sees exactly the most probable segmentation's segments.
     let task = common::synthetic(6, 4, 17);
     let cuts = cuts_of(&task);
-    let map = Params::default().seed(2).fit(&task.trajectories, &cuts).unwrap();
+    let map = Params::default()
+        .seed(2)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
     let weighted = Params::default()
         .seed(2)
         .gmeans_on("weighted".parse().unwrap())
         .fit(&task.trajectories, &cuts)
         .unwrap();
     assert!(map.baseline.library.to_json() == weighted.baseline.library.to_json());
-    assert!(weighted.probs.library.validate(std::path::Path::new("mem")).is_ok());
+    assert!(
+        weighted
+            .probs
+            .library
+            .validate(std::path::Path::new("mem"))
+            .is_ok()
+    );
     assert!("sideways".parse::<probs::GMeansOn>().is_err());
 }
