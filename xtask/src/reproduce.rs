@@ -57,6 +57,29 @@ fn to_trajectories(task: &Task) -> Vec<Trajectory> {
         .collect()
 }
 
+/// A task's demonstrations as trajectories, with candidate cuts from `heuristic` (plus the
+/// true boundaries when `add_truth`).
+pub(crate) fn prepare(
+    task: &Task,
+    heuristic: &str,
+    add_truth: bool,
+) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
+    let trajectories = to_trajectories(task);
+    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
+    let finder = heuristics::Candidates::new(vec![spec]);
+    let mut cuts = Vec::with_capacity(trajectories.len());
+    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
+        let mut c = finder
+            .find(t.data.as_ref(), t.dt)
+            .map_err(|e| format!("{}: {e}", t.name))?;
+        if add_truth && let Some(truth) = &demo.true_cuts {
+            c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
+        }
+        cuts.push(c);
+    }
+    Ok((trajectories, cuts))
+}
+
 /// Per-row labels of a segmentation given as (start, end, label) with `end` inclusive and shared.
 fn row_labels(len: usize, segments: &[(usize, usize, usize)]) -> Vec<usize> {
     let mut labels = vec![0; len];
@@ -229,19 +252,7 @@ fn evaluate(
     sampler: &BpArHmm,
     out: &Path,
 ) -> Result<(Section, Fit, Vec<Trajectory>), String> {
-    let trajectories = to_trajectories(task);
-    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
-    let finder = heuristics::Candidates::new(vec![spec]);
-    let mut cuts = Vec::with_capacity(trajectories.len());
-    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
-        let mut c = finder
-            .find(t.data.as_ref(), t.dt)
-            .map_err(|e| format!("{}: {e}", t.name))?;
-        if add_true_cuts && let Some(truth) = &demo.true_cuts {
-            c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
-        }
-        cuts.push(c);
-    }
+    let (trajectories, cuts) = prepare(task, heuristic, add_true_cuts)?;
     let recall = candidate_recall(task, &cuts);
     let started = Instant::now();
     let fit = params

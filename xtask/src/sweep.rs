@@ -2,6 +2,7 @@
 //! prior × covariance regularisation, for each start), on tasks with ground truth; writes
 //! `SWEEP.md` with tables and SVG heat maps (issue 10's sensitivity study).
 
+use crate::reproduce::prepare;
 use datasets::Task;
 use eval::metrics;
 use plotters::prelude::*;
@@ -21,37 +22,6 @@ struct Cell {
     bits_ratio: f64,
     log_likelihood: f64,
     seconds: f64,
-}
-
-fn prepare(
-    task: &Task,
-    heuristic: &str,
-    add_truth: bool,
-) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
-    let trajectories: Vec<Trajectory> = task
-        .demonstrations
-        .iter()
-        .map(|d| Trajectory {
-            name: d.name.clone(),
-            columns: d.columns.clone(),
-            data: d.data.clone(),
-            dt: d.dt,
-        })
-        .collect();
-    let finder = heuristics::Candidates::new(vec![
-        heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?,
-    ]);
-    let mut cuts = Vec::new();
-    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
-        let mut c = finder
-            .find(t.data.as_ref(), t.dt)
-            .map_err(|e| format!("{}: {e}", t.name))?;
-        if add_truth && let Some(truth) = &demo.true_cuts {
-            c = heuristics::merge_cuts(&c, truth).map_err(|e| e.to_string())?;
-        }
-        cuts.push(c);
-    }
-    Ok((trajectories, cuts))
 }
 
 fn score(
