@@ -205,7 +205,9 @@ impl Params {
         );
 
         let starts: Vec<Start> = match self.start {
-            Start::Best => vec![Start::AllCuts, Start::AllSegments],
+            // Without iterations there is nothing to continue from the second start.
+            Start::Best if self.max_iterations > 0 => vec![Start::AllCuts, Start::AllSegments],
+            Start::Best => vec![Start::AllCuts],
             other => vec![other],
         };
         let mut best: Option<(f64, Start, Mixture, EStep, Vec<Iteration>)> = None;
@@ -279,7 +281,8 @@ impl Params {
                     active_cuts: e.active_cuts(),
                     seconds: started.elapsed().as_secs_f64(),
                     note: Some(format!(
-                        "stopped: the M-step would lower log p from {previous:.6e} to {objective:.6e}; kept the previous library"
+                        "stopped: the M-step would lower log p by {:.3e} (from {previous:.9e} to {objective:.9e}); kept the previous library",
+                        previous - objective
                     )),
                 };
                 progress(&record);

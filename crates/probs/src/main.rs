@@ -51,7 +51,8 @@ struct SegmentArgs {
     #[arg(long)]
     no_quaternion_detection: bool,
     /// Over-segmentation heuristic NAME[:key=value,...]; repeat for a union. Names:
-    /// zero-velocity, curvature, velocity-extrema, low-velocity.
+    /// zero-velocity, curvature, velocity-extrema, low-velocity (default: velocity-extrema when
+    /// neither --heuristic nor --cuts is given).
     #[arg(long = "heuristic")]
     heuristics: Vec<String>,
     /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
@@ -115,8 +116,9 @@ struct SampleArgs {
     /// Primitive ids to execute in order (otherwise sampled from the transition table).
     #[arg(long, value_delimiter = ',')]
     sequence: Option<Vec<usize>>,
-    /// Via point `k:phase:x,y,...`: the k-th primitive of the sequence passes through the
-    /// position (data units) at the phase in [0, 1]. Repeatable.
+    /// Via point `k:phase:x,y,...`: the k-th primitive of the sequence (0-based) passes through
+    /// the position (data units, one value per library column) at the phase in [0, 1].
+    /// Repeatable.
     #[arg(long = "via")]
     vias: Vec<String>,
     /// Standard deviation of the via points (data units; 0 = exact).
@@ -237,8 +239,9 @@ fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
     for file in &files {
         let mut trajectory = probs::read_trajectory(file).map_err(|e| e.to_string())?;
         if let Some(columns) = &args.columns {
+            let columns: Vec<String> = columns.iter().map(|c| c.trim().to_string()).collect();
             trajectory = trajectory
-                .select_columns(columns)
+                .select_columns(&columns)
                 .map_err(|e| e.to_string())?;
         }
         fix_quaternions(args, &mut trajectory)?;

@@ -133,7 +133,10 @@ impl Report {
             candidate_cuts: as_count(per_file(&|i| fit.candidates[i].len() as f64)),
             active_cuts: as_count(per_file(&|i| model.segmentations[i].cuts.len() as f64)),
             log_likelihood: model.segmentations.iter().map(|s| s.log_likelihood).sum(),
-            start: format!("{:?}", fit.start),
+            start: serde_json::to_value(fit.start)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default(),
             seconds: fit.seconds,
             params: params.clone(),
         }

@@ -11,6 +11,15 @@ const MAX_PANELS: usize = 8;
 
 type DrawResult<T> = std::result::Result<T, Box<dyn std::error::Error>>;
 
+/// "(first 8 of 12 dimensions shown)" when not every dimension fits, else nothing.
+fn shown_note(dims: usize) -> String {
+    if dims > MAX_PANELS {
+        format!(" (first {MAX_PANELS} of {dims} dimensions shown)")
+    } else {
+        String::new()
+    }
+}
+
 fn color(k: usize) -> RGBColor {
     let c = Palette99::pick(k).to_rgba();
     RGBColor(c.0, c.1, c.2)
@@ -82,7 +91,7 @@ fn draw_trajectory(
         let (lo, hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, d)]));
         let caption = if d == 0 {
             format!(
-                "{} — {} primitives used, {} of {} cuts kept",
+                "{} — {} primitives used, {} of {} cuts kept{}",
                 trajectory.name,
                 segmentation
                     .segments
@@ -91,7 +100,8 @@ fn draw_trajectory(
                     .collect::<std::collections::BTreeSet<_>>()
                     .len(),
                 segmentation.cuts.len(),
-                candidates.len()
+                candidates.len(),
+                shown_note(trajectory.dims())
             )
         } else {
             String::new()
@@ -236,8 +246,14 @@ fn draw_primitives(
             );
             let title = if d == 0 {
                 format!(
-                    "primitive {k} (λ = {:.2}, {} segments)",
-                    primitive.weight, primitive.duration.count
+                    "primitive {k} (λ = {:.2}, {} segments){}",
+                    primitive.weight,
+                    primitive.duration.count,
+                    if k == 0 {
+                        shown_note(library.dims())
+                    } else {
+                        String::new()
+                    }
                 )
             } else {
                 String::new()

@@ -384,6 +384,9 @@ fn check_execution(
     Ok(())
 }
 
+/// Longest trajectory [`execute_at`] produces (rows); longer requests are refused.
+pub const MAX_ROWS: usize = 1_000_000;
+
 /// Rows of each primitive of the sequence at sampling interval `dt`: a primitive whose segments
 /// have `m` rows on average at `library.dt` lasts `(m − 1) · library.dt`, so it gets
 /// `round((m − 1) · library.dt / dt) + 1` rows (at least 2).
@@ -485,6 +488,15 @@ pub fn execute_at<R: Rng + ?Sized>(
     check_execution(library, sequence, vias, execution)?;
     let dims = library.dims();
     let lengths = rows_per_primitive(library, sequence, execution, dt)?;
+    let total: usize = lengths.iter().fold(0usize, |a, &n| a.saturating_add(n));
+    if total > MAX_ROWS {
+        return Err(Error::config(
+            "rows",
+            format!(
+                "the sequence would have {total} rows, more than {MAX_ROWS}; use a larger dt or fewer rows"
+            ),
+        ));
+    }
     // A via at phase 0 of a later primitive belongs to the end of the previous one.
     let vias: Vec<SequenceVia> = vias
         .iter()

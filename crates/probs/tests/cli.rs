@@ -416,3 +416,35 @@ fn sample_writes_trajectories_through_via_points() {
     );
     assert!(message.contains("99"), "{message}");
 }
+
+#[test]
+fn sample_refuses_absurd_sizes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, _) = write_task(dir.path(), 6);
+    let out = dir.path().join("out");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--quiet"),
+    );
+    let library = out.join("library.json");
+    let samples = dir.path().join("samples");
+    let message = run_err(
+        probs()
+            .arg("sample")
+            .arg("--library")
+            .arg(&library)
+            .arg("--out")
+            .arg(&samples)
+            .args(["--dt", "1e-9"]),
+    );
+    assert!(
+        message.contains("rows") && message.contains("larger dt"),
+        "{message}"
+    );
+}

@@ -619,12 +619,14 @@ impl Promp {
     ///
     /// (Paraschos et al. 2013). The observation noise `Σ_y` is not added to `S`: `Σ*` is the
     /// desired spread of the via point itself. Computed with the Cholesky factor of `S`;
-    /// `Σ_y` is kept. An empty `via` returns a copy.
+    /// `Σ_y` is kept. An empty `via` returns a copy. Near-exact via points leave `Σ'` singular in
+    /// the directions they fix; when round-off makes it indefinite, a jitter of at most
+    /// `1e-8 ×` the mean prior variance is added to its diagonal.
     ///
     /// # Errors
     /// [`Error::InvalidPhase`] (phase outside `[0, 1]`), [`Error::DimensionMismatch`],
     /// [`Error::NonFinite`], [`Error::NotPositiveDefinite`] (a `Σ*_k` with its index, `S`, or a
-    /// conditioned `Σ'` that round-off made indefinite — use a positive `Σ*`).
+    /// conditioned `Σ'` still indefinite after the jitter — use a larger `Σ*`).
     pub fn condition(&self, via: &[ViaPoint]) -> Result<Promp> {
         if via.is_empty() {
             return Ok(self.clone());
@@ -724,20 +726,36 @@ impl Promp {
             -1.0,
             Par::Seq,
         );
-        Promp::new(
-            self.basis.clone(),
-            dims,
-            mean,
-            covariance,
-            self.noise.clone(),
-        )
-        .map_err(|error| match error {
-            Error::NotPositiveDefinite { .. } => Error::NotPositiveDefinite {
-                what: "conditioned covariance",
-                index: None,
-            },
-            other => other,
-        })
+        // Exact via points leave Σ' singular in the directions they fix, and round-off can make
+        // it slightly indefinite there. Symmetrise, and if the Cholesky factorisation fails add
+        // a jitter of at most 1e-8 × the mean prior variance to the diagonal.
+        let size = covariance.nrows();
+        let scale = (0..size).map(|i| self.covariance[(i, i)]).sum::<f64>() / size as f64;
+        let covariance = symmetrised(covariance.as_ref());
+        let mut last = None;
+        for jitter in [0.0, 1e-12, 1e-10, 1e-8] {
+            let mut candidate = covariance.clone();
+            for i in 0..size {
+                candidate[(i, i)] += jitter * scale;
+            }
+            match Promp::new(
+                self.basis.clone(),
+                dims,
+                mean.clone(),
+                candidate,
+                self.noise.clone(),
+            ) {
+                Ok(promp) => return Ok(promp),
+                Err(Error::NotPositiveDefinite { .. }) => {
+                    last = Some(Error::NotPositiveDefinite {
+                        what: "conditioned covariance",
+                        index: None,
+                    })
+                }
+                Err(other) => return Err(other),
+            }
+        }
+        Err(last.expect("at least one attempt"))
     }
 
     /// The same primitive with `Σ` replaced by `factor · Σ` (`Σ_y` unchanged), e.g. to widen or

@@ -250,3 +250,42 @@ fn scale_covariance_scales_sigma_only() {
         Err(Error::InvalidParameter { .. })
     ));
 }
+
+/// A primitive fitted from few segments in many dimensions, conditioned almost exactly on a
+/// start position and velocity (what sequencing does at every junction), stays a valid ProMP and
+/// passes through the via point.
+#[test]
+fn near_exact_conditioning_of_a_rank_deficient_primitive_succeeds() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let (dims, count) = (12, 8);
+    let basis = promp::RbfBasis::new(count, 1.0).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let normal = Normal::new(0.0, 1.0).unwrap();
+    // Five weight samples in 96 dimensions: the sample covariance has rank 4.
+    let weights = Mat::from_fn(5, dims * count, |_, _| normal.sample(&mut rng));
+    let options = promp::FitOptions::new(dims)
+        .regularization(1e-9)
+        .noise(vec![1e-4; dims]);
+    let primitive = Promp::fit(basis, dims, weights.as_ref(), &[1.0; 5], &options).unwrap();
+    let tight = diagonal(&[1e-14; 12]);
+    let start: Vec<f64> = (0..dims).map(|d| d as f64 * 0.1).collect();
+    let via = [
+        ViaPoint::position(0.0, start.clone(), tight.clone()),
+        ViaPoint::velocity(0.0, vec![0.5; dims], tight),
+    ];
+    let conditioned = primitive
+        .condition(&via)
+        .expect("conditioning keeps a valid primitive");
+    let mean = conditioned.mean_trajectory(50).unwrap();
+    // Most of the 24 constraints lie where the prior has only the regularisation's variance
+    // (1e-9), so Σ* = 1e-14 pulls the mean to within about 1e-5 of the residual, not exactly.
+    for d in 0..dims {
+        assert!(
+            (mean[(0, d)] - start[d]).abs() < 1e-4,
+            "dimension {d}: {} vs {}",
+            mean[(0, d)],
+            start[d]
+        );
+    }
+}
