@@ -58,16 +58,16 @@ struct SegmentArgs {
     /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
     #[arg(long)]
     cuts: Option<PathBuf>,
-    /// Prior probability p_c that a candidate cut is a true cut (Eq. 8).
+    /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: 0.5].
     #[arg(long = "p-cut")]
     p_cut: Option<f64>,
-    /// Basis functions per dimension.
+    /// Basis functions per dimension [default: 8].
     #[arg(long)]
     basis: Option<usize>,
-    /// Covariance regularisation, as a fraction of the data's variance.
+    /// Covariance regularisation, as a fraction of the data's variance [default: 0.001].
     #[arg(long)]
     regularization: Option<f64>,
-    /// Observation noise, as a fraction of each dimension's variance.
+    /// Observation noise, as a fraction of each dimension's variance [default: 0.001].
     #[arg(long)]
     noise: Option<f64>,
     /// Express each segment relative to its first sample.
@@ -76,19 +76,19 @@ struct SegmentArgs {
     /// Centre and scale every dimension to unit variance first.
     #[arg(long)]
     scale: bool,
-    /// A segment may skip at most L candidate cuts.
+    /// A segment may skip at most L candidate cuts (default: no limit, as in the paper).
     #[arg(long)]
     max_span: Option<usize>,
-    /// Maximum number of ProbS iterations.
+    /// Maximum number of ProbS iterations [default: 30].
     #[arg(long = "max-iter")]
     max_iter: Option<usize>,
-    /// Relative tolerance on the log-likelihood.
+    /// Relative tolerance on the log-likelihood [default: 1e-6].
     #[arg(long)]
     tol: Option<f64>,
-    /// Where EM starts: all-cuts (the paper), all-segments or best.
+    /// Where EM starts: all-cuts (the paper), all-segments or best [default: best].
     #[arg(long)]
     start: Option<String>,
-    /// Seed of all random choices.
+    /// Seed of all random choices [default: 0].
     #[arg(long)]
     seed: Option<u64>,
     /// Worker threads (results do not depend on it).

@@ -448,3 +448,27 @@ fn sample_refuses_absurd_sizes() {
         "{message}"
     );
 }
+
+#[test]
+fn help_states_the_library_defaults() {
+    // The defaults printed by `probs segment --help` are those of `Params::default()`.
+    let output = probs().args(["segment", "--help"]).output().unwrap();
+    let help = String::from_utf8_lossy(&output.stdout);
+    let params = probs::Params::default();
+    for (flag, value) in [
+        ("p-cut", format!("{}", params.p_cut)),
+        ("basis", format!("{}", params.basis_count)),
+        ("regularization", format!("{}", params.regularization)),
+        ("noise", format!("{}", params.noise)),
+        ("max-iter", format!("{}", params.max_iterations)),
+        ("tol", format!("{:e}", params.tolerance)),
+        ("seed", format!("{}", params.seed)),
+    ] {
+        let section = help.split(&format!("--{flag}")).nth(1).unwrap_or_default();
+        let line = section.split("\n  -").next().unwrap_or_default();
+        assert!(
+            line.contains(&format!("[default: {value}]")),
+            "--{flag}: {line}"
+        );
+    }
+}
