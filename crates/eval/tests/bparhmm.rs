@@ -35,103 +35,10 @@ fn load_sar() -> (Vec<Mat<f64>>, Vec<Vec<usize>>) {
     (sequences, truth)
 }
 
-/// Minimum-cost assignment (Hungarian / Kuhn–Munkres with potentials) of a square cost
-/// matrix; returns the column of each row.
-fn assignment(cost: &[Vec<f64>]) -> Vec<usize> {
-    let n = cost.len();
-    let (mut u, mut v) = (vec![0.0; n + 1], vec![0.0; n + 1]);
-    let mut way = vec![0usize; n + 1];
-    let mut p = vec![0usize; n + 1]; // p[j] = row matched to column j (1-based)
-    for i in 1..=n {
-        p[0] = i;
-        let mut j0 = 0;
-        let mut minv = vec![f64::INFINITY; n + 1];
-        let mut used = vec![false; n + 1];
-        loop {
-            used[j0] = true;
-            let i0 = p[j0];
-            let mut delta = f64::INFINITY;
-            let mut j1 = 0;
-            for j in 1..=n {
-                if !used[j] {
-                    let current = cost[i0 - 1][j - 1] - u[i0] - v[j];
-                    if current < minv[j] {
-                        minv[j] = current;
-                        way[j] = j0;
-                    }
-                    if minv[j] < delta {
-                        delta = minv[j];
-                        j1 = j;
-                    }
-                }
-            }
-            for j in 0..=n {
-                if used[j] {
-                    u[p[j]] += delta;
-                    v[j] -= delta;
-                } else {
-                    minv[j] -= delta;
-                }
-            }
-            j0 = j1;
-            if p[j0] == 0 {
-                break;
-            }
-        }
-        loop {
-            let j1 = way[j0];
-            p[j0] = p[j1];
-            j0 = j1;
-            if j0 == 0 {
-                break;
-            }
-        }
-    }
-    let mut result = vec![0; n];
-    for j in 1..=n {
-        if p[j] > 0 {
-            result[p[j] - 1] = j - 1;
-        }
-    }
-    result
-}
-
-/// Hamming distance after the one-to-one matching of estimated to true labels that
-/// maximises agreement (unmatched labels count as errors), as in the BP-HMM literature.
+/// Hungarian-matched Hamming distance, as in the BP-HMM literature (`eval::metrics`, which is
+/// tested against the fixture values 0.083333 and 0.33).
 fn hamming(truth: &[usize], estimate: &[usize]) -> f64 {
-    let n = 1 + truth.iter().chain(estimate).copied().max().unwrap();
-    let mut overlap = vec![vec![0.0; n]; n];
-    for (&t, &e) in truth.iter().zip(estimate) {
-        overlap[t][e] += 1.0;
-    }
-    let cost: Vec<Vec<f64>> = overlap
-        .iter()
-        .map(|row| row.iter().map(|v| -v).collect())
-        .collect();
-    let matched: f64 = assignment(&cost)
-        .iter()
-        .enumerate()
-        .map(|(t, &e)| overlap[t][e])
-        .sum();
-    1.0 - matched / truth.len() as f64
-}
-
-#[test]
-fn hamming_helper_matches_the_fixture_values() {
-    // /work/shared/fixtures/README.md, metrics/: 0.083333 and 0.33.
-    let truth: Vec<usize> = [vec![0; 30], vec![1; 40], vec![2; 30], vec![0; 20]].concat();
-    let estimate: Vec<usize> = [
-        vec![5; 28],
-        vec![7; 45],
-        vec![9; 27],
-        vec![5; 15],
-        vec![3; 5],
-    ]
-    .concat();
-    assert!((hamming(&truth, &estimate) - 0.083333).abs() < 1e-5);
-    let truth: Vec<usize> = [vec![1; 50], vec![2; 50]].concat();
-    let estimate: Vec<usize> = [vec![5; 33], vec![10; 33], vec![11; 34]].concat();
-    assert!((hamming(&truth, &estimate) - 0.33).abs() < 1e-12);
+    eval::metrics::hamming_distance(truth, estimate).expect("labels of equal, non-zero length")
 }
 
 fn sar_check(sweeps: usize, chains: usize, seed: u64) {
