@@ -3,27 +3,9 @@
 
 mod common;
 
-use common::{dense_step_features, mat_to_rows, matmul_rows, random_promp, transpose_rows};
+use common::{dense_marginal, random_promp};
 use faer::Mat;
 use promp::{Error, Promp, RbfBasis, feature_matrix};
-
-/// Dense per-step mean `Φ_tᵀ μ` and covariance `Φ_tᵀ Σ Φ_t + Σ_y`, with `Φ_t = I_D ⊗ φ(z)`.
-fn dense_marginal(promp: &Promp, z: f64) -> (Vec<f64>, Vec<Vec<f64>>) {
-    let dims = promp.dims();
-    let features = dense_step_features(promp.basis(), dims, z, false);
-    let features_t = transpose_rows(&features);
-    let mean_column: Vec<Vec<f64>> = promp.mean().iter().map(|m| vec![*m]).collect();
-    let mean: Vec<f64> = matmul_rows(&features_t, &mean_column)
-        .iter()
-        .map(|r| r[0])
-        .collect();
-    let sigma = mat_to_rows(promp.covariance());
-    let mut cov = matmul_rows(&matmul_rows(&features_t, &sigma), &features);
-    for d in 0..dims {
-        cov[d][d] += promp.noise()[d];
-    }
-    (mean, cov)
-}
 
 #[test]
 fn shared_features_equal_marginals_and_the_dense_reference() {
