@@ -377,12 +377,17 @@ impl Params {
             .map(|&(t, k)| {
                 let graph = &graphs[t];
                 let (start, end) = graph.rows(graph.segments()[k]);
-                let shape = self.shape(&data[t], start, end);
                 let operator = projector
                     .operator(end - start + 1)
                     .expect("length >= 2 by construction");
                 let mut w = vec![0.0; width];
-                operator.project_into(shape.as_ref(), &mut w);
+                with_segment_shape(
+                    data[t].as_ref(),
+                    start,
+                    end,
+                    self.translation_invariant,
+                    |shape| operator.project_into(shape, &mut w),
+                );
                 w
             })
             .collect();
@@ -426,10 +431,6 @@ impl Params {
         pre
     }
 
-    fn shape(&self, data: &Mat<f64>, start: usize, end: usize) -> Mat<f64> {
-        segment_shape(data.as_ref(), start, end, self.translation_invariant)
-    }
-
     fn scored(&self, graph: &SegmentGraph, segment: Segment) -> std::ops::Range<usize> {
         let (start, end) = graph.rows(segment);
         scored_rows(
@@ -469,12 +470,14 @@ impl Params {
                         let graph = &context.graphs[t];
                         let segment = graph.segments()[k];
                         let (start, end) = graph.rows(segment);
-                        let shape = self.shape(&context.data[t], start, end);
                         let range = self.scored(graph, segment);
-                        for (c, m) in marginals.iter().enumerate() {
-                            per_k[c] = mixture.log_weights[c]
-                                + m.log_likelihood(shape.as_ref(), range.clone());
-                        }
+                        let data = context.data[t].as_ref();
+                        with_segment_shape(data, start, end, self.translation_invariant, |shape| {
+                            for (c, m) in marginals.iter().enumerate() {
+                                per_k[c] =
+                                    mixture.log_weights[c] + m.log_likelihood(shape, range.clone());
+                            }
+                        });
                         let (best, _) = per_k.iter().enumerate().fold(
                             (0, f64::NEG_INFINITY),
                             |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
@@ -693,21 +696,24 @@ impl Params {
     }
 }
 
-/// The rows `start ..= end` of a trajectory as the segment's shape, relative to its first
-/// sample when `translation_invariant`.
-pub(crate) fn segment_shape(
+/// Calls `f` with the rows `start ..= end` of a trajectory as the segment's shape: a view of
+/// the rows, or a copy relative to the first sample when `translation_invariant` (the only
+/// case that needs one: the E-step calls this for every segment in every iteration).
+pub(crate) fn with_segment_shape<R>(
     data: faer::MatRef<'_, f64>,
     start: usize,
     end: usize,
     translation_invariant: bool,
-) -> Mat<f64> {
+    f: impl FnOnce(faer::MatRef<'_, f64>) -> R,
+) -> R {
     let n = end - start + 1;
     if translation_invariant {
-        Mat::from_fn(n, data.ncols(), |i, d| {
+        let relative = Mat::from_fn(n, data.ncols(), |i, d| {
             data[(start + i, d)] - data[(start, d)]
-        })
+        });
+        f(relative.as_ref())
     } else {
-        data.subrows(start, n).to_owned()
+        f(data.subrows(start, n))
     }
 }
 

@@ -276,20 +276,29 @@ impl Library {
             pre.apply(d, data[(start + i, d)])
         });
         let n = scaled.nrows();
-        let shape =
-            crate::driver::segment_shape(scaled.as_ref(), 0, n - 1, pre.translation_invariant);
         let range = crate::driver::scored_rows(n, last, pre.translation_invariant);
-        let mut terms = Vec::with_capacity(self.primitives.len());
-        for (k, primitive) in self.primitives.iter().enumerate() {
-            let ll = primitive
-                .promp
-                .log_likelihood(shape.as_ref(), range.clone())
-                .map_err(|source| Error::Promp {
-                    context: format!("primitive {k}"),
-                    source: Box::new(source),
-                })?;
-            terms.push(primitive.weight.ln() + ll);
-        }
+        let terms = crate::driver::with_segment_shape(
+            scaled.as_ref(),
+            0,
+            n - 1,
+            pre.translation_invariant,
+            |shape| {
+                self.primitives
+                    .iter()
+                    .enumerate()
+                    .map(|(k, primitive)| {
+                        let ll = primitive
+                            .promp
+                            .log_likelihood(shape, range.clone())
+                            .map_err(|source| Error::Promp {
+                                context: format!("primitive {k}"),
+                                source: Box::new(source),
+                            })?;
+                        Ok(primitive.weight.ln() + ll)
+                    })
+                    .collect::<Result<Vec<f64>>>()
+            },
+        )?;
         Ok(crate::driver::log_sum_exp(&terms))
     }
 
