@@ -4,8 +4,11 @@
 //!   BP-AR-HMM on the built-in tasks and the real data, written up as `REPORT.md` with figures.
 //! - `sweep [--quick] [--data-dir DIR] [--out DIR]`: sensitivity of ProbS to the prior, the
 //!   regularisation and the start, written up as `SWEEP.md` with heat maps.
+//! - `score [--only NAME] [--params JSON|FILE]`: ProbS with one set of settings on every task
+//!   with ground truth, one line per task.
 
 mod reproduce;
+mod score;
 mod sweep;
 
 use clap::{Parser, Subcommand};
@@ -36,6 +39,23 @@ enum Task {
         #[arg(long)]
         only: Option<String>,
     },
+    /// ProbS with one set of settings on every task with ground truth, one line per task.
+    Score {
+        /// Settings as inline JSON (`{"p_cut": 1e-8}`) or a JSON file; missing fields take
+        /// the defaults.
+        #[arg(long)]
+        params: Option<String>,
+        /// Only the tasks whose name contains this text.
+        #[arg(long)]
+        only: Option<String>,
+        /// Also score the true segmentation (snapped to the candidates) under ProbS's
+        /// objective, and EM started from it.
+        #[arg(long)]
+        oracle: bool,
+        /// Real motion data (default: ../shared/datasets when it exists).
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
+    },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
         /// A small grid on a few demonstrations.
@@ -62,6 +82,13 @@ fn main() -> ExitCode {
             out,
             only,
         } => reproduce::run(quick, data_dir, &out, only.as_deref()),
+        Task::Score {
+            params,
+            only,
+            oracle,
+            data_dir,
+        } => score::params_from(params.as_deref())
+            .and_then(|p| score::run(data_dir, only.as_deref(), &p, oracle)),
         Task::Sweep {
             quick,
             data_dir,

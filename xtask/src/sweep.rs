@@ -12,19 +12,22 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const TOLERANCE: usize = 3;
+pub(crate) const TOLERANCE: usize = 3;
 
-struct Cell {
-    f1: f64,
-    recall: f64,
-    cuts: f64,
-    primitives: usize,
-    bits_ratio: f64,
-    log_likelihood: f64,
-    seconds: f64,
+/// ProbS's scores on one task with one set of settings.
+pub(crate) struct Cell {
+    pub f1: f64,
+    pub precision: f64,
+    pub recall: f64,
+    pub cuts: f64,
+    pub primitives: usize,
+    pub bits_ratio: f64,
+    pub log_likelihood: f64,
+    pub seconds: f64,
 }
 
-fn score(
+/// Fits ProbS with `params` and scores it against the task's true cuts.
+pub(crate) fn score(
     task: &Task,
     trajectories: &[Trajectory],
     cuts: &[Cuts],
@@ -55,6 +58,7 @@ fn score(
     let n = trajectories.len() as f64;
     Ok(Cell {
         f1: boundary.f1,
+        precision: boundary.precision,
         recall: boundary.recall,
         cuts: fit
             .probs
@@ -182,7 +186,7 @@ pub fn run(
                 let (mut f1_row, mut ratio_row) = (Vec::new(), Vec::new());
                 for &r in &regularizations {
                     let params = Params::default()
-                        .p_cut(p)
+                        .p_cut(Some(p))
                         .regularization(r)
                         .start(start)
                         .gmeans_on(gmeans_on)

@@ -22,7 +22,8 @@ fn two_single_segment_trajectories_by_hand() {
         Trajectory::new(name, Mat::from_fn(n, 1, |t, _| values[t]))
     };
     let trajectories = vec![make(1.0, "a"), make(1.3, "b")];
-    let params = Params::default();
+    // Absolute segments: the hand computation below scores every row against the mean.
+    let params = Params::default().translation_invariant(false);
     let result = eval::loocv::loocv(&params, &trajectories, &[vec![], vec![]]).unwrap();
 
     let basis = promp::RbfBasis::new(params.basis_count, params.basis_width).unwrap();

@@ -5,7 +5,7 @@
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
-use crate::params::{GMeansOn, Params, Start};
+use crate::params::{GMeansOn, Likelihood, Params, Start};
 use crate::sequencing::Transitions;
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
@@ -19,6 +19,11 @@ use std::time::Instant;
 /// Segments whose weight `α` is below this are left out of the M-step's weighted EM: their
 /// total contribution to the weighted log-likelihood is negligible next to the segments kept.
 const ALPHA_FLOOR: f64 = 1e-9;
+
+/// With [`Params::learn_noise`], the learned observation noise of a dimension is at least this
+/// fraction of the data's variance in that dimension (keeps `Σ_y` positive for segments the
+/// basis represents exactly).
+const LEARNED_NOISE_FLOOR: f64 = 1e-6;
 
 /// One segment of a most probable segmentation with the primitive that explains it best.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -97,12 +102,19 @@ struct Context {
     projections: Mat<f64>,
     /// Shape length (rows) of every global segment.
     lengths: Vec<usize>,
+    /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection
+    /// over its scored rows, per dimension (segments × D): what the basis cannot represent.
+    residuals: Mat<f64>,
+    /// Number of scored rows of every global segment.
+    scored_counts: Vec<usize>,
     /// Global segment indices grouped by shape length.
     by_length: Vec<(usize, Vec<usize>)>,
     /// (trajectory, local segment index) of each global segment.
     owner: Vec<(usize, usize)>,
     basis: RbfBasis,
     noise: Vec<f64>,
+    /// Lower bound of the learned noise, per dimension.
+    noise_floor: Vec<f64>,
     regularization: f64,
     preprocessing: Preprocessing,
 }
@@ -164,13 +176,85 @@ impl Params {
         let pool = builder
             .build()
             .map_err(|e| Error::config("threads", e.to_string()))?;
-        pool.install(|| self.run(trajectories, cuts, progress))
+        pool.install(|| self.run(trajectories, cuts, None, progress))
+    }
+
+    /// ProbS's EM started from a given segmentation instead of [`Params::start`]: the first
+    /// library is learned on the segments of `initial` (one list of active cuts per
+    /// trajectory, each a subset of that trajectory's candidates), then EM alternates as in
+    /// [`Params::fit`]. With `max_iterations = 0` the result is that library and its E-step,
+    /// which scores a segmentation (e.g. a ground truth) under ProbS's objective.
+    ///
+    /// # Errors
+    /// As [`Params::fit`], [`Error::Config`] when `initial` does not have one entry per
+    /// trajectory, and [`Error::Trajectory`] naming the trajectory when an initial cut is not
+    /// one of its candidates or the cuts are not increasing.
+    pub fn fit_from(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+    ) -> Result<Fit> {
+        self.validate()?;
+        check_input(trajectories, cuts)?;
+        if initial.len() != cuts.len() {
+            return Err(Error::config(
+                "initial",
+                format!(
+                    "{} initial segmentations for {} trajectories",
+                    initial.len(),
+                    cuts.len()
+                ),
+            ));
+        }
+        let mut segmentations = Vec::with_capacity(initial.len());
+        for (t, (active, candidates)) in initial.iter().zip(cuts).enumerate() {
+            let mut points = vec![0];
+            for &cut in active {
+                let index =
+                    candidates
+                        .interior()
+                        .binary_search(&cut)
+                        .map_err(|_| Error::Trajectory {
+                            index: t,
+                            name: trajectories[t].name.clone(),
+                            message: format!("initial cut {cut} is not one of its candidate cuts"),
+                        })?;
+                if index < *points.last().expect("non-empty") {
+                    return Err(Error::Trajectory {
+                        index: t,
+                        name: trajectories[t].name.clone(),
+                        message: format!("initial cuts are not strictly increasing at {cut}"),
+                    });
+                }
+                points.push(index + 1);
+            }
+            points.push(candidates.interior().len() + 1);
+            segmentations.push(
+                points
+                    .windows(2)
+                    .map(|w| Segment {
+                        start: w[0],
+                        end: w[1],
+                    })
+                    .collect::<Vec<_>>(),
+            );
+        }
+        let mut builder = rayon::ThreadPoolBuilder::new();
+        if let Some(threads) = self.threads {
+            builder = builder.num_threads(threads);
+        }
+        let pool = builder
+            .build()
+            .map_err(|e| Error::config("threads", e.to_string()))?;
+        pool.install(|| self.run(trajectories, cuts, Some(segmentations), &mut |_| {}))
     }
 
     fn run(
         &self,
         trajectories: &[Trajectory],
         cuts: &[Cuts],
+        initial: Option<Vec<Vec<Segment>>>,
         progress: &mut (dyn FnMut(&Iteration) + Send),
     ) -> Result<Fit> {
         let clock = Instant::now();
@@ -205,6 +289,7 @@ impl Params {
         );
 
         let starts: Vec<Start> = match self.start {
+            _ if initial.is_some() => vec![Start::Given],
             // Without iterations there is nothing to continue from the second start.
             Start::Best if self.max_iterations > 0 => vec![Start::AllCuts, Start::AllSegments],
             Start::Best => vec![Start::AllCuts],
@@ -228,6 +313,26 @@ impl Params {
                         note: Some(
                             "start: library fitted on all segments with uniform weights".into(),
                         ),
+                    };
+                    progress(&record);
+                    history.push(record);
+                    (mixture, e)
+                }
+                Start::Given => {
+                    let started = Instant::now();
+                    let given = initial
+                        .as_deref()
+                        .expect("a given start has a segmentation");
+                    let alpha = segmentation_weights(&context, given);
+                    let mixture = self.m_step(&context, &alpha, given, None, 0)?;
+                    let e = self.e_step(&context, &mixture)?;
+                    let record = Iteration {
+                        iteration: 1,
+                        log_likelihood: e.total(),
+                        primitives: mixture.promps.len(),
+                        active_cuts: e.active_cuts(),
+                        seconds: started.elapsed().as_secs_f64(),
+                        note: Some("start: library learned on the given segmentation".into()),
                     };
                     progress(&record);
                     history.push(record);
@@ -333,9 +438,16 @@ impl Params {
             .iter()
             .map(|v| self.noise * v.max(1e-12 * mean_variance.max(1e-300)))
             .collect();
+        let noise_floor: Vec<f64> = variance
+            .iter()
+            .map(|v| LEARNED_NOISE_FLOOR * v.max(1e-12 * mean_variance.max(1e-300)))
+            .collect();
         let regularization = self.regularization * mean_variance.max(1e-300);
 
-        let prior = CutPrior::new(self.p_cut).map_err(|source| Error::Graph {
+        let samples: usize = trajectories.iter().map(Trajectory::len).sum();
+        let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
+        let p_cut = self.effective_p_cut(dims, samples as f64 / candidate_segments as f64);
+        let prior = CutPrior::new(p_cut).map_err(|source| Error::Graph {
             context: "cut prior".into(),
             source: Box::new(source),
         })?;
@@ -372,26 +484,46 @@ impl Params {
                 source: Box::new(source),
             })?;
         let width = dims * self.basis_count;
-        let rows: Vec<Vec<f64>> = owner
+        let basis_count = self.basis_count;
+        let rows: Vec<(Vec<f64>, Vec<f64>, usize)> = owner
             .par_iter()
             .map(|&(t, k)| {
                 let graph = &graphs[t];
-                let (start, end) = graph.rows(graph.segments()[k]);
-                let operator = projector
-                    .operator(end - start + 1)
-                    .expect("length >= 2 by construction");
+                let segment = graph.segments()[k];
+                let (start, end) = graph.rows(segment);
+                let n = end - start + 1;
+                let operator = projector.operator(n).expect("length >= 2 by construction");
+                let features = promp::feature_matrix(&basis, n).expect("length >= 2");
+                let range = scored_rows(
+                    n,
+                    segment.end == graph.cuts().count() + 1,
+                    self.translation_invariant,
+                );
                 let mut w = vec![0.0; width];
+                let mut residual = vec![0.0; dims];
                 with_segment_shape(
                     data[t].as_ref(),
                     start,
                     end,
                     self.translation_invariant,
-                    |shape| operator.project_into(shape, &mut w),
+                    |shape| {
+                        operator.project_into(shape, &mut w);
+                        for i in range.clone() {
+                            for (d, r) in residual.iter_mut().enumerate() {
+                                let fit: f64 = (0..basis_count)
+                                    .map(|b| features[(i, b)] * w[d * basis_count + b])
+                                    .sum();
+                                *r += (shape[(i, d)] - fit).powi(2);
+                            }
+                        }
+                    },
                 );
-                w
+                (w, residual, range.len())
             })
             .collect();
-        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i][j]);
+        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
+        let residuals = Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]);
+        let scored_counts = rows.iter().map(|r| r.2).collect();
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
         for (g, &n) in lengths.iter().enumerate() {
             groups.entry(n).or_default().push(g);
@@ -403,10 +535,13 @@ impl Params {
             offsets,
             projections,
             lengths,
+            residuals,
+            scored_counts,
             by_length: groups.into_iter().collect(),
             owner,
             basis,
             noise,
+            noise_floor,
             regularization,
             preprocessing,
         })
@@ -445,48 +580,82 @@ impl Params {
     /// once; then `α` (Eq. 12), `log Z` and the most probable segmentation per trajectory.
     fn e_step(&self, context: &Context, mixture: &Mixture) -> Result<EStep> {
         let k_count = mixture.promps.len();
-        let scored: Vec<Vec<(usize, f64, usize)>> =
-            context
-                .by_length
-                .par_iter()
-                .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
-                    // The features depend only on the length: once for every primitive.
-                    let marginals = promp::feature_matrix(&context.basis, *n)
-                        .and_then(|features| {
-                            mixture
-                                .promps
-                                .iter()
-                                .map(|p| p.marginals_with_features(features.as_ref()))
-                                .collect::<std::result::Result<Vec<_>, _>>()
-                        })
-                        .map_err(|source| Error::Promp {
-                            context: format!("marginals of length {n}"),
-                            source: Box::new(source),
-                        })?;
-                    let mut out = Vec::with_capacity(members.len());
-                    let mut per_k = vec![0.0; k_count];
-                    for &g in members {
-                        let (t, k) = context.owner[g];
-                        let graph = &context.graphs[t];
-                        let segment = graph.segments()[k];
-                        let (start, end) = graph.rows(segment);
-                        let range = self.scored(graph, segment);
-                        let data = context.data[t].as_ref();
+        let scored: Vec<Vec<(usize, f64, usize)>> = context
+            .by_length
+            .par_iter()
+            .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
+                // The features depend only on the length: once for every primitive.
+                let marginals = promp::feature_matrix(&context.basis, *n)
+                    .and_then(|features| {
+                        mixture
+                            .promps
+                            .iter()
+                            .map(|p| p.marginals_with_features(features.as_ref()))
+                            .collect::<std::result::Result<Vec<_>, _>>()
+                    })
+                    .map_err(|source| Error::Promp {
+                        context: format!("marginals of length {n}"),
+                        source: Box::new(source),
+                    })?;
+                let mut out = Vec::with_capacity(members.len());
+                let mut per_k = vec![0.0; k_count];
+                // Joint marginals per scored range (at most two per length).
+                let mut joint: Vec<(std::ops::Range<usize>, Vec<promp::JointMarginal>)> =
+                    Vec::new();
+                for &g in members {
+                    let (t, k) = context.owner[g];
+                    let graph = &context.graphs[t];
+                    let segment = graph.segments()[k];
+                    let (start, end) = graph.rows(segment);
+                    let range = self.scored(graph, segment);
+                    let data = context.data[t].as_ref();
+                    if self.likelihood == Likelihood::Joint {
+                        let slot = match joint.iter().position(|(r, _)| *r == range) {
+                            Some(slot) => slot,
+                            None => {
+                                let features =
+                                    promp::feature_matrix(&context.basis, *n).expect("length >= 2");
+                                let rows = features.subrows(range.start, range.len());
+                                let built = mixture
+                                    .promps
+                                    .iter()
+                                    .map(|p| p.joint_marginal(rows))
+                                    .collect::<std::result::Result<Vec<_>, _>>()
+                                    .map_err(|source| Error::Promp {
+                                        context: format!("joint marginals of length {n}"),
+                                        source: Box::new(source),
+                                    })?;
+                                joint.push((range.clone(), built));
+                                joint.len() - 1
+                            }
+                        };
+                        with_segment_shape(data, start, end, self.translation_invariant, |shape| {
+                            let rows = shape.subrows(range.start, range.len());
+                            for (c, m) in joint[slot].1.iter().enumerate() {
+                                per_k[c] = mixture.log_weights[c] + m.log_likelihood(rows);
+                            }
+                        });
+                    } else {
                         with_segment_shape(data, start, end, self.translation_invariant, |shape| {
                             for (c, m) in marginals.iter().enumerate() {
                                 per_k[c] =
                                     mixture.log_weights[c] + m.log_likelihood(shape, range.clone());
                             }
                         });
-                        let (best, _) = per_k.iter().enumerate().fold(
-                            (0, f64::NEG_INFINITY),
-                            |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
-                        );
-                        out.push((g, log_sum_exp(&per_k), best));
                     }
-                    Ok(out)
-                })
-                .collect::<Result<Vec<_>>>()?;
+                    let (best, _) =
+                        per_k
+                            .iter()
+                            .enumerate()
+                            .fold(
+                                (0, f64::NEG_INFINITY),
+                                |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
+                            );
+                    out.push((g, log_sum_exp(&per_k), best));
+                }
+                Ok(out)
+            })
+            .collect::<Result<Vec<_>>>()?;
         let total = context.lengths.len();
         let mut log_score = vec![0.0; total];
         let mut best = vec![0; total];
@@ -612,14 +781,19 @@ impl Params {
             })?;
         let gmm = fit.model;
         let dims = context.data[0].ncols();
+        let noise = if self.learn_noise {
+            self.learned_noise(context, &active, &weights, &points, &gmm, iteration)?
+        } else {
+            vec![context.noise.clone(); gmm.k()]
+        };
         let mut promps = Vec::with_capacity(gmm.k());
-        for c in 0..gmm.k() {
+        for (c, noise) in noise.into_iter().enumerate() {
             let promp = Promp::new(
                 context.basis.clone(),
                 dims,
                 gmm.mean(c).to_vec(),
                 gmm.covariance(c).to_owned(),
-                context.noise.clone(),
+                noise,
             )
             .map_err(|source| Error::Promp {
                 context: format!("primitive {c}, iteration {iteration}"),
@@ -633,6 +807,57 @@ impl Params {
             log_weights,
             gmm,
         })
+    }
+
+    /// The observation noise `Σ_y` of every primitive (beyond the paper): the weighted mean
+    /// squared residual of the projections, `σ²_{k,d} = Σ_w α_w β_{k,w} Σ_t (s_{t,d} −
+    /// φ_tᵀ w_d)² / Σ_w α_w β_{k,w} n_w`, at least [`LEARNED_NOISE_FLOOR`] of the data's
+    /// variance. It is the maximum-
+    /// likelihood noise of the ProMP `s_t = φ_tᵀ w + ε`, so what the basis cannot represent is
+    /// modelled as noise instead of being charged as misfit at a tiny fixed `Σ_y`.
+    fn learned_noise(
+        &self,
+        context: &Context,
+        active: &[usize],
+        weights: &[f64],
+        points: &Mat<f64>,
+        gmm: &mixture::GaussianMixture,
+        iteration: usize,
+    ) -> Result<Vec<Vec<f64>>> {
+        let dims = context.data[0].ncols();
+        let log_r = gmm
+            .log_responsibilities(points.as_ref())
+            .map_err(|source| Error::Mixture {
+                context: format!("responsibilities, iteration {iteration}"),
+                source: Box::new(source),
+            })?;
+        let mut noise = Vec::with_capacity(gmm.k());
+        for c in 0..gmm.k() {
+            let mut sum = vec![0.0; dims];
+            let mut count = 0.0;
+            for (i, &g) in active.iter().enumerate() {
+                let weight = weights[i] * log_r[(i, c)].exp();
+                if weight > 0.0 {
+                    for (d, s) in sum.iter_mut().enumerate() {
+                        *s += weight * context.residuals[(g, d)];
+                    }
+                    count += weight * context.scored_counts[g] as f64;
+                }
+            }
+            noise.push(
+                sum.iter()
+                    .zip(&context.noise_floor)
+                    .map(|(s, floor)| {
+                        if count > 0.0 {
+                            (s / count).max(*floor)
+                        } else {
+                            *floor
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        Ok(noise)
     }
 
     /// The library and segmentations of a mixture and its E-step.

@@ -22,7 +22,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Segment demonstrations and learn a movement primitive library.
-    Segment(SegmentArgs),
+    Segment(Box<SegmentArgs>),
     /// Generate new trajectories with a learned library.
     Sample(SampleArgs),
     /// Print a readable summary of a library file.
@@ -58,9 +58,21 @@ struct SegmentArgs {
     /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
     #[arg(long)]
     cuts: Option<PathBuf>,
-    /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: 0.5].
+    /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: automatic,
+    /// from the prior strength].
     #[arg(long = "p-cut")]
     p_cut: Option<f64>,
+    /// Without --p-cut, each segment costs κ·(D·B/2)·ln(mean candidate segment length) nats
+    /// (BIC of its weights) [default: 1].
+    #[arg(long)]
+    prior_strength: Option<f64>,
+    /// Width of each basis function relative to the spacing of their centres [default: 1].
+    #[arg(long)]
+    basis_width: Option<f64>,
+    /// Segment likelihood: joint (weights shared by the segment's samples) or per-step (the
+    /// paper's independent samples) [default: per-step].
+    #[arg(long)]
+    likelihood: Option<String>,
     /// Basis functions per dimension [default: 8].
     #[arg(long)]
     basis: Option<usize>,
@@ -70,9 +82,9 @@ struct SegmentArgs {
     /// Observation noise, as a fraction of each dimension's variance [default: 0.001].
     #[arg(long)]
     noise: Option<f64>,
-    /// Express each segment relative to its first sample.
-    #[arg(long)]
-    translation_invariant: bool,
+    /// Express each segment relative to its first sample: true or false [default: true].
+    #[arg(long, value_name = "BOOL")]
+    translation_invariant: Option<bool>,
     /// Centre and scale every dimension to unit variance first.
     #[arg(long)]
     scale: bool,
@@ -167,7 +179,20 @@ fn main() -> ExitCode {
 fn params(args: &SegmentArgs) -> Result<Params, String> {
     let mut params = Params::default();
     if let Some(v) = args.p_cut {
-        params = params.p_cut(v);
+        params = params.p_cut(Some(v));
+    }
+    if let Some(v) = args.prior_strength {
+        params = params.prior_strength(v);
+    }
+    if let Some(v) = args.basis_width {
+        params = params.basis_width(v);
+    }
+    if let Some(likelihood) = &args.likelihood {
+        params = params.likelihood(
+            likelihood
+                .parse::<probs::Likelihood>()
+                .map_err(|e| format!("--likelihood: {e}"))?,
+        );
     }
     if let Some(v) = args.basis {
         params = params.basis_count(v);
@@ -197,7 +222,10 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     params = params
         .threads(args.threads)
         .max_span(args.max_span)
-        .translation_invariant(args.translation_invariant)
+        .translation_invariant(
+            args.translation_invariant
+                .unwrap_or(Params::default().translation_invariant),
+        )
         .scale(args.scale);
     if let Some(baseline) = &args.baseline
         && baseline != "em-gmm"
@@ -225,6 +253,8 @@ fn option_message(error: &Error) -> String {
                 "threads" => "--threads",
                 "regularization" => "--regularization",
                 "noise" => "--noise",
+                "prior_strength" => "--prior-strength",
+                "basis_width" => "--basis-width",
                 _ => name,
             };
             format!("{flag}: {message}")

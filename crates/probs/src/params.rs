@@ -19,6 +19,9 @@ pub enum Start {
     AllSegments,
     /// Run both starts and keep the run with the higher final `Σ_τ log p(τ | Θ)`.
     Best,
+    /// A segmentation given to [`Params::fit_from`](crate::Params::fit_from) (reported only;
+    /// not a setting).
+    Given,
 }
 
 impl std::str::FromStr for Start {
@@ -64,6 +67,33 @@ impl std::str::FromStr for GMeansOn {
     }
 }
 
+/// How a segment is scored under a primitive in the E-step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum Likelihood {
+    /// The paper: `p(s|θ) = Π_t N(s_t | φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`, time steps independent.
+    PerStep,
+    /// The exact marginal `N(s | Φ μ, Φ Σ Φᵀ + Σ_y ⊗ I)` with the weights shared across the
+    /// segment's time steps ([`promp::JointMarginal`]); it charges each segment for its weights.
+    Joint,
+}
+
+impl std::str::FromStr for Likelihood {
+    type Err = Error;
+
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "per-step" => Ok(Self::PerStep),
+            "joint" => Ok(Self::Joint),
+            _ => Err(Error::config(
+                "likelihood",
+                format!("`{s}`: expected per-step or joint"),
+            )),
+        }
+    }
+}
+
 /// Settings of ProbS (Algorithm 1) with documented defaults; build with the setters, checked by
 /// [`Params::validate`] (called by [`Params::fit`](crate::Params::fit)).
 ///
@@ -73,8 +103,15 @@ impl std::str::FromStr for GMeansOn {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Params {
-    /// `p_c` of the cut prior (Eq. 8), `0 < p_c < 1`: how probable a candidate cut is a true one.
-    pub p_cut: f64,
+    /// `p_c` of the cut prior (Eq. 8), `0 < p_c < 1`: how probable a candidate cut is a true
+    /// one. `None` (the default): derived from [`Params::prior_strength`].
+    pub p_cut: Option<f64>,
+    /// With `p_cut = None`, every segment of a segmentation costs
+    /// `ln((1 − p_c)/p_c) = κ · (D·B/2) · ln n̄` nats, `κ` this strength, `D·B` the number of
+    /// weights of a segment and `n̄` the mean length of the candidate segments: the BIC /
+    /// description-length cost of the weights a new segment brings (κ = 1). It does not depend
+    /// on the data's units, and only logarithmically on the sampling rate.
+    pub prior_strength: f64,
     /// Basis functions per dimension `B`.
     pub basis_count: usize,
     /// Width of each RBF relative to the spacing of the centres.
@@ -114,12 +151,18 @@ pub struct Params {
     pub start: Start,
     /// Which segments G-means runs on.
     pub gmeans_on: GMeansOn,
+    /// Learn each primitive's observation noise `Σ_y` in the M-step from the projection
+    /// residuals (beyond the paper; [`Params::noise`] is then not used).
+    pub learn_noise: bool,
+    /// How a segment is scored under a primitive.
+    pub likelihood: Likelihood,
 }
 
 impl Default for Params {
     fn default() -> Self {
         Self {
-            p_cut: 0.5,
+            p_cut: None,
+            prior_strength: 1.0,
             basis_count: 8,
             basis_width: 1.0,
             ridge: 1e-6,
@@ -135,10 +178,12 @@ impl Default for Params {
             seed: 0,
             threads: None,
             max_span: None,
-            translation_invariant: false,
+            translation_invariant: true,
             scale: false,
             start: Start::Best,
             gmeans_on: GMeansOn::MostProbable,
+            learn_noise: false,
+            likelihood: Likelihood::PerStep,
         }
     }
 }
@@ -160,7 +205,9 @@ macro_rules! setters {
 
 setters! {
     /// Sets [`Params::p_cut`].
-    p_cut: f64,
+    p_cut: Option<f64>,
+    /// Sets [`Params::prior_strength`].
+    prior_strength: f64,
     /// Sets [`Params::basis_count`].
     basis_count: usize,
     /// Sets [`Params::basis_width`].
@@ -199,9 +246,26 @@ setters! {
     start: Start,
     /// Sets [`Params::gmeans_on`].
     gmeans_on: GMeansOn,
+    /// Sets [`Params::learn_noise`].
+    learn_noise: bool,
+    /// Sets [`Params::likelihood`].
+    likelihood: Likelihood,
 }
 
 impl Params {
+    /// The `p_c` a run uses: [`Params::p_cut`], or the one for which every segment costs
+    /// `κ · (D·B/2) · ln n̄` nats (see [`Params::prior_strength`]), `p_c = 1 / (1 + e^cost)`,
+    /// at least `1e-300`.
+    pub fn effective_p_cut(&self, dims: usize, mean_segment_length: f64) -> f64 {
+        self.p_cut.unwrap_or_else(|| {
+            let cost = self.prior_strength
+                * 0.5
+                * (dims * self.basis_count) as f64
+                * mean_segment_length.max(1.0).ln();
+            (1.0 / (1.0 + cost.exp())).clamp(1e-300, 0.5)
+        })
+    }
+
     /// Checks every setting.
     ///
     /// # Errors
@@ -217,10 +281,18 @@ impl Params {
                 ))
             }
         };
-        if !(self.p_cut > 0.0 && self.p_cut < 1.0) {
+        if let Some(p) = self.p_cut
+            && !(p > 0.0 && p < 1.0)
+        {
             return Err(Error::config(
                 "p_cut",
-                format!("{}: must lie strictly between 0 and 1", self.p_cut),
+                format!("{p}: must lie strictly between 0 and 1"),
+            ));
+        }
+        if !(self.prior_strength.is_finite() && self.prior_strength >= 0.0) {
+            return Err(Error::config(
+                "prior_strength",
+                format!("{}: must be non-negative and finite", self.prior_strength),
             ));
         }
         if self.basis_count == 0 {
@@ -279,14 +351,32 @@ mod tests {
         assert_eq!(back, params);
         // Missing fields take their defaults.
         let partial: Params = serde_json::from_str(r#"{"p_cut": 0.25}"#).unwrap();
-        assert_eq!(partial, Params::default().p_cut(0.25));
+        assert_eq!(partial, Params::default().p_cut(Some(0.25)));
+    }
+
+    #[test]
+    fn automatic_prior_costs_the_weights_of_a_segment() {
+        let params = Params::default();
+        // D = 2, B = 8, n̄ = 50: cost 8 ln 50 nats, so (1 − p)/p = 50⁸.
+        let p = params.effective_p_cut(2, 50.0);
+        assert!((((1.0 - p) / p).ln() - 8.0 * 50f64.ln()).abs() < 1e-9);
+        // Twice the strength, twice the cost; zero strength is the neutral 0.5.
+        let q = params.clone().prior_strength(2.0).effective_p_cut(2, 50.0);
+        assert!((((1.0 - q) / q).ln() - 16.0 * 50f64.ln()).abs() < 1e-6);
+        assert_eq!(
+            params.clone().prior_strength(0.0).effective_p_cut(2, 50.0),
+            0.5
+        );
+        // An explicit p_c wins.
+        assert_eq!(params.p_cut(Some(0.3)).effective_p_cut(2, 50.0), 0.3);
     }
 
     #[test]
     fn bad_settings_are_named() {
         let cases = [
-            (Params::default().p_cut(1.0), "p_cut"),
-            (Params::default().p_cut(f64::NAN), "p_cut"),
+            (Params::default().p_cut(Some(1.0)), "p_cut"),
+            (Params::default().p_cut(Some(f64::NAN)), "p_cut"),
+            (Params::default().prior_strength(-1.0), "prior_strength"),
             (Params::default().basis_count(0), "basis_count"),
             (Params::default().noise(-1.0), "noise"),
             (Params::default().regularization(0.0), "regularization"),

@@ -456,7 +456,8 @@ fn help_states_the_library_defaults() {
     let help = String::from_utf8_lossy(&output.stdout);
     let params = probs::Params::default();
     for (flag, value) in [
-        ("p-cut", format!("{}", params.p_cut)),
+        ("prior-strength", format!("{}", params.prior_strength)),
+        ("basis-width", format!("{}", params.basis_width)),
         ("basis", format!("{}", params.basis_count)),
         ("regularization", format!("{}", params.regularization)),
         ("noise", format!("{}", params.noise)),
@@ -464,7 +465,10 @@ fn help_states_the_library_defaults() {
         ("tol", format!("{:e}", params.tolerance)),
         ("seed", format!("{}", params.seed)),
     ] {
-        let section = help.split(&format!("--{flag}")).nth(1).unwrap_or_default();
+        let section = help
+            .split(&format!("--{flag} <"))
+            .nth(1)
+            .unwrap_or_default();
         let line = section.split("\n  -").next().unwrap_or_default();
         assert!(
             line.contains(&format!("[default: {value}]")),

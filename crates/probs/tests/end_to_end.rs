@@ -226,3 +226,122 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
     );
     assert!("sideways".parse::<probs::GMeansOn>().is_err());
 }
+
+#[test]
+fn joint_likelihood_with_learned_noise_recovers_true_cuts() {
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let fit = Params::default()
+        .likelihood(probs::Likelihood::Joint)
+        .learn_noise(true)
+        .seed(3)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
+        assert_eq!(segmentation.cuts, task.true_cuts[i], "trajectory {i}");
+    }
+    assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+}
+
+#[test]
+fn learned_noise_is_the_mean_squared_projection_residual() {
+    // Independent computation: project every true segment by dense least squares (normal
+    // equations with the same ridge, solved by Cholesky) and average the squared residuals per
+    // true primitive. On this task the learned library maps one-to-one onto the true
+    // primitives, so every learned noise must be one of those averages.
+    use faer::linalg::solvers::Solve;
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let params = Params::default()
+        .learn_noise(true)
+        .translation_invariant(false)
+        .max_iterations(0);
+    let fit = params
+        .fit_from(&task.trajectories, &cuts, &task.true_cuts)
+        .unwrap();
+    assert_eq!(fit.start, Start::Given);
+    let basis = promp::RbfBasis::new(params.basis_count, params.basis_width).unwrap();
+    let mut sums = [[0.0_f64; 2]; 3];
+    let mut counts = [0.0_f64; 3];
+    for (i, trajectory) in task.trajectories.iter().enumerate() {
+        let mut points = vec![0];
+        points.extend(&task.true_cuts[i]);
+        points.push(trajectory.len() - 1);
+        for (k, pair) in points.windows(2).enumerate() {
+            let n = pair[1] - pair[0] + 1;
+            let features = promp::feature_matrix(&basis, n).unwrap();
+            let mut gram = features.transpose() * &features;
+            for b in 0..params.basis_count {
+                gram[(b, b)] += params.ridge;
+            }
+            let shape = trajectory.data.subrows(pair[0], n).to_owned();
+            let weights = gram
+                .llt(faer::Side::Lower)
+                .unwrap()
+                .solve(features.transpose() * &shape);
+            let residual = &shape - &features * &weights;
+            // Each sample is scored once: the last row belongs to the next segment, except
+            // at the end of the trajectory.
+            let scored = if k + 2 == points.len() { n } else { n - 1 };
+            let label = task.labels[i][k];
+            for d in 0..2 {
+                sums[label][d] += (0..scored).map(|t| residual[(t, d)].powi(2)).sum::<f64>();
+            }
+            counts[label] += scored as f64;
+        }
+    }
+    let expected: Vec<[f64; 2]> = (0..3)
+        .map(|l| [sums[l][0] / counts[l], sums[l][1] / counts[l]])
+        .collect();
+    assert_eq!(fit.probs.library.len(), 3);
+    for primitive in &fit.probs.library.primitives {
+        let noise = primitive.promp.noise();
+        assert!(
+            expected
+                .iter()
+                .any(|e| (0..2).all(|d| (noise[d] - e[d]).abs() <= 1e-6 * e[d])),
+            "learned noise {noise:?} is none of the per-primitive residuals {expected:?}"
+        );
+    }
+    // Without learning, the noise is the configured fraction of the data variance.
+    let fixed = Params::default()
+        .translation_invariant(false)
+        .max_iterations(0)
+        .fit_from(&task.trajectories, &cuts, &task.true_cuts)
+        .unwrap();
+    let configured = fixed.probs.library.primitives[0].promp.noise()[0];
+    assert!(
+        expected
+            .iter()
+            .all(|e| (e[0] / configured - 1.0).abs() > 0.1)
+    );
+}
+
+#[test]
+fn fit_from_checks_the_initial_cuts() {
+    let task = common::synthetic(4, 3, 5);
+    let cuts = cuts_of(&task);
+    let mut initial = task.true_cuts.clone();
+    let after = initial[2].last().unwrap() + 1;
+    initial[2].push(after);
+    match Params::default().fit_from(&task.trajectories, &cuts, &initial) {
+        Err(probs::Error::Trajectory { index, message, .. }) => {
+            assert_eq!(index, 2);
+            assert!(
+                message.contains("not one of its candidate cuts"),
+                "{message}"
+            );
+        }
+        other => panic!("expected a trajectory error, got {other:?}"),
+    }
+    let mut reversed = task.true_cuts.clone();
+    reversed[1].reverse();
+    assert!(matches!(
+        Params::default().fit_from(&task.trajectories, &cuts, &reversed),
+        Err(probs::Error::Trajectory { index: 1, .. })
+    ));
+    assert!(matches!(
+        Params::default().fit_from(&task.trajectories, &cuts, &initial[..2]),
+        Err(probs::Error::Config { .. })
+    ));
+}

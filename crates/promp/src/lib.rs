@@ -45,6 +45,7 @@
 mod basis;
 mod error;
 mod gaussian;
+mod joint;
 mod marginals;
 mod projection;
 mod promp;
@@ -55,6 +56,7 @@ pub use basis::{
     phase,
 };
 pub use error::{Error, Result};
+pub use joint::JointMarginal;
 pub use marginals::StepMarginals;
 pub use projection::{DEFAULT_RIDGE, ProjectionOperator, Projector};
 pub use promp::{DEFAULT_NOISE, DEFAULT_REGULARIZATION, FitOptions, Promp, ViaKind, ViaPoint};

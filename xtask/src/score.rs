@@ -1,0 +1,138 @@
+//! `cargo xtask score`: ProbS with one set of settings on every task with ground truth, one
+//! line per task (boundary F1, cuts kept, library size, bits against EM-GMM, seconds). The
+//! quick loop for trying a setting before a full `reproduce-paper` or `sweep`.
+
+use crate::reproduce::prepare;
+use crate::sweep::{Cell, score};
+use datasets::Task;
+use probs::Params;
+use std::path::{Path, PathBuf};
+
+/// The tasks with ground truth: (task, heuristic, add the true boundaries to the candidates).
+pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, bool)> {
+    let mut tasks = vec![
+        (datasets::writing(1), "curvature", false),
+        (datasets::chair_assembly(1), "velocity-extrema", false),
+        (datasets::table_tennis_swings(1), "low-velocity", false),
+    ];
+    if let Some(dir) = data_dir {
+        match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
+            Ok(task) => tasks.push((task, "curvature", true)),
+            Err(e) => eprintln!("xtask: real letter words not available: {e}"),
+        }
+        match datasets::mocap6(&dir.join("mocap6")) {
+            Ok(task) => tasks.push((task, "velocity-extrema", false)),
+            Err(e) => eprintln!("xtask: mocap6 not available: {e}"),
+        }
+    }
+    tasks
+}
+
+/// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
+/// fields take the defaults of [`Params`].
+pub(crate) fn params_from(spec: Option<&str>) -> Result<Params, String> {
+    let Some(spec) = spec else {
+        return Ok(Params::default());
+    };
+    let text = if spec.trim_start().starts_with('{') {
+        spec.to_string()
+    } else {
+        std::fs::read_to_string(spec).map_err(|e| format!("{spec}: {e}"))?
+    };
+    let params: Params = serde_json::from_str(&text).map_err(|e| format!("{spec}: {e}"))?;
+    params.validate().map_err(|e| format!("{spec}: {e}"))?;
+    Ok(params)
+}
+
+/// Runs ProbS with `params` on the selected tasks and prints one line per task.
+pub fn run(
+    data_dir: Option<PathBuf>,
+    only: Option<&str>,
+    params: &Params,
+    oracle: bool,
+) -> Result<(), String> {
+    let data_dir = data_dir.or_else(datasets::default_data_dir);
+    println!(
+        "settings: {}",
+        serde_json::to_string(params).map_err(|e| e.to_string())?
+    );
+    for (task, heuristic, add_truth) in truth_tasks(data_dir.as_deref())
+        .into_iter()
+        .filter(|(t, ..)| only.is_none_or(|o| t.name.contains(o)))
+    {
+        let (trajectories, cuts) = prepare(&task, heuristic, add_truth)?;
+        let candidates =
+            cuts.iter().map(|c| c.interior().len()).sum::<usize>() as f64 / cuts.len() as f64;
+        let truth = task
+            .demonstrations
+            .iter()
+            .map(|d| d.true_cuts.as_ref().map_or(0, Vec::len))
+            .sum::<usize>() as f64
+            / task.demonstrations.len() as f64;
+        let Cell {
+            f1,
+            precision,
+            recall,
+            cuts: kept,
+            primitives,
+            bits_ratio,
+            log_likelihood,
+            seconds,
+        } = score(&task, &trajectories, &cuts, params)?;
+        println!(
+            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  {seconds:.1} s",
+            task.name
+        );
+        if oracle {
+            // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
+            // objective for a library learned on them, before and after EM.
+            let snapped: Vec<Vec<usize>> = task
+                .demonstrations
+                .iter()
+                .zip(&cuts)
+                .map(|(d, c)| {
+                    let mut out: Vec<usize> = d
+                        .true_cuts
+                        .iter()
+                        .flatten()
+                        .filter_map(|&t| {
+                            c.interior()
+                                .iter()
+                                .copied()
+                                .min_by_key(|&x| x.abs_diff(t))
+                                .filter(|x| x.abs_diff(t) <= crate::sweep::TOLERANCE)
+                        })
+                        .collect();
+                    out.dedup();
+                    out
+                })
+                .collect();
+            for iterations in [0, params.max_iterations] {
+                let fit = params
+                    .clone()
+                    .max_iterations(iterations)
+                    .fit_from(&trajectories, &cuts, &snapped)
+                    .map_err(|e| e.to_string())?;
+                let kept = fit
+                    .probs
+                    .segmentations
+                    .iter()
+                    .map(|s| s.cuts.len())
+                    .sum::<usize>() as f64
+                    / cuts.len() as f64;
+                let log_p: f64 = fit
+                    .probs
+                    .segmentations
+                    .iter()
+                    .map(|s| s.log_likelihood)
+                    .sum();
+                println!(
+                    "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}",
+                    "",
+                    fit.probs.library.len()
+                );
+            }
+        }
+    }
+    Ok(())
+}
