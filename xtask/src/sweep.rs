@@ -36,6 +36,19 @@ pub(crate) fn score(
     let started = Instant::now();
     let fit = params.fit(trajectories, cuts).map_err(|e| e.to_string())?;
     let seconds = started.elapsed().as_secs_f64();
+    if std::env::var_os("XTASK_HISTORY").is_some() {
+        eprintln!("kept start {:?}", fit.start);
+        for it in &fit.history {
+            eprintln!(
+                "  it {:>2}: log p {:.5e}  K {:>2}  cuts {:.2}  {}",
+                it.iteration,
+                it.log_likelihood,
+                it.primitives,
+                it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len() as f64,
+                it.note.as_deref().unwrap_or("")
+            );
+        }
+    }
     let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
     for (demo, s) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
         truth.extend(

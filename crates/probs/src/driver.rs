@@ -113,6 +113,8 @@ struct Context {
     owner: Vec<(usize, usize)>,
     basis: RbfBasis,
     noise: Vec<f64>,
+    /// Features at `max(B, 2)` evenly spaced phases: maps weights to mean shapes for G-means.
+    shape_features: Mat<f64>,
     /// Lower bound of the learned noise, per dimension.
     noise_floor: Vec<f64>,
     regularization: f64,
@@ -265,7 +267,7 @@ impl Params {
         let all_cuts: Vec<Vec<Segment>> =
             context.graphs.iter().map(all_cuts_segmentation).collect();
         let alpha0 = segmentation_weights(&context, &all_cuts);
-        let baseline_mixture = self.m_step(&context, &alpha0, &all_cuts, None, 0)?;
+        let baseline_mixture = self.m_step(&context, &alpha0, &all_cuts, None, false, 0)?;
         let baseline_e = self.e_step(&context, &baseline_mixture)?;
         let baseline_record = Iteration {
             iteration: 0,
@@ -302,7 +304,7 @@ impl Params {
                 Start::AllSegments => {
                     let started = Instant::now();
                     let uniform = vec![1.0; context.lengths.len()];
-                    let mixture = self.m_step(&context, &uniform, &all_cuts, None, 0)?;
+                    let mixture = self.m_step(&context, &uniform, &all_cuts, None, false, 0)?;
                     let e = self.e_step(&context, &mixture)?;
                     let record = Iteration {
                         iteration: 1,
@@ -324,7 +326,7 @@ impl Params {
                         .as_deref()
                         .expect("a given start has a segmentation");
                     let alpha = segmentation_weights(&context, given);
-                    let mixture = self.m_step(&context, &alpha, given, None, 0)?;
+                    let mixture = self.m_step(&context, &alpha, given, None, false, 0)?;
                     let e = self.e_step(&context, &mixture)?;
                     let record = Iteration {
                         iteration: 1,
@@ -358,9 +360,11 @@ impl Params {
         })
     }
 
-    /// Alternates M- and E-steps from `(mixture, e)` until converged. An M-step that lowers
-    /// `Σ log p(τ|Θ)` without changing the library size is rejected and ends the run, so the
-    /// objective never decreases at a fixed library size.
+    /// Alternates M- and E-steps from `(mixture, e)` until converged. G-means proposes the
+    /// library size in every M-step; a proposal that changes the size is accepted only when it
+    /// does not lower `Σ log p(τ|Θ)`, otherwise the M-step is redone at the current size. An
+    /// M-step that lowers the objective at the current size ends the run. So the objective
+    /// never decreases from one iteration to the next, at a fixed size or across a change.
     fn iterate(
         &self,
         context: &Context,
@@ -373,11 +377,34 @@ impl Params {
             let iteration = history.len();
             let started = Instant::now();
             let previous = e.total();
-            let next_mixture = self.m_step(context, &e.alpha, &e.map, Some(&mixture), iteration)?;
-            let next_e = self.e_step(context, &next_mixture)?;
+            let noise = 1e-9 * previous.abs().max(1.0);
+            let mut next_mixture =
+                self.m_step(context, &e.alpha, &e.map, Some(&mixture), false, iteration)?;
+            let mut next_e = self.e_step(context, &next_mixture)?;
+            let mut note = None;
+            if next_mixture.promps.len() != mixture.promps.len() {
+                if next_e.total() >= previous - noise {
+                    note = Some(format!(
+                        "library size {} -> {}: G-means on the {}; log p rose by {:.3e}",
+                        mixture.promps.len(),
+                        next_mixture.promps.len(),
+                        self.gmeans_source(),
+                        next_e.total() - previous
+                    ));
+                } else {
+                    note = Some(format!(
+                        "G-means proposed {} primitives; rejected, it would lower log p by {:.3e}; kept {}",
+                        next_mixture.promps.len(),
+                        previous - next_e.total(),
+                        mixture.promps.len()
+                    ));
+                    next_mixture =
+                        self.m_step(context, &e.alpha, &e.map, Some(&mixture), true, iteration)?;
+                    next_e = self.e_step(context, &next_mixture)?;
+                }
+            }
             let objective = next_e.total();
             let same_size = next_mixture.promps.len() == mixture.promps.len();
-            let noise = 1e-9 * previous.abs().max(1.0);
             if same_size && objective < previous - noise {
                 let record = Iteration {
                     iteration,
@@ -386,7 +413,8 @@ impl Params {
                     active_cuts: e.active_cuts(),
                     seconds: started.elapsed().as_secs_f64(),
                     note: Some(format!(
-                        "stopped: the M-step would lower log p by {:.3e} (from {previous:.9e} to {objective:.9e}); kept the previous library",
+                        "{}stopped: the M-step would lower log p by {:.3e} (from {previous:.9e} to {objective:.9e}); kept the previous library",
+                        note.map(|n| format!("{n}; ")).unwrap_or_default(),
                         previous - objective
                     )),
                 };
@@ -394,15 +422,6 @@ impl Params {
                 history.push(record);
                 break;
             }
-            let note = if same_size {
-                None
-            } else {
-                Some(format!(
-                    "library size {} -> {}: G-means on the most probable segmentation's segments",
-                    mixture.promps.len(),
-                    next_mixture.promps.len()
-                ))
-            };
             let stable = same_size && next_e.map == e.map;
             let small = (objective - previous).abs() <= self.tolerance * previous.abs().max(1.0);
             let record = Iteration {
@@ -422,6 +441,14 @@ impl Params {
             }
         }
         Ok((mixture, e))
+    }
+
+    /// Which segments G-means runs on, for the notes of the history.
+    fn gmeans_source(&self) -> &'static str {
+        match self.gmeans_on {
+            GMeansOn::MostProbable => "most probable segmentation's segments",
+            GMeansOn::Weighted => "α-weighted segments",
+        }
     }
 
     /// Validates the input, preprocesses the data and projects every segment (Eq. 1, Eq. 19).
@@ -528,6 +555,13 @@ impl Params {
         for (g, &n) in lengths.iter().enumerate() {
             groups.entry(n).or_default().push(g);
         }
+        let shape_features =
+            promp::feature_matrix(&basis, self.basis_count.max(2)).map_err(|source| {
+                Error::Promp {
+                    context: "shape features".into(),
+                    source: Box::new(source),
+                }
+            })?;
         Ok(Context {
             data,
             graphs,
@@ -541,6 +575,7 @@ impl Params {
             owner,
             basis,
             noise,
+            shape_features,
             noise_floor,
             regularization,
             preprocessing,
@@ -710,6 +745,7 @@ impl Params {
         alpha: &[f64],
         map: &[Vec<Segment>],
         current: Option<&Mixture>,
+        keep_size: bool,
         iteration: usize,
     ) -> Result<Mixture> {
         let map_rows: Vec<usize> = map
@@ -738,36 +774,17 @@ impl Params {
             context.projections[(active[i], j)]
         });
         let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
-        let clusters = match self.gmeans_on {
-            GMeansOn::MostProbable => gmeans.fit(map_points.as_ref(), None),
-            GMeansOn::Weighted => gmeans.fit(points.as_ref(), Some(&weights)),
-        }
-        .map_err(|source| Error::Mixture {
-            context: format!("G-means, iteration {iteration}"),
-            source: Box::new(source),
-        })?;
-        let centers = &clusters.centers;
-        let k = centers.nrows();
         let init = match current {
-            Some(mixture) if mixture.gmm.k() == k => Init::Model(mixture.gmm.clone()),
-            _ => Init::Labels(
-                (0..points.nrows())
-                    .map(|i| {
-                        (0..k)
-                            .map(|c| {
-                                (0..width)
-                                    .map(|j| (points[(i, j)] - centers[(c, j)]).powi(2))
-                                    .sum::<f64>()
-                            })
-                            .enumerate()
-                            .fold(
-                                (0, f64::INFINITY),
-                                |acc, (c, d)| if d < acc.1 { (c, d) } else { acc },
-                            )
-                            .0
-                    })
-                    .collect(),
-            ),
+            Some(mixture) if keep_size => Init::Model(mixture.gmm.clone()),
+            _ => self.gmeans_init(
+                context,
+                &gmeans,
+                map_points.as_ref(),
+                points.as_ref(),
+                &weights,
+                current,
+                iteration,
+            )?,
         };
         let em = WeightedEm::new()
             .tolerance(self.em_tolerance)
@@ -806,6 +823,66 @@ impl Params {
             promps,
             log_weights,
             gmm,
+        })
+    }
+
+    /// G-means on the most probable segmentation's projections (or on all, `α`-weighted)
+    /// gives `K` and the initial labelling; when it keeps the current size, EM continues from
+    /// the current model instead.
+    #[allow(clippy::too_many_arguments)]
+    fn gmeans_init(
+        &self,
+        context: &Context,
+        gmeans: &GMeans,
+        map_points: faer::MatRef<'_, f64>,
+        points: faer::MatRef<'_, f64>,
+        weights: &[f64],
+        current: Option<&Mixture>,
+        iteration: usize,
+    ) -> Result<Init> {
+        // G-means compares segments by their mean shapes `Φ w` at fixed phases, not by raw
+        // weights: overlapping basis functions make some weight directions ill-determined, and
+        // their amplified noise would otherwise dominate the split test.
+        let (map_points, points) = if self.gmeans_on_shapes {
+            (
+                to_shapes(map_points, &context.shape_features),
+                to_shapes(points, &context.shape_features),
+            )
+        } else {
+            (map_points.to_owned(), points.to_owned())
+        };
+        let (map_points, points) = (map_points.as_ref(), points.as_ref());
+        let width = points.ncols();
+        let clusters = match self.gmeans_on {
+            GMeansOn::MostProbable => gmeans.fit(map_points, None),
+            GMeansOn::Weighted => gmeans.fit(points, Some(weights)),
+        }
+        .map_err(|source| Error::Mixture {
+            context: format!("G-means, iteration {iteration}"),
+            source: Box::new(source),
+        })?;
+        let centers = &clusters.centers;
+        let k = centers.nrows();
+        Ok(match current {
+            Some(mixture) if mixture.gmm.k() == k => Init::Model(mixture.gmm.clone()),
+            _ => Init::Labels(
+                (0..points.nrows())
+                    .map(|i| {
+                        (0..k)
+                            .map(|c| {
+                                (0..width)
+                                    .map(|j| (points[(i, j)] - centers[(c, j)]).powi(2))
+                                    .sum::<f64>()
+                            })
+                            .enumerate()
+                            .fold(
+                                (0, f64::INFINITY),
+                                |acc, (c, d)| if d < acc.1 { (c, d) } else { acc },
+                            )
+                            .0
+                    })
+                    .collect(),
+            ),
         })
     }
 
@@ -982,6 +1059,19 @@ fn segmentation_weights(context: &Context, segmentations: &[Vec<Segment>]) -> Ve
         }
     }
     alpha
+}
+
+/// Each row of weights `w` (dimension-major, `w[d·B + b]`) as its mean shape at fixed phases,
+/// `y[d·M + m] = Σ_b F[m, b] w[d·B + b]` (`F`: `M × B`).
+fn to_shapes(points: faer::MatRef<'_, f64>, features: &Mat<f64>) -> Mat<f64> {
+    let (m, b) = (features.nrows(), features.ncols());
+    let dims = points.ncols() / b;
+    Mat::from_fn(points.nrows(), dims * m, |i, j| {
+        let (d, row) = (j / m, j % m);
+        (0..b)
+            .map(|k| features[(row, k)] * points[(i, d * b + k)])
+            .sum()
+    })
 }
 
 pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {

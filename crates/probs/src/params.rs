@@ -156,6 +156,9 @@ pub struct Params {
     pub learn_noise: bool,
     /// How a segment is scored under a primitive.
     pub likelihood: Likelihood,
+    /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
+    /// their raw weights (beyond the paper).
+    pub gmeans_on_shapes: bool,
 }
 
 impl Default for Params {
@@ -184,6 +187,7 @@ impl Default for Params {
             gmeans_on: GMeansOn::MostProbable,
             learn_noise: false,
             likelihood: Likelihood::PerStep,
+            gmeans_on_shapes: false,
         }
     }
 }
@@ -250,6 +254,8 @@ setters! {
     learn_noise: bool,
     /// Sets [`Params::likelihood`].
     likelihood: Likelihood,
+    /// Sets [`Params::gmeans_on_shapes`].
+    gmeans_on_shapes: bool,
 }
 
 impl Params {

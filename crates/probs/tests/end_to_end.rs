@@ -66,7 +66,7 @@ fn baseline_keeps_every_candidate_cut() {
 }
 
 #[test]
-fn log_likelihood_never_decreases_at_fixed_library_size() {
+fn log_likelihood_never_decreases() {
     for start in [Start::AllCuts, Start::AllSegments] {
         let task = common::synthetic(8, 5, 5);
         let cuts = cuts_of(&task);
@@ -80,7 +80,9 @@ fn log_likelihood_never_decreases_at_fixed_library_size() {
                 .note
                 .as_deref()
                 .is_some_and(|n| n.starts_with("start:"));
-            if pair[0].primitives == pair[1].primitives && pair[1].iteration > 0 && !new_start {
+            // Across changes of the library size too: a size G-means proposes is accepted only
+            // when it does not lower the objective.
+            if pair[1].iteration > 0 && !new_start {
                 let noise = 1e-9 * pair[0].log_likelihood.abs();
                 assert!(
                     pair[1].log_likelihood >= pair[0].log_likelihood - noise,
