@@ -343,7 +343,7 @@ impl Params {
                 _ => (baseline_mixture.clone(), baseline_e.clone()),
             };
             let (mixture, e) = self.iterate(&context, mixture, e, &mut history, progress)?;
-            let objective = e.total();
+            let objective = e.total() - self.library_cost(&context, &mixture, &e);
             if best.as_ref().is_none_or(|(b, ..)| objective > *b) {
                 best = Some((objective, start, mixture, e, history));
             }
@@ -383,7 +383,10 @@ impl Params {
             let mut next_e = self.e_step(context, &next_mixture)?;
             let mut note = None;
             if next_mixture.promps.len() != mixture.promps.len() {
-                if next_e.total() >= previous - noise {
+                let gain = next_e.total()
+                    - self.library_cost(context, &next_mixture, &next_e)
+                    - (previous - self.library_cost(context, &mixture, &e));
+                if gain >= -noise {
                     note = Some(format!(
                         "library size {} -> {}: G-means on the {}; log p rose by {:.3e}",
                         mixture.promps.len(),
@@ -443,6 +446,31 @@ impl Params {
         Ok((mixture, e))
     }
 
+    /// The BIC cost of the library, `(P/2) ln N`: `P = K (DB + DB(DB+1)/2 + 1) − 1`
+    /// parameters of `K` full-covariance primitives, `N` segments in the most probable
+    /// segmentations. Zero unless [`Params::library_penalty`].
+    fn library_cost(&self, context: &Context, mixture: &Mixture, e: &EStep) -> f64 {
+        if !self.library_penalty {
+            return 0.0;
+        }
+        let width = context.projections.ncols() as f64;
+        let k = mixture.promps.len() as f64;
+        let parameters = k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0;
+        let segments: usize = e.map.iter().map(Vec::len).sum();
+        0.5 * parameters * (segments.max(1) as f64).ln()
+    }
+
+    /// `log p(c_s)` (Eq. 8) of every segment of every graph for the `p_c` whose cost per
+    /// segment is `cost = ln((1 − p_c)/p_c)` nats.
+    fn log_priors(&self, graphs: &[SegmentGraph], cost: f64) -> Result<Vec<Vec<f64>>> {
+        let p_cut = (1.0 / (1.0 + cost.exp())).clamp(1e-300, 1.0 - 1e-16);
+        let prior = CutPrior::new(p_cut).map_err(|source| Error::Graph {
+            context: "cut prior".into(),
+            source: Box::new(source),
+        })?;
+        Ok(graphs.iter().map(|g| g.log_priors(&prior)).collect())
+    }
+
     /// Which segments G-means runs on, for the notes of the history.
     fn gmeans_source(&self) -> &'static str {
         match self.gmeans_on {
@@ -474,10 +502,7 @@ impl Params {
         let samples: usize = trajectories.iter().map(Trajectory::len).sum();
         let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
         let p_cut = self.effective_p_cut(dims, samples as f64 / candidate_segments as f64);
-        let prior = CutPrior::new(p_cut).map_err(|source| Error::Graph {
-            context: "cut prior".into(),
-            source: Box::new(source),
-        })?;
+        let segment_cost = ((1.0 - p_cut) / p_cut).ln();
         let mut graphs = Vec::with_capacity(cuts.len());
         for (index, (trajectory, cut)) in trajectories.iter().zip(cuts).enumerate() {
             let graph =
@@ -488,7 +513,7 @@ impl Params {
                 })?;
             graphs.push(graph);
         }
-        let log_priors: Vec<Vec<f64>> = graphs.iter().map(|g| g.log_priors(&prior)).collect();
+        let log_priors = self.log_priors(&graphs, segment_cost)?;
         let mut offsets = Vec::with_capacity(graphs.len());
         let mut owner = Vec::new();
         let mut lengths = Vec::new();
@@ -1198,4 +1223,35 @@ fn check_input(trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shapes_are_the_mean_trajectories_at_fixed_phases() {
+        // Independent computation: `Promp::mean_trajectory` evaluates `Φ μ` itself.
+        let basis = RbfBasis::new(5, 1.0).unwrap();
+        let (dims, b) = (3, 5);
+        let weights = Mat::from_fn(2, dims * b, |i, j| ((i * 7 + j * 3) % 11) as f64 - 5.0);
+        let features = promp::feature_matrix(&basis, b).unwrap();
+        let shapes = to_shapes(weights.as_ref(), &features);
+        for i in 0..2 {
+            let mean: Vec<f64> = (0..dims * b).map(|j| weights[(i, j)]).collect();
+            let identity = Mat::from_fn(dims * b, dims * b, |r, c| f64::from(u8::from(r == c)));
+            let promp = Promp::new(basis.clone(), dims, mean, identity, vec![1.0; dims]).unwrap();
+            let trajectory = promp.mean_trajectory(b).unwrap();
+            for m in 0..b {
+                for d in 0..dims {
+                    let got = shapes[(i, d * b + m)];
+                    assert!(
+                        (got - trajectory[(m, d)]).abs() < 1e-12,
+                        "{got} vs {}",
+                        trajectory[(m, d)]
+                    );
+                }
+            }
+        }
+    }
 }

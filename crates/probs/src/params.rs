@@ -17,7 +17,7 @@ pub enum Start {
     /// A library fitted with uniform weights on *all* segments `s_{i,j}` (G-means' `K` and
     /// labels from the all-cuts segmentation), which escapes the over-segmented fixed point.
     AllSegments,
-    /// Run both starts and keep the run with the higher final `Σ_τ log p(τ | Θ)`.
+    /// Run both starts and keep the run with the higher final objective.
     Best,
     /// A segmentation given to [`Params::fit_from`](crate::Params::fit_from) (reported only;
     /// not a setting).
@@ -159,6 +159,9 @@ pub struct Params {
     /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
     /// their raw weights (beyond the paper).
     pub gmeans_on_shapes: bool,
+    /// Judge a change of the library size, and the choice between starts, by the objective
+    /// minus the BIC cost of the library's parameters (beyond the paper).
+    pub library_penalty: bool,
 }
 
 impl Default for Params {
@@ -188,6 +191,7 @@ impl Default for Params {
             learn_noise: false,
             likelihood: Likelihood::PerStep,
             gmeans_on_shapes: false,
+            library_penalty: false,
         }
     }
 }
@@ -256,6 +260,8 @@ setters! {
     likelihood: Likelihood,
     /// Sets [`Params::gmeans_on_shapes`].
     gmeans_on_shapes: bool,
+    /// Sets [`Params::library_penalty`].
+    library_penalty: bool,
 }
 
 impl Params {

@@ -347,3 +347,20 @@ fn fit_from_checks_the_initial_cuts() {
         Err(probs::Error::Config { .. })
     ));
 }
+
+#[test]
+fn library_penalty_keeps_the_true_primitives() {
+    // Twelve demonstrations of five segments: the BIC cost of the library does not stop ProbS
+    // from finding the three primitives and the true cuts.
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let fit = Params::default()
+        .library_penalty(true)
+        .seed(3)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
+        assert_eq!(segmentation.cuts, task.true_cuts[i], "trajectory {i}");
+    }
+}
