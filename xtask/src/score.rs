@@ -14,15 +14,6 @@ pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, b
         (datasets::writing(1), "curvature", false),
         (datasets::chair_assembly(1), "velocity-extrema", false),
         (datasets::table_tennis_swings(1), "low-velocity", false),
-        (
-            {
-                let mut task = datasets::table_tennis(1);
-                task.name = "table_tennis (wait/swing truth)".into();
-                task
-            },
-            "low-velocity",
-            false,
-        ),
     ];
     if let Some(dir) = data_dir {
         match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {

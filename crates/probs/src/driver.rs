@@ -171,14 +171,19 @@ impl Params {
     ) -> Result<Fit> {
         self.validate()?;
         check_input(trajectories, cuts)?;
+        self.pool()?
+            .install(|| self.run(trajectories, cuts, None, progress))
+    }
+
+    /// The worker pool of [`Params::threads`].
+    fn pool(&self) -> Result<rayon::ThreadPool> {
         let mut builder = rayon::ThreadPoolBuilder::new();
         if let Some(threads) = self.threads {
             builder = builder.num_threads(threads);
         }
-        let pool = builder
+        builder
             .build()
-            .map_err(|e| Error::config("threads", e.to_string()))?;
-        pool.install(|| self.run(trajectories, cuts, None, progress))
+            .map_err(|e| Error::config("threads", e.to_string()))
     }
 
     /// ProbS's EM started from a given segmentation instead of [`Params::start`]: the first
@@ -242,14 +247,8 @@ impl Params {
                     .collect::<Vec<_>>(),
             );
         }
-        let mut builder = rayon::ThreadPoolBuilder::new();
-        if let Some(threads) = self.threads {
-            builder = builder.num_threads(threads);
-        }
-        let pool = builder
-            .build()
-            .map_err(|e| Error::config("threads", e.to_string()))?;
-        pool.install(|| self.run(trajectories, cuts, Some(segmentations), &mut |_| {}))
+        self.pool()?
+            .install(|| self.run(trajectories, cuts, Some(segmentations), &mut |_| {}))
     }
 
     fn run(
@@ -300,33 +299,28 @@ impl Params {
         let mut best: Option<(f64, Start, Mixture, EStep, Vec<Iteration>)> = None;
         for start in starts {
             let mut history = vec![baseline_record.clone()];
+            // A start other than the baseline: a library learned with weights `alpha` on the
+            // segmentations `map`, then its E-step.
             let (mixture, e) = match start {
-                Start::AllSegments => {
+                Start::AllSegments | Start::Given => {
                     let started = Instant::now();
-                    let uniform = vec![1.0; context.lengths.len()];
-                    let mixture = self.m_step(&context, &uniform, &all_cuts, None, false, 0)?;
-                    let e = self.e_step(&context, &mixture)?;
-                    let record = Iteration {
-                        iteration: 1,
-                        log_likelihood: e.total(),
-                        primitives: mixture.promps.len(),
-                        active_cuts: e.active_cuts(),
-                        seconds: started.elapsed().as_secs_f64(),
-                        note: Some(
-                            "start: library fitted on all segments with uniform weights".into(),
-                        ),
+                    let (alpha, map, note) = if start == Start::Given {
+                        let given = initial
+                            .as_deref()
+                            .expect("a given start has a segmentation");
+                        (
+                            segmentation_weights(&context, given),
+                            given,
+                            "start: library learned on the given segmentation",
+                        )
+                    } else {
+                        (
+                            vec![1.0; context.lengths.len()],
+                            all_cuts.as_slice(),
+                            "start: library fitted on all segments with uniform weights",
+                        )
                     };
-                    progress(&record);
-                    history.push(record);
-                    (mixture, e)
-                }
-                Start::Given => {
-                    let started = Instant::now();
-                    let given = initial
-                        .as_deref()
-                        .expect("a given start has a segmentation");
-                    let alpha = segmentation_weights(&context, given);
-                    let mixture = self.m_step(&context, &alpha, given, None, false, 0)?;
+                    let mixture = self.m_step(&context, &alpha, map, None, false, 0)?;
                     let e = self.e_step(&context, &mixture)?;
                     let record = Iteration {
                         iteration: 1,
@@ -334,7 +328,7 @@ impl Params {
                         primitives: mixture.promps.len(),
                         active_cuts: e.active_cuts(),
                         seconds: started.elapsed().as_secs_f64(),
-                        note: Some("start: library learned on the given segmentation".into()),
+                        note: Some(note.into()),
                     };
                     progress(&record);
                     history.push(record);
