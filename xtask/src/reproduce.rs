@@ -336,6 +336,32 @@ fn evaluate(
         fit.start,
         fit.history.len() - 1
     );
+    if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
+        // Is the gap to the truth in the search or in the model? Score the true segmentation
+        // (snapped to the candidates) under the same objective.
+        let truth = params
+            .clone()
+            .max_iterations(0)
+            .fit_from(
+                &trajectories,
+                &cuts,
+                &crate::score::snapped_truth(task, &cuts),
+            )
+            .map_err(|e| format!("{}: scoring the truth: {e}", task.name))?;
+        let objective =
+            |m: &probs::Model| -> f64 { m.segmentations.iter().map(|s| s.log_likelihood).sum() };
+        let (found, true_one) = (objective(&fit.probs), objective(&truth.probs));
+        let _ = write!(
+            text,
+            " Under ProbS's objective `Σ log p(τ|Θ)`, the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
+            truth.probs.library.len(),
+            if true_one > found {
+                "the objective prefers the truth, so the search missed it."
+            } else {
+                "the objective prefers ProbS's answer, so a better search alone would not find the truth (with this way of sizing the library)."
+            }
+        );
+    }
     Ok((
         Section {
             title: task.name.clone(),

@@ -28,6 +28,31 @@ pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, b
     tasks
 }
 
+/// The true cuts of every demonstration snapped to the nearest candidate within the
+/// tolerance (true cuts without one are dropped).
+pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Vec<usize>> {
+    task.demonstrations
+        .iter()
+        .zip(cuts)
+        .map(|(d, c)| {
+            let mut out: Vec<usize> = d
+                .true_cuts
+                .iter()
+                .flatten()
+                .filter_map(|&t| {
+                    c.interior()
+                        .iter()
+                        .copied()
+                        .min_by_key(|&x| x.abs_diff(t))
+                        .filter(|x| x.abs_diff(t) <= crate::sweep::TOLERANCE)
+                })
+                .collect();
+            out.dedup();
+            out
+        })
+        .collect()
+}
+
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
 /// fields take the defaults of [`Params`].
 pub(crate) fn params_from(spec: Option<&str>) -> Result<Params, String> {
@@ -86,27 +111,7 @@ pub fn run(
         if oracle {
             // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
             // objective for a library learned on them, before and after EM.
-            let snapped: Vec<Vec<usize>> = task
-                .demonstrations
-                .iter()
-                .zip(&cuts)
-                .map(|(d, c)| {
-                    let mut out: Vec<usize> = d
-                        .true_cuts
-                        .iter()
-                        .flatten()
-                        .filter_map(|&t| {
-                            c.interior()
-                                .iter()
-                                .copied()
-                                .min_by_key(|&x| x.abs_diff(t))
-                                .filter(|x| x.abs_diff(t) <= crate::sweep::TOLERANCE)
-                        })
-                        .collect();
-                    out.dedup();
-                    out
-                })
-                .collect();
+            let snapped = snapped_truth(&task, &cuts);
             for iterations in [0, params.max_iterations] {
                 let fit = params
                     .clone()
