@@ -186,9 +186,10 @@ impl Params {
             .map_err(|e| Error::config("threads", e.to_string()))
     }
 
-    /// ProbS's EM started from a given segmentation instead of [`Params::start`]: the first
-    /// library is learned on the segments of `initial` (one list of active cuts per
-    /// trajectory, each a subset of that trajectory's candidates), then EM alternates as in
+    /// ProbS's EM started from a given segmentation instead of [`Params::start`] (which is
+    /// ignored): the first library is learned on the segments of `initial` (one list of active
+    /// interior cuts per trajectory, each one of that trajectory's candidate cuts; the end
+    /// points are implicit), then EM alternates as in
     /// [`Params::fit`]. With `max_iterations = 0` the result is that library and its E-step,
     /// which scores a segmentation (e.g. a ground truth) under ProbS's objective.
     ///
@@ -455,10 +456,9 @@ impl Params {
     }
 
     /// `log p(c_s)` (Eq. 8) of every segment of every graph for the `p_c` whose cost per
-    /// segment is `cost = ln((1 − p_c)/p_c)` nats.
+    /// segment is `cost = ln((1 − p_c)/p_c)` nats ([`CutPrior::from_cost`]).
     fn log_priors(&self, graphs: &[SegmentGraph], cost: f64) -> Result<Vec<Vec<f64>>> {
-        let p_cut = (1.0 / (1.0 + cost.exp())).clamp(1e-300, 1.0 - 1e-16);
-        let prior = CutPrior::new(p_cut).map_err(|source| Error::Graph {
+        let prior = CutPrior::from_cost(cost).map_err(|source| Error::Graph {
             context: "cut prior".into(),
             source: Box::new(source),
         })?;
@@ -495,8 +495,7 @@ impl Params {
 
         let samples: usize = trajectories.iter().map(Trajectory::len).sum();
         let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
-        let p_cut = self.effective_p_cut(dims, samples as f64 / candidate_segments as f64);
-        let segment_cost = ((1.0 - p_cut) / p_cut).ln();
+        let segment_cost = self.segment_cost(dims, samples as f64 / candidate_segments as f64);
         let mut graphs = Vec::with_capacity(cuts.len());
         for (index, (trajectory, cut)) in trajectories.iter().zip(cuts).enumerate() {
             let graph =

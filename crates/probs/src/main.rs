@@ -58,12 +58,17 @@ struct SegmentArgs {
     /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
     #[arg(long)]
     cuts: Option<PathBuf>,
+    /// Settings as a JSON file (fields of probs::Params, e.g. {"learn_noise": true}; missing
+    /// fields take their defaults); the options below override it.
+    #[arg(long)]
+    params: Option<PathBuf>,
     /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: automatic,
     /// from the prior strength].
     #[arg(long = "p-cut")]
     p_cut: Option<f64>,
-    /// Without --p-cut, each segment costs κ·(D·B/2)·ln(mean candidate segment length) nats
-    /// (BIC of its weights) [default: 1].
+    /// Without --p-cut, each segment costs κ·(D·B/2)·ln(n̄) nats, the BIC of its weights: κ this
+    /// value, D data columns, B basis functions, n̄ the mean length of the segments between
+    /// consecutive candidate cuts; 0 gives the paper's neutral p_c = 0.5 [default: 1].
     #[arg(long)]
     prior_strength: Option<f64>,
     /// Width of each basis function relative to the spacing of their centres [default: 1].
@@ -177,7 +182,15 @@ fn main() -> ExitCode {
 }
 
 fn params(args: &SegmentArgs) -> Result<Params, String> {
-    let mut params = Params::default();
+    let mut params = match &args.params {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("--params {}: {e}", path.display()))?;
+            serde_json::from_str::<Params>(&text)
+                .map_err(|e| format!("--params {}: {e}", path.display()))?
+        }
+        None => Params::default(),
+    };
     if let Some(v) = args.p_cut {
         params = params.p_cut(Some(v));
     }
@@ -219,14 +232,17 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
                 .map_err(|e| format!("--start: {e}"))?,
         );
     }
+    let translation_invariant = args
+        .translation_invariant
+        .unwrap_or(params.translation_invariant);
+    let scale = args.scale || params.scale;
+    let threads = args.threads.or(params.threads);
+    let max_span = args.max_span.or(params.max_span);
     params = params
-        .threads(args.threads)
-        .max_span(args.max_span)
-        .translation_invariant(
-            args.translation_invariant
-                .unwrap_or(Params::default().translation_invariant),
-        )
-        .scale(args.scale);
+        .threads(threads)
+        .max_span(max_span)
+        .translation_invariant(translation_invariant)
+        .scale(scale);
     if let Some(baseline) = &args.baseline
         && baseline != "em-gmm"
     {

@@ -17,7 +17,8 @@ pub enum Start {
     /// A library fitted with uniform weights on *all* segments `s_{i,j}` (G-means' `K` and
     /// labels from the all-cuts segmentation), which escapes the over-segmented fixed point.
     AllSegments,
-    /// Run both starts and keep the run with the higher final objective.
+    /// Run both starts and keep the run with the higher final objective (with
+    /// `max_iterations = 0`, only all-cuts).
     Best,
     /// A segmentation given to [`Params::fit_from`](crate::Params::fit_from) (reported only;
     /// not a setting).
@@ -75,7 +76,9 @@ pub enum Likelihood {
     /// The paper: `p(s|θ) = Π_t N(s_t | φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`, time steps independent.
     PerStep,
     /// The exact marginal `N(s | Φ μ, Φ Σ Φᵀ + Σ_y ⊗ I)` with the weights shared across the
-    /// segment's time steps ([`promp::JointMarginal`]); it charges each segment for its weights.
+    /// segment's time steps ([`promp::JointMarginal`]). Its determinant already charges each
+    /// segment for its weights, so use it with a weaker prior (`prior_strength = 0` or a
+    /// larger `p_cut`) than the per-step default.
     Joint,
 }
 
@@ -98,8 +101,8 @@ impl std::str::FromStr for Likelihood {
 /// [`Params::validate`] (called by [`Params::fit`](crate::Params::fit)).
 ///
 /// Scales are relative to the data so that the defaults do not depend on its units: the
-/// observation noise `Σ_y` and the covariance regularisation are fractions of the data's
-/// per-dimension variance (after the optional scaling).
+/// observation noise `Σ_y` is a fraction of each dimension's variance, the covariance
+/// regularisation a fraction of the mean per-dimension variance (after the optional scaling).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Params {
@@ -108,7 +111,8 @@ pub struct Params {
     pub p_cut: Option<f64>,
     /// With `p_cut = None`, every segment of a segmentation costs
     /// `ln((1 − p_c)/p_c) = κ · (D·B/2) · ln n̄` nats, `κ` this strength, `D·B` the number of
-    /// weights of a segment and `n̄` the mean length of the candidate segments: the BIC /
+    /// weights of a segment (`D` data columns, `B` basis functions) and `n̄` the mean length of
+    /// the segments between consecutive candidate cuts: the BIC /
     /// description-length cost of the weights a new segment brings (κ = 1). It does not depend
     /// on the data's units, and only logarithmically on the sampling rate.
     pub prior_strength: f64,
@@ -265,17 +269,27 @@ setters! {
 }
 
 impl Params {
-    /// The `p_c` a run uses: [`Params::p_cut`], or the one for which every segment costs
-    /// `κ · (D·B/2) · ln n̄` nats (see [`Params::prior_strength`]), `p_c = 1 / (1 + e^cost)`,
-    /// at least `1e-300`.
+    /// The cost per segment a run uses, `ln((1 − p_c)/p_c)` nats: from [`Params::p_cut`], or
+    /// `κ · (D·B/2) · ln n̄` (see [`Params::prior_strength`]) with `D` data columns, `B`
+    /// basis functions and `n̄` the mean length of the segments between consecutive candidate
+    /// cuts (at least 1). The E-step uses the cost directly, so no `p_c` underflows.
+    pub fn segment_cost(&self, dims: usize, mean_segment_length: f64) -> f64 {
+        match self.p_cut {
+            Some(p) => ((1.0 - p) / p).ln(),
+            None => {
+                self.prior_strength
+                    * 0.5
+                    * (dims * self.basis_count) as f64
+                    * mean_segment_length.max(1.0).ln()
+            }
+        }
+    }
+
+    /// The `p_c = 1/(1 + e^cost)` of [`Params::segment_cost`], for reporting (it underflows
+    /// to 0 for costs above about 745 nats; the E-step does not use it).
     pub fn effective_p_cut(&self, dims: usize, mean_segment_length: f64) -> f64 {
-        self.p_cut.unwrap_or_else(|| {
-            let cost = self.prior_strength
-                * 0.5
-                * (dims * self.basis_count) as f64
-                * mean_segment_length.max(1.0).ln();
-            (1.0 / (1.0 + cost.exp())).clamp(1e-300, 0.5)
-        })
+        self.p_cut
+            .unwrap_or_else(|| 1.0 / (1.0 + self.segment_cost(dims, mean_segment_length).exp()))
     }
 
     /// Checks every setting.
@@ -343,6 +357,12 @@ impl Params {
                 "0: need at least one primitive",
             ));
         }
+        if self.start == Start::Given {
+            return Err(Error::config(
+                "start",
+                "given: only Params::fit_from starts from a given segmentation",
+            ));
+        }
         if self.threads == Some(0) {
             return Err(Error::config("threads", "0: need at least one thread"));
         }
@@ -389,6 +409,7 @@ mod tests {
             (Params::default().p_cut(Some(1.0)), "p_cut"),
             (Params::default().p_cut(Some(f64::NAN)), "p_cut"),
             (Params::default().prior_strength(-1.0), "prior_strength"),
+            (Params::default().start(Start::Given), "start"),
             (Params::default().basis_count(0), "basis_count"),
             (Params::default().noise(-1.0), "noise"),
             (Params::default().regularization(0.0), "regularization"),

@@ -476,3 +476,58 @@ fn help_states_the_library_defaults() {
         );
     }
 }
+
+#[test]
+fn settings_file_is_read_and_flags_override_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, _) = write_task(dir.path(), 4);
+    // No iterations and the paper's start.
+    let settings = dir.path().join("settings.json");
+    std::fs::write(&settings, r#"{"max_iterations": 0, "start": "all-cuts"}"#).unwrap();
+    let out = dir.path().join("out");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--params")
+            .arg(&settings)
+            .arg("--quiet"),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    // Only iteration 0 ran.
+    assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
+    // A flag wins over the file.
+    let again = dir.path().join("again");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&again)
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--params")
+            .arg(&settings)
+            .args(["--max-iter", "3", "--quiet"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(again.join("report.json")).unwrap()).unwrap();
+    assert!(report["iterations"].as_array().unwrap().len() > 1);
+    // A malformed file is named.
+    std::fs::write(&settings, r#"{"max_iterations": "many"}"#).unwrap();
+    let message = run_err(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(dir.path().join("bad"))
+            .arg("--params")
+            .arg(&settings),
+    );
+    assert!(message.contains("settings.json"), "{message}");
+}

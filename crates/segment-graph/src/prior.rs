@@ -55,6 +55,34 @@ impl CutPrior {
         })
     }
 
+    /// The prior whose cost per segment is `cost = ln((1 − p_c)/p_c)` nats, i.e.
+    /// `p_c = 1/(1 + e^cost)`, with `log p_c = −ln(1 + e^cost)` and `log(1 − p_c) =
+    /// −ln(1 + e^−cost)` computed without forming `p_c`, so costs far beyond the range of
+    /// `f64` probabilities (`p_c < 1e-308`) stay exact in log space. [`Self::p_cut`] then
+    /// reports the smallest positive normal `f64`.
+    ///
+    /// # Errors
+    /// [`Error::InvalidCutProbability`] (with `p_c = NaN`) unless `cost` is finite.
+    pub fn from_cost(cost: f64) -> Result<Self> {
+        if !cost.is_finite() {
+            return Err(Error::InvalidCutProbability { p_cut: f64::NAN });
+        }
+        // ln(1 + e^x), stable for large |x|.
+        let softplus = |x: f64| {
+            if x > 0.0 {
+                x + (-x).exp().ln_1p()
+            } else {
+                x.exp().ln_1p()
+            }
+        };
+        let log_p_cut = -softplus(cost);
+        Ok(Self {
+            p_cut: log_p_cut.exp().max(f64::MIN_POSITIVE),
+            log_p_cut,
+            log_not_cut: -softplus(-cost),
+        })
+    }
+
     /// The cut probability `p_c`.
     pub fn p_cut(&self) -> f64 {
         self.p_cut
@@ -98,6 +126,28 @@ mod tests {
                 assert!((prior.log_prior(segment) - direct).abs() <= 1e-12 * direct.abs());
             }
         }
+    }
+
+    #[test]
+    fn a_cost_per_segment_is_the_log_odds_of_not_cutting() {
+        for p_cut in [1e-12, 0.1, 0.5, 0.9] {
+            let direct = CutPrior::new(p_cut).unwrap();
+            let cost = ((1.0 - p_cut) / p_cut).ln();
+            let from_cost = CutPrior::from_cost(cost).unwrap();
+            for skipped in 0..4 {
+                let segment = Segment::new(1, 2 + skipped);
+                let (a, b) = (direct.log_prior(segment), from_cost.log_prior(segment));
+                assert!(
+                    (a - b).abs() <= 1e-10 * a.abs().max(1.0),
+                    "{p_cut}: {a} vs {b}"
+                );
+            }
+        }
+        // Far beyond f64 probabilities: log p_c = −cost to within e^−cost, log(1 − p_c) ≈ 0.
+        let huge = CutPrior::from_cost(2000.0).unwrap();
+        assert_eq!(huge.log_p_cut(), -2000.0);
+        assert_eq!(huge.log_prior(Segment::new(0, 3)), -2000.0);
+        assert!(CutPrior::from_cost(f64::NAN).is_err());
     }
 
     #[test]
