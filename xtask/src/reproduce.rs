@@ -348,9 +348,7 @@ fn evaluate(
                 &crate::score::snapped_truth(task, &cuts),
             )
             .map_err(|e| format!("{}: scoring the truth: {e}", task.name))?;
-        let objective =
-            |m: &probs::Model| -> f64 { m.segmentations.iter().map(|s| s.log_likelihood).sum() };
-        let (found, true_one) = (objective(&fit.probs), objective(&truth.probs));
+        let (found, true_one) = (fit.probs.log_likelihood(), truth.probs.log_likelihood());
         let _ = write!(
             text,
             " Under ProbS's objective `Σ log p(τ|Θ)`, the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",

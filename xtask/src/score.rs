@@ -125,12 +125,7 @@ pub fn run(
                     .map(|s| s.cuts.len())
                     .sum::<usize>() as f64
                     / cuts.len() as f64;
-                let log_p: f64 = fit
-                    .probs
-                    .segmentations
-                    .iter()
-                    .map(|s| s.log_likelihood)
-                    .sum();
+                let log_p = fit.probs.log_likelihood();
                 println!(
                     "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}",
                     "",

@@ -82,12 +82,7 @@ pub(crate) fn score(
             / n,
         primitives: fit.probs.library.len(),
         bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
-        log_likelihood: fit
-            .probs
-            .segmentations
-            .iter()
-            .map(|s| s.log_likelihood)
-            .sum(),
+        log_likelihood: fit.probs.log_likelihood(),
         seconds,
     })
 }
@@ -153,13 +148,13 @@ pub fn run(
 ) -> Result<(), String> {
     std::fs::create_dir_all(out.join("figures")).map_err(|e| format!("{}: {e}", out.display()))?;
     let data_dir = data_dir.or_else(datasets::default_data_dir);
-    let mut tasks: Vec<(Task, &str, bool)> = vec![(datasets::writing(1), "curvature", false)];
-    if let Some(dir) = &data_dir {
-        match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
-            Ok(task) => tasks.push((task, "curvature", true)),
-            Err(e) => eprintln!("xtask: real letter words not available: {e}"),
-        }
-    }
+    // Loaded once: the grid runs on two of them, the one-at-a-time table on all.
+    let all = crate::score::truth_tasks(data_dir.as_deref());
+    let mut tasks: Vec<(Task, &str, bool)> = all
+        .iter()
+        .filter(|(t, ..)| t.name == "writing" || t.name == "real_letter_words")
+        .cloned()
+        .collect();
     // Prior strength κ: 0 is the paper's neutral p_c = 0.5, 1 the default (BIC per segment).
     let priors: Vec<f64> = if quick {
         vec![0.0, 1.0]
@@ -260,7 +255,7 @@ pub fn run(
         }
     }
     if !quick {
-        report.push_str(&one_at_a_time(data_dir.as_deref())?);
+        report.push_str(&one_at_a_time(&all)?);
     }
     probs::io::write_atomic(&out.join("SWEEP.md"), report.as_bytes()).map_err(|e| e.to_string())?;
     eprintln!("xtask: wrote {}", out.join("SWEEP.md").display());
@@ -269,7 +264,7 @@ pub fn run(
 
 /// The defaults against one change at a time, on every task with ground truth: boundary F1,
 /// cuts kept per trajectory, library size and bits against EM-GMM per task, and the mean F1.
-fn one_at_a_time(data_dir: Option<&Path>) -> Result<String, String> {
+fn one_at_a_time(tasks: &[(Task, &str, bool)]) -> Result<String, String> {
     let defaults = Params::default();
     let variants: Vec<(&str, Params)> = vec![
         ("defaults", defaults.clone()),
@@ -319,11 +314,10 @@ fn one_at_a_time(data_dir: Option<&Path>) -> Result<String, String> {
                 .prior_strength(0.0),
         ),
     ];
-    let tasks = crate::score::truth_tasks(data_dir);
-    let prepared: Vec<(Task, Vec<Trajectory>, Vec<Cuts>)> = tasks
-        .into_iter()
+    let prepared: Vec<(&Task, Vec<Trajectory>, Vec<Cuts>)> = tasks
+        .iter()
         .map(|(task, heuristic, add_truth)| {
-            prepare(&task, heuristic, add_truth).map(|(t, c)| (task, t, c))
+            prepare(task, heuristic, *add_truth).map(|(t, c)| (task, t, c))
         })
         .collect::<Result<_, _>>()?;
     let mut text = String::from(

@@ -73,6 +73,13 @@ pub struct Model {
     pub segmentations: Vec<TrajectorySegmentation>,
 }
 
+impl Model {
+    /// `Σ_τ log p(τ | Θ)` (Eq. 6): the objective of ProbS summed over the trajectories.
+    pub fn log_likelihood(&self) -> f64 {
+        self.segmentations.iter().map(|s| s.log_likelihood).sum()
+    }
+}
+
 /// The result of [`Params::fit`].
 #[derive(Debug, Clone)]
 pub struct Fit {
@@ -104,7 +111,8 @@ struct Context {
     lengths: Vec<usize>,
     /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection
     /// over its scored rows, per dimension (segments × D): what the basis cannot represent.
-    residuals: Mat<f64>,
+    /// Only with [`Params::learn_noise`], the one user.
+    residuals: Option<Mat<f64>>,
     /// Number of scored rows of every global segment.
     scored_counts: Vec<usize>,
     /// Global segment indices grouped by shape length.
@@ -391,9 +399,14 @@ impl Params {
                     ));
                 } else {
                     note = Some(format!(
-                        "G-means proposed {} primitives; rejected, it would lower log p by {:.3e}; kept {}",
+                        "G-means proposed {} primitives; rejected, it would lower the objective by {:.3e}{}; kept {}",
                         next_mixture.promps.len(),
-                        previous - next_e.total(),
+                        -gain,
+                        if self.library_penalty {
+                            " (log p minus the library's BIC cost)"
+                        } else {
+                            ""
+                        },
                         mixture.promps.len()
                     ));
                     next_mixture =
@@ -538,7 +551,6 @@ impl Params {
                 let (start, end) = graph.rows(segment);
                 let n = end - start + 1;
                 let operator = projector.operator(n).expect("length >= 2 by construction");
-                let features = promp::feature_matrix(&basis, n).expect("length >= 2");
                 let range = scored_rows(
                     n,
                     segment.end == graph.cuts().count() + 1,
@@ -553,6 +565,10 @@ impl Params {
                     self.translation_invariant,
                     |shape| {
                         operator.project_into(shape, &mut w);
+                        if !self.learn_noise {
+                            return;
+                        }
+                        let features = promp::feature_matrix(&basis, n).expect("length >= 2");
                         for i in range.clone() {
                             for (d, r) in residual.iter_mut().enumerate() {
                                 let fit: f64 = (0..basis_count)
@@ -567,7 +583,9 @@ impl Params {
             })
             .collect();
         let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
-        let residuals = Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]);
+        let residuals = self
+            .learn_noise
+            .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
         let scored_counts = rows.iter().map(|r| r.2).collect();
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
         for (g, &n) in lengths.iter().enumerate() {
@@ -638,18 +656,21 @@ impl Params {
             .par_iter()
             .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
                 // The features depend only on the length: once for every primitive.
-                let marginals = promp::feature_matrix(&context.basis, *n)
-                    .and_then(|features| {
-                        mixture
-                            .promps
-                            .iter()
-                            .map(|p| p.marginals_with_features(features.as_ref()))
-                            .collect::<std::result::Result<Vec<_>, _>>()
-                    })
-                    .map_err(|source| Error::Promp {
-                        context: format!("marginals of length {n}"),
-                        source: Box::new(source),
-                    })?;
+                let wrap = |source| Error::Promp {
+                    context: format!("marginals of length {n}"),
+                    source: Box::new(source),
+                };
+                let features = promp::feature_matrix(&context.basis, *n).map_err(wrap)?;
+                let marginals = if self.likelihood == Likelihood::PerStep {
+                    mixture
+                        .promps
+                        .iter()
+                        .map(|p| p.marginals_with_features(features.as_ref()))
+                        .collect::<std::result::Result<Vec<_>, _>>()
+                        .map_err(wrap)?
+                } else {
+                    Vec::new()
+                };
                 let mut out = Vec::with_capacity(members.len());
                 let mut per_k = vec![0.0; k_count];
                 // Joint marginals per scored range (at most two per length).
@@ -666,18 +687,13 @@ impl Params {
                         let slot = match joint.iter().position(|(r, _)| *r == range) {
                             Some(slot) => slot,
                             None => {
-                                let features =
-                                    promp::feature_matrix(&context.basis, *n).expect("length >= 2");
                                 let rows = features.subrows(range.start, range.len());
                                 let built = mixture
                                     .promps
                                     .iter()
                                     .map(|p| p.joint_marginal(rows))
                                     .collect::<std::result::Result<Vec<_>, _>>()
-                                    .map_err(|source| Error::Promp {
-                                        context: format!("joint marginals of length {n}"),
-                                        source: Box::new(source),
-                                    })?;
+                                    .map_err(wrap)?;
                                 joint.push((range.clone(), built));
                                 joint.len() - 1
                             }
@@ -861,15 +877,16 @@ impl Params {
         // G-means compares segments by their mean shapes `Φ w` at fixed phases, not by raw
         // weights: overlapping basis functions make some weight directions ill-determined, and
         // their amplified noise would otherwise dominate the split test.
-        let (map_points, points) = if self.gmeans_on_shapes {
+        let shapes = self.gmeans_on_shapes.then(|| {
             (
                 to_shapes(map_points, &context.shape_features),
                 to_shapes(points, &context.shape_features),
             )
-        } else {
-            (map_points.to_owned(), points.to_owned())
+        });
+        let (map_points, points) = match &shapes {
+            Some((map_shapes, shapes)) => (map_shapes.as_ref(), shapes.as_ref()),
+            None => (map_points, points),
         };
-        let (map_points, points) = (map_points.as_ref(), points.as_ref());
         let width = points.ncols();
         let clusters = match self.gmeans_on {
             GMeansOn::MostProbable => gmeans.fit(map_points, None),
@@ -920,6 +937,10 @@ impl Params {
         iteration: usize,
     ) -> Result<Vec<Vec<f64>>> {
         let dims = context.data[0].ncols();
+        let residuals = context
+            .residuals
+            .as_ref()
+            .expect("residuals are computed when learning the noise");
         let log_r = gmm
             .log_responsibilities(points.as_ref())
             .map_err(|source| Error::Mixture {
@@ -934,7 +955,7 @@ impl Params {
                 let weight = weights[i] * log_r[(i, c)].exp();
                 if weight > 0.0 {
                     for (d, s) in sum.iter_mut().enumerate() {
-                        *s += weight * context.residuals[(g, d)];
+                        *s += weight * residuals[(g, d)];
                     }
                     count += weight * context.scored_counts[g] as f64;
                 }

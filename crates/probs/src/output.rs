@@ -132,7 +132,7 @@ impl Report {
             encoding_bits: per_file(&|i| encoding_bits(model.segmentations[i].segments.len(), k)),
             candidate_cuts: as_count(per_file(&|i| fit.candidates[i].len() as f64)),
             active_cuts: as_count(per_file(&|i| model.segmentations[i].cuts.len() as f64)),
-            log_likelihood: model.segmentations.iter().map(|s| s.log_likelihood).sum(),
+            log_likelihood: model.log_likelihood(),
             start: serde_json::to_value(fit.start)
                 .ok()
                 .and_then(|v| v.as_str().map(str::to_string))

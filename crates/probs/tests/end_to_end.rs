@@ -14,24 +14,26 @@ fn cuts_of(task: &common::Synthetic) -> Vec<Cuts> {
         .collect()
 }
 
-#[test]
-fn recovers_true_cuts_and_primitives() {
+/// Fits `params` (seed 3) on twelve demonstrations of five segments and checks that every
+/// true cut is kept, every false cut dropped (boundary F1 = 1) and three primitives learned.
+fn assert_recovers_true_cuts(params: Params) -> (common::Synthetic, probs::Fit) {
     let task = common::synthetic(12, 5, 7);
     let cuts = cuts_of(&task);
-    let fit = Params::default()
-        .seed(3)
-        .fit(&task.trajectories, &cuts)
-        .unwrap();
-
-    // Every true cut kept, every false cut dropped: boundary F1 = 1.
+    let fit = params.seed(3).fit(&task.trajectories, &cuts).unwrap();
     for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
         assert_eq!(
             segmentation.cuts, task.true_cuts[i],
             "trajectory {i}: kept cuts differ from the true cuts"
         );
     }
-    // Three primitives, and the labels agree with the truth up to a renaming.
     assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+    (task, fit)
+}
+
+#[test]
+fn recovers_true_cuts_and_primitives() {
+    let (task, fit) = assert_recovers_true_cuts(Params::default());
+    // The labels agree with the truth up to a renaming.
     let mut mapping: BTreeMap<usize, usize> = BTreeMap::new();
     for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
         for (s, truth) in segmentation.segments.iter().zip(&task.labels[i]) {
@@ -231,18 +233,11 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
 
 #[test]
 fn joint_likelihood_with_learned_noise_recovers_true_cuts() {
-    let task = common::synthetic(12, 5, 7);
-    let cuts = cuts_of(&task);
-    let fit = Params::default()
-        .likelihood(probs::Likelihood::Joint)
-        .learn_noise(true)
-        .seed(3)
-        .fit(&task.trajectories, &cuts)
-        .unwrap();
-    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
-        assert_eq!(segmentation.cuts, task.true_cuts[i], "trajectory {i}");
-    }
-    assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+    assert_recovers_true_cuts(
+        Params::default()
+            .likelihood(probs::Likelihood::Joint)
+            .learn_noise(true),
+    );
 }
 
 #[test]
@@ -350,17 +345,7 @@ fn fit_from_checks_the_initial_cuts() {
 
 #[test]
 fn library_penalty_keeps_the_true_primitives() {
-    // Twelve demonstrations of five segments: the BIC cost of the library does not stop ProbS
-    // from finding the three primitives and the true cuts.
-    let task = common::synthetic(12, 5, 7);
-    let cuts = cuts_of(&task);
-    let fit = Params::default()
-        .library_penalty(true)
-        .seed(3)
-        .fit(&task.trajectories, &cuts)
-        .unwrap();
-    assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
-    for (i, segmentation) in fit.probs.segmentations.iter().enumerate() {
-        assert_eq!(segmentation.cuts, task.true_cuts[i], "trajectory {i}");
-    }
+    // The BIC cost of the library does not stop ProbS from finding the three primitives and
+    // the true cuts.
+    assert_recovers_true_cuts(Params::default().library_penalty(true));
 }
