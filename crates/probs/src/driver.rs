@@ -10,6 +10,8 @@ use crate::sequencing::Transitions;
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
 use promp::{Projector, Promp, RbfBasis};
+use rand::rngs::StdRng;
+use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 use segment_graph::{CutPrior, Cuts, Segment, SegmentGraph};
 use serde::{Deserialize, Serialize};
@@ -24,6 +26,9 @@ const ALPHA_FLOOR: f64 = 1e-9;
 /// fraction of the data's variance in that dimension (keeps `Σ_y` positive for segments the
 /// basis represents exactly).
 const LEARNED_NOISE_FLOOR: f64 = 1e-6;
+
+/// Mixed into [`Params::seed`] for the restarts, so that they draw apart from G-means.
+const RESTART_SEED: u64 = 0x7265_7374_6172_7473;
 
 /// One segment of a most probable segmentation with the primitive that explains it best.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,6 +98,12 @@ pub struct Fit {
     pub history: Vec<Iteration>,
     /// The start that was kept.
     pub start: Start,
+    /// The weight `c` given to every segment log-likelihood
+    /// ([`Params::effective_likelihood_weight`]); `log p` in [`Fit::history`] and
+    /// [`Model::log_likelihood`] is `c`-weighted.
+    pub likelihood_weight: f64,
+    /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
+    pub segment_cost: f64,
     /// Total wall-clock seconds.
     pub seconds: f64,
 }
@@ -127,6 +138,10 @@ struct Context {
     noise_floor: Vec<f64>,
     regularization: f64,
     preprocessing: Preprocessing,
+    /// The weight `c` of every segment log-likelihood ([`Params::likelihood_weight`]).
+    likelihood_weight: f64,
+    /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
+    segment_cost: f64,
 }
 
 /// The result of one E-step.
@@ -246,6 +261,20 @@ impl Params {
                 points.push(index + 1);
             }
             points.push(candidates.interior().len() + 1);
+            if let Some(limit) = self.max_span
+                && let Some(w) = points.windows(2).find(|w| w[1] - w[0] - 1 > limit)
+            {
+                return Err(Error::Trajectory {
+                    index: t,
+                    name: trajectories[t].name.clone(),
+                    message: format!(
+                        "initial cuts leave a segment over {} candidate cuts (from row {} to row {}), more than max_span = {limit}",
+                        w[1] - w[0] - 1,
+                        candidates.point(w[0]),
+                        candidates.point(w[1])
+                    ),
+                });
+            }
             segmentations.push(
                 points
                     .windows(2)
@@ -301,7 +330,13 @@ impl Params {
         let starts: Vec<Start> = match self.start {
             _ if initial.is_some() => vec![Start::Given],
             // Without iterations there is nothing to continue from the second start.
-            Start::Best if self.max_iterations > 0 => vec![Start::AllCuts, Start::AllSegments],
+            Start::Best if self.max_iterations > 0 => {
+                vec![
+                    Start::AllCuts,
+                    Start::AllSegments,
+                    Start::RandomSegmentation,
+                ]
+            }
             Start::Best => vec![Start::AllCuts],
             other => vec![other],
         };
@@ -311,9 +346,15 @@ impl Params {
             // A start other than the baseline: a library learned with weights `alpha` on the
             // segmentations `map`, then its E-step.
             let (mixture, e) = match start {
-                Start::AllSegments | Start::Given => {
+                Start::AllSegments | Start::RandomSegmentation | Start::Given => {
                     let started = Instant::now();
-                    let (alpha, map, note) = if start == Start::Given {
+                    let (alpha, map, note) = if start == Start::RandomSegmentation {
+                        (
+                            random_segmentation_weights(&context.graphs)?,
+                            all_cuts.as_slice(),
+                            "start: library fitted on all segments, each weighted by its probability in a uniformly random segmentation",
+                        )
+                    } else if start == Start::Given {
                         let given = initial
                             .as_deref()
                             .expect("a given start has a segmentation");
@@ -351,7 +392,11 @@ impl Params {
                 best = Some((objective, start, mixture, e, history));
             }
         }
-        let (_, start, mixture, e, history) = best.expect("at least one start");
+        let mut best = best.expect("at least one start");
+        if initial.is_none() && self.max_iterations > 0 {
+            self.restart(&context, &baseline_record, &mut best, progress)?;
+        }
+        let (_, start, mixture, e, history) = best;
         let probs = self.model(&context, trajectories, &mixture, &e);
         Ok(Fit {
             probs,
@@ -359,8 +404,57 @@ impl Params {
             candidates: cuts.iter().map(|c| c.interior().to_vec()).collect(),
             history,
             start,
+            likelihood_weight: context.likelihood_weight,
+            segment_cost: context.segment_cost,
             seconds: clock.elapsed().as_secs_f64(),
         })
+    }
+
+    /// [`Params::restarts`] rounds of iterated local search: EM from the best run's most
+    /// probable segmentation with every candidate cut flipped with probability
+    /// [`Params::restart_flip`]; a run whose final objective is higher replaces `best`.
+    fn restart(
+        &self,
+        context: &Context,
+        baseline: &Iteration,
+        best: &mut (f64, Start, Mixture, EStep, Vec<Iteration>),
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<()> {
+        let mut rng = StdRng::seed_from_u64(self.seed ^ RESTART_SEED);
+        for round in 1..=self.restarts {
+            let started = Instant::now();
+            let segmentation: Vec<Vec<Segment>> = best
+                .3
+                .map
+                .iter()
+                .zip(&context.graphs)
+                .map(|(segments, graph)| perturbed(graph, segments, self.restart_flip, &mut rng))
+                .collect();
+            let alpha = segmentation_weights(context, &segmentation);
+            let mixture = self.m_step(context, &alpha, &segmentation, None, false, 0)?;
+            let e = self.e_step(context, &mixture)?;
+            let record = Iteration {
+                iteration: 1,
+                log_likelihood: e.total(),
+                primitives: mixture.promps.len(),
+                active_cuts: e.active_cuts(),
+                seconds: started.elapsed().as_secs_f64(),
+                note: Some(format!(
+                    "restart {round} of {}: library learned on the best run's segmentation with {:.0}% of the candidate cuts flipped (best objective {:.6e})",
+                    self.restarts,
+                    100.0 * self.restart_flip,
+                    best.0
+                )),
+            };
+            progress(&record);
+            let mut history = vec![baseline.clone(), record];
+            let (mixture, e) = self.iterate(context, mixture, e, &mut history, progress)?;
+            let objective = e.total() - self.library_cost(context, &mixture, &e);
+            if objective > best.0 {
+                *best = (objective, best.1, mixture, e, history);
+            }
+        }
+        Ok(())
     }
 
     /// Alternates M- and E-steps from `(mixture, e)` until converged. G-means proposes the
@@ -508,7 +602,8 @@ impl Params {
 
         let samples: usize = trajectories.iter().map(Trajectory::len).sum();
         let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
-        let segment_cost = self.segment_cost(dims, samples as f64 / candidate_segments as f64);
+        let mean_segment_length = samples as f64 / candidate_segments as f64;
+        let segment_cost = self.segment_cost(dims, mean_segment_length);
         let mut graphs = Vec::with_capacity(cuts.len());
         for (index, (trajectory, cut)) in trajectories.iter().zip(cuts).enumerate() {
             let graph =
@@ -615,6 +710,8 @@ impl Params {
             noise_floor,
             regularization,
             preprocessing,
+            likelihood_weight: self.effective_likelihood_weight(mean_segment_length),
+            segment_cost,
         })
     }
 
@@ -701,14 +798,16 @@ impl Params {
                         with_segment_shape(data, start, end, self.translation_invariant, |shape| {
                             let rows = shape.subrows(range.start, range.len());
                             for (c, m) in joint[slot].1.iter().enumerate() {
-                                per_k[c] = mixture.log_weights[c] + m.log_likelihood(rows);
+                                per_k[c] = mixture.log_weights[c]
+                                    + context.likelihood_weight * m.log_likelihood(rows);
                             }
                         });
                     } else {
                         with_segment_shape(data, start, end, self.translation_invariant, |shape| {
                             for (c, m) in marginals.iter().enumerate() {
-                                per_k[c] =
-                                    mixture.log_weights[c] + m.log_likelihood(shape, range.clone());
+                                per_k[c] = mixture.log_weights[c]
+                                    + context.likelihood_weight
+                                        * m.log_likelihood(shape, range.clone());
                             }
                         });
                     }
@@ -1086,6 +1185,69 @@ fn all_cuts_segmentation(graph: &SegmentGraph) -> Vec<Segment> {
         .collect()
 }
 
+/// `segments` (a segmentation of `graph`) with every interior candidate cut flipped (active
+/// ↔ inactive) with probability `flip`; where the result would skip more candidate cuts than
+/// the graph's maximum span allows, the cuts at the span limit are made active.
+fn perturbed(
+    graph: &SegmentGraph,
+    segments: &[Segment],
+    flip: f64,
+    rng: &mut StdRng,
+) -> Vec<Segment> {
+    let interior = graph.cuts().count();
+    let mut active = vec![false; interior + 2];
+    for segment in segments {
+        active[segment.end] = true;
+    }
+    for point in active.iter_mut().take(interior + 1).skip(1) {
+        if rng.random_bool(flip) {
+            *point = !*point;
+        }
+    }
+    active[0] = true;
+    active[interior + 1] = true;
+    let mut out = Vec::new();
+    let mut start = 0;
+    for end in 1..=interior + 1 {
+        let too_long = graph.max_span().is_some_and(|l| end - start > l + 1);
+        if too_long {
+            out.push(Segment {
+                start,
+                end: end - 1,
+            });
+            start = end - 1;
+        }
+        if active[end] {
+            out.push(Segment { start, end });
+            start = end;
+        }
+    }
+    out
+}
+
+/// `α` of every segment under a uniform distribution over segmentations (every candidate cut
+/// active with probability 1/2, the same likelihood for every segment; Eq. 12 with flat
+/// factors): a segment skipping `j` candidate cuts weighs `2^{-(j+1)}` away from the ends, so
+/// short segments dominate without the long ones being left out.
+fn random_segmentation_weights(graphs: &[SegmentGraph]) -> Result<Vec<f64>> {
+    let mut alpha = Vec::with_capacity(graphs.iter().map(SegmentGraph::len).sum());
+    let flat = CutPrior::new(0.5).map_err(|source| Error::Graph {
+        context: "uniform cut prior".into(),
+        source: Box::new(source),
+    })?;
+    for (t, graph) in graphs.iter().enumerate() {
+        let posterior =
+            segment_graph::posterior(graph, &graph.log_priors(&flat)).map_err(|source| {
+                Error::Graph {
+                    context: format!("uniform segmentation weights of trajectory {t}"),
+                    source: Box::new(source),
+                }
+            })?;
+        alpha.extend(posterior.alpha);
+    }
+    Ok(alpha)
+}
+
 /// `α = 1` for the segments of the given segmentations, 0 for all others.
 fn segmentation_weights(context: &Context, segmentations: &[Vec<Segment>]) -> Vec<f64> {
     let mut alpha = vec![0.0; context.lengths.len()];
@@ -1242,6 +1404,74 @@ fn check_input(trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every segmentation of a graph, by brute force over the subsets of its candidate cuts.
+    fn all_segmentations(graph: &SegmentGraph) -> Vec<Vec<Segment>> {
+        let m = graph.cuts().count();
+        (0..1usize << m)
+            .filter_map(|mask| {
+                let mut points = vec![0];
+                points.extend((1..=m).filter(|i| mask >> (i - 1) & 1 == 1));
+                points.push(m + 1);
+                let segments: Vec<Segment> = points
+                    .windows(2)
+                    .map(|w| Segment {
+                        start: w[0],
+                        end: w[1],
+                    })
+                    .collect();
+                segments
+                    .iter()
+                    .all(|s| graph.index(*s).is_some())
+                    .then_some(segments)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn random_segmentation_weights_are_segment_frequencies() {
+        // Independent computation: the fraction of the 2^m equally likely segmentations that
+        // contain each segment.
+        let graph =
+            SegmentGraph::new(Cuts::new(40, vec![5, 11, 20, 26, 33]).unwrap(), None).unwrap();
+        let alpha = random_segmentation_weights(std::slice::from_ref(&graph)).unwrap();
+        let all = all_segmentations(&graph);
+        assert_eq!(all.len(), 32);
+        for (k, segment) in graph.segments().iter().enumerate() {
+            let count = all.iter().filter(|s| s.contains(segment)).count();
+            let expected = count as f64 / all.len() as f64;
+            assert!(
+                (alpha[k] - expected).abs() < 1e-12,
+                "{segment:?}: {} vs {expected}",
+                alpha[k]
+            );
+        }
+    }
+
+    #[test]
+    fn perturbed_segmentations_are_segmentations_of_the_graph() {
+        // With every cut flipped, the perturbation is the complement of the active cuts; with
+        // a maximum span, the cuts at the span limit are added back.
+        let cuts = Cuts::new(60, vec![5, 11, 20, 26, 33, 40, 47, 52]).unwrap();
+        let free = SegmentGraph::new(cuts.clone(), None).unwrap();
+        let start = vec![Segment { start: 0, end: 2 }, Segment { start: 2, end: 9 }];
+        let mut rng = StdRng::seed_from_u64(1);
+        let flipped = perturbed(&free, &start, 1.0, &mut rng);
+        let ends: Vec<usize> = flipped.iter().map(|s| s.end).collect();
+        assert_eq!(ends, vec![1, 3, 4, 5, 6, 7, 8, 9]);
+        let limited = SegmentGraph::new(cuts, Some(2)).unwrap();
+        let whole = vec![Segment { start: 0, end: 9 }];
+        let mut rng = StdRng::seed_from_u64(2);
+        for flip in [0.01, 0.3, 1.0] {
+            for _ in 0..50 {
+                let p = perturbed(&limited, &whole, flip, &mut rng);
+                assert_eq!(p.first().unwrap().start, 0);
+                assert_eq!(p.last().unwrap().end, 9);
+                assert!(p.windows(2).all(|w| w[0].end == w[1].start));
+                assert!(p.iter().all(|s| limited.index(*s).is_some()), "{p:?}");
+            }
+        }
+    }
 
     #[test]
     fn shapes_are_the_mean_trajectories_at_fixed_phases() {

@@ -50,12 +50,16 @@ struct SegmentArgs {
     /// Do not detect quaternion columns by name.
     #[arg(long)]
     no_quaternion_detection: bool,
-    /// Over-segmentation heuristic NAME[:key=value,...]; repeat for a union. Names:
-    /// zero-velocity, curvature, velocity-extrema, low-velocity (default: velocity-extrema when
-    /// neither --heuristic nor --cuts is given).
+    /// Over-segmentation heuristic NAME[:key=value,...]; repeat for a union. Names and keys:
+    /// zero-velocity (hysteresis, dims), curvature (threshold, dims), velocity-extrema (kind,
+    /// prominence, dims), low-velocity (threshold, min_run, dims); dims is `all` or a
+    /// `;`-separated list of column indices. Default: velocity-extrema when neither
+    /// --heuristic nor --cuts is given.
     #[arg(long = "heuristic")]
     heuristics: Vec<String>,
-    /// Candidate cuts as CSV `file,index` (file as given on the command line, 0-based row).
+    /// Extra candidate cuts as CSV `file,index` (0-based row), added to the heuristic's. `file`
+    /// is the trajectory's name in the outputs: the path as given on the command line, or for a
+    /// directory input the directory joined with the file name (e.g. `demos/a.csv`).
     #[arg(long)]
     cuts: Option<PathBuf>,
     /// Settings as a JSON file (fields of probs::Params, e.g. {"learn_noise": true}; missing
@@ -71,13 +75,22 @@ struct SegmentArgs {
     /// consecutive candidate cuts; 0 gives the paper's neutral p_c = 0.5 [default: 1].
     #[arg(long)]
     prior_strength: Option<f64>,
-    /// Width of each basis function relative to the spacing of their centres [default: 1].
+    /// Width of each basis function relative to the spacing of their centres [default: 0.5].
     #[arg(long)]
     basis_width: Option<f64>,
     /// Segment likelihood: joint (weights shared by the segment's samples) or per-step (the
     /// paper's independent samples) [default: per-step].
     #[arg(long)]
     likelihood: Option<String>,
+    /// Weight c of every segment log-likelihood: `auto` calibrates the per-step likelihood to
+    /// its effective sample size, c = min(1, B/n̄) (1 for the joint likelihood); 1 is the
+    /// paper [default: auto].
+    #[arg(long, value_name = "auto|C")]
+    likelihood_weight: Option<String>,
+    /// Perturbation restarts after the starts converge: EM from the best segmentation with
+    /// a fraction of its cuts flipped, kept when the objective rises [default: 0].
+    #[arg(long)]
+    restarts: Option<usize>,
     /// Basis functions per dimension [default: 8].
     #[arg(long)]
     basis: Option<usize>,
@@ -93,7 +106,10 @@ struct SegmentArgs {
     /// Centre and scale every dimension to unit variance first.
     #[arg(long)]
     scale: bool,
-    /// A segment may skip at most L candidate cuts (default: no limit, as in the paper).
+    /// A segment may skip at most L candidate cuts (default: no limit, as in the paper). Time
+    /// and memory grow with the number of segments, about N·L for N candidates instead of
+    /// N²/2: with thousands of candidates per trajectory, set L to a few times the number of
+    /// candidates a primitive spans.
     #[arg(long)]
     max_span: Option<usize>,
     /// Maximum number of ProbS iterations [default: 30].
@@ -102,7 +118,8 @@ struct SegmentArgs {
     /// Relative tolerance on the log-likelihood [default: 1e-6].
     #[arg(long)]
     tol: Option<f64>,
-    /// Where EM starts: all-cuts (the paper), all-segments or best [default: best].
+    /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, or best (all
+    /// three, keeping the highest objective) [default: best].
     #[arg(long)]
     start: Option<String>,
     /// Seed of all random choices [default: 0].
@@ -207,6 +224,17 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
                 .map_err(|e| format!("--likelihood: {e}"))?,
         );
     }
+    if let Some(weight) = &args.likelihood_weight {
+        params = params.likelihood_weight(match weight.as_str() {
+            "auto" => None,
+            value => Some(value.parse::<f64>().map_err(|_| {
+                format!("--likelihood-weight {value}: expected `auto` or a positive number")
+            })?),
+        });
+    }
+    if let Some(v) = args.restarts {
+        params = params.restarts(v);
+    }
     if let Some(v) = args.basis {
         params = params.basis_count(v);
     }
@@ -271,6 +299,7 @@ fn option_message(error: &Error) -> String {
                 "noise" => "--noise",
                 "prior_strength" => "--prior-strength",
                 "basis_width" => "--basis-width",
+                "likelihood_weight" => "--likelihood-weight",
                 _ => name,
             };
             format!("{flag}: {message}")

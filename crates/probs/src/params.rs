@@ -17,7 +17,12 @@ pub enum Start {
     /// A library fitted with uniform weights on *all* segments `s_{i,j}` (G-means' `K` and
     /// labels from the all-cuts segmentation), which escapes the over-segmented fixed point.
     AllSegments,
-    /// Run both starts and keep the run with the higher final objective (with
+    /// A library fitted on all segments, each weighted by its probability in a uniformly
+    /// random segmentation (every candidate cut active with probability 1/2): a segment
+    /// skipping `j` candidate cuts weighs about `2^{-(j+1)}`, so the library is not dominated
+    /// by long segments (beyond the paper).
+    RandomSegmentation,
+    /// Run the three starts and keep the run with the higher final objective (with
     /// `max_iterations = 0`, only all-cuts).
     Best,
     /// A segmentation given to [`Params::fit_from`](crate::Params::fit_from) (reported only;
@@ -32,10 +37,11 @@ impl std::str::FromStr for Start {
         match s {
             "all-cuts" => Ok(Self::AllCuts),
             "all-segments" => Ok(Self::AllSegments),
+            "random-segmentation" => Ok(Self::RandomSegmentation),
             "best" => Ok(Self::Best),
             _ => Err(Error::config(
                 "start",
-                format!("`{s}`: expected all-cuts, all-segments or best"),
+                format!("`{s}`: expected all-cuts, all-segments, random-segmentation or best"),
             )),
         }
     }
@@ -160,12 +166,30 @@ pub struct Params {
     pub learn_noise: bool,
     /// How a segment is scored under a primitive.
     pub likelihood: Likelihood,
+    /// The weight `c` of every segment's log-likelihood in the E-step and the objective,
+    /// `c · log p(s|θ_k)` (beyond the paper, which has `c = 1`). The per-step likelihood
+    /// (Eq. 20) treats the `n` samples of a segment as independent, although a ProMP segment
+    /// carries only `B` values per dimension: its log-likelihood, and what a cut gains in it,
+    /// grows with the sampling rate, and outweighs any prior. `None` (the default)
+    /// calibrates the composite likelihood to its effective sample size,
+    /// `c = min(1, B/n̄)` (`n̄` the mean length of the segments between consecutive candidate
+    /// cuts), for the per-step likelihood, and `c = 1` for the joint one, which already
+    /// counts the weights once.
+    pub likelihood_weight: Option<f64>,
     /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
     /// their raw weights (beyond the paper).
     pub gmeans_on_shapes: bool,
     /// Judge a change of the library size, and the choice between starts, by the objective
     /// minus the BIC cost of the library's parameters (beyond the paper).
     pub library_penalty: bool,
+    /// Perturbation restarts after the starts have converged (beyond the paper; iterated
+    /// local search): each flips every candidate cut of the best run's most probable
+    /// segmentation with probability [`Params::restart_flip`] (seeded by [`Params::seed`]),
+    /// runs EM from that segmentation, and replaces the best run when its final objective is
+    /// higher. `0` turns them off.
+    pub restarts: usize,
+    /// Probability with which a restart flips each candidate cut, `0 < q ≤ 1`.
+    pub restart_flip: f64,
 }
 
 impl Default for Params {
@@ -174,7 +198,7 @@ impl Default for Params {
             p_cut: None,
             prior_strength: 1.0,
             basis_count: 8,
-            basis_width: 1.0,
+            basis_width: 0.5,
             ridge: 1e-6,
             noise: 1e-3,
             regularization: 1e-3,
@@ -194,8 +218,11 @@ impl Default for Params {
             gmeans_on: GMeansOn::MostProbable,
             learn_noise: false,
             likelihood: Likelihood::PerStep,
+            likelihood_weight: None,
             gmeans_on_shapes: false,
             library_penalty: false,
+            restarts: 0,
+            restart_flip: 0.25,
         }
     }
 }
@@ -266,6 +293,12 @@ setters! {
     gmeans_on_shapes: bool,
     /// Sets [`Params::library_penalty`].
     library_penalty: bool,
+    /// Sets [`Params::likelihood_weight`].
+    likelihood_weight: Option<f64>,
+    /// Sets [`Params::restarts`].
+    restarts: usize,
+    /// Sets [`Params::restart_flip`].
+    restart_flip: f64,
 }
 
 impl Params {
@@ -282,6 +315,19 @@ impl Params {
                     * (dims * self.basis_count) as f64
                     * mean_segment_length.max(1.0).ln()
             }
+        }
+    }
+
+    /// The weight `c` of [`Params::likelihood_weight`] for segments of mean length
+    /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)` for the per-step
+    /// likelihood and 1 for the joint one.
+    pub fn effective_likelihood_weight(&self, mean_segment_length: f64) -> f64 {
+        match (self.likelihood_weight, self.likelihood) {
+            (Some(c), _) => c,
+            (None, Likelihood::PerStep) => {
+                (self.basis_count as f64 / mean_segment_length.max(1.0)).min(1.0)
+            }
+            (None, _) => 1.0,
         }
     }
 
@@ -361,6 +407,15 @@ impl Params {
             return Err(Error::config(
                 "start",
                 "given: only Params::fit_from starts from a given segmentation",
+            ));
+        }
+        if let Some(c) = self.likelihood_weight {
+            positive("likelihood_weight", c)?;
+        }
+        if !(self.restart_flip > 0.0 && self.restart_flip <= 1.0) {
+            return Err(Error::config(
+                "restart_flip",
+                format!("{}: must lie in (0, 1]", self.restart_flip),
             ));
         }
         if self.threads == Some(0) {

@@ -69,7 +69,11 @@ fn baseline_keeps_every_candidate_cut() {
 
 #[test]
 fn log_likelihood_never_decreases() {
-    for start in [Start::AllCuts, Start::AllSegments] {
+    for start in [
+        Start::AllCuts,
+        Start::AllSegments,
+        Start::RandomSegmentation,
+    ] {
         let task = common::synthetic(8, 5, 5);
         let cuts = cuts_of(&task);
         let fit = Params::default()
@@ -81,7 +85,7 @@ fn log_likelihood_never_decreases() {
             let new_start = pair[1]
                 .note
                 .as_deref()
-                .is_some_and(|n| n.starts_with("start:"));
+                .is_some_and(|n| n.starts_with("start:") || n.starts_with("restart "));
             // Across changes of the library size too: a size G-means proposes is accepted only
             // when it does not lower the objective.
             if pair[1].iteration > 0 && !new_start {
@@ -233,10 +237,87 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
 
 #[test]
 fn joint_likelihood_with_learned_noise_recovers_true_cuts() {
+    // At the default width 0.5 this option keeps two false cuts on trajectory 0 (the joint
+    // likelihood charges the narrower basis's approximation error to every sample); it is
+    // checked at width 1.
     assert_recovers_true_cuts(
         Params::default()
             .likelihood(probs::Likelihood::Joint)
-            .learn_noise(true),
+            .learn_noise(true)
+            .basis_width(1.0),
+    );
+}
+
+#[test]
+fn likelihood_weight_multiplies_the_segment_log_likelihood() {
+    // One trajectory without candidate cuts has one segmentation and one primitive, so its
+    // objective is `c · log p(s | θ)` plus the prior of its only segment: linear in `c`.
+    let task = common::synthetic(1, 3, 4);
+    let cuts = vec![Cuts::new(task.trajectories[0].len(), vec![]).unwrap()];
+    let objective = |c: f64| {
+        let fit = Params::default()
+            .likelihood_weight(Some(c))
+            .max_iterations(0)
+            .fit_from(&task.trajectories, &cuts, &[vec![]])
+            .unwrap();
+        assert_eq!(fit.likelihood_weight, c);
+        fit.probs.log_likelihood()
+    };
+    let (a, b, d) = (objective(0.25), objective(0.5), objective(1.0));
+    assert!(b != a, "the weight has no effect");
+    assert!(
+        ((d - b) - 2.0 * (b - a)).abs() < 1e-9 * d.abs().max(1.0),
+        "not linear in c: {a} {b} {d}"
+    );
+}
+
+#[test]
+fn restarts_never_lower_the_objective_and_do_not_depend_on_threads() {
+    // Restarts replace the best run only by a better one; the perturbations are seeded.
+    let task = common::synthetic(8, 5, 11);
+    let cuts = cuts_of(&task);
+    let objective = |fit: &probs::Fit| fit.history.last().unwrap().log_likelihood;
+    let plain = Params::default()
+        .seed(5)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    let restarted = |threads| {
+        Params::default()
+            .seed(5)
+            .restarts(4)
+            .restart_flip(0.4)
+            .threads(Some(threads))
+            .fit(&task.trajectories, &cuts)
+            .unwrap()
+    };
+    let (one, two) = (restarted(1), restarted(2));
+    assert!(objective(&one) >= objective(&plain) - 1e-9 * objective(&plain).abs());
+    assert_eq!(one.probs.segmentations, two.probs.segmentations);
+    assert_eq!(objective(&one).to_bits(), objective(&two).to_bits());
+}
+
+#[test]
+fn restarts_escape_a_start_that_merges_true_segments() {
+    // From the all-segments start alone, EM merges true segments at width 0.5 (one cut per
+    // trajectory); restarts from that answer find the true cuts, whose objective is higher.
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let alone = Params::default()
+        .start(Start::AllSegments)
+        .seed(3)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    let kept: usize = alone.probs.segmentations.iter().map(|s| s.cuts.len()).sum();
+    assert!(
+        kept < 48,
+        "the all-segments start alone found the true cuts"
+    );
+    let (_, fit) =
+        assert_recovers_true_cuts(Params::default().start(Start::AllSegments).restarts(8));
+    assert!(
+        fit.history
+            .iter()
+            .any(|i| i.note.as_deref().is_some_and(|n| n.starts_with("restart ")))
     );
 }
 
@@ -341,6 +422,18 @@ fn fit_from_checks_the_initial_cuts() {
         Params::default().fit_from(&task.trajectories, &cuts, &initial[..2]),
         Err(probs::Error::Config { .. })
     ));
+    // No cuts at all leave segments longer than a maximum span allows.
+    let none = vec![Vec::new(); cuts.len()];
+    match Params::default()
+        .max_span(Some(1))
+        .fit_from(&task.trajectories, &cuts, &none)
+    {
+        Err(probs::Error::Trajectory { index, message, .. }) => {
+            assert_eq!(index, 0);
+            assert!(message.contains("max_span = 1"), "{message}");
+        }
+        other => panic!("expected a trajectory error, got {other:?}"),
+    }
 }
 
 #[test]
