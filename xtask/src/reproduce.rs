@@ -373,6 +373,32 @@ fn evaluate(
 }
 
 /// Fraction of true boundaries with a candidate within the tolerance.
+/// Issue 10's goal on the real-letter words, line by line: letter boundaries kept (recall
+/// ≥ 0.95), at most 4 cuts per word, and at most a third of EM-GMM's encoding bits.
+fn letters_goal(section: &Section) -> String {
+    let probs = section.rows.iter().find(|r| r.method == "ProbS");
+    let baseline = section.rows.iter().find(|r| r.method == "EM-GMM");
+    let (Some(probs), Some(baseline)) = (probs, baseline) else {
+        return String::new();
+    };
+    let mark = |ok: bool| if ok { "met" } else { "**not met**" };
+    let recall = probs.truth.as_ref().map_or(0.0, |t| t.recall);
+    let ratio = if baseline.bits_per_observation > 0.0 {
+        probs.bits_per_observation / baseline.bits_per_observation
+    } else {
+        f64::INFINITY
+    };
+    format!(
+        "Goal on the real-letter words (defaults): recall {recall:.2} ≥ 0.95 {}; {:.1} cuts per word ≤ 4 {}; bits {:.1} = {ratio:.2} × EM-GMM's {:.1} ≤ 1/3 {}.\n",
+        mark(recall >= 0.95),
+        probs.cuts_per_observation,
+        mark(probs.cuts_per_observation <= 4.0),
+        probs.bits_per_observation,
+        baseline.bits_per_observation,
+        mark(ratio <= 1.0 / 3.0),
+    )
+}
+
 fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
     let mut found = 0usize;
     let mut total = 0usize;
@@ -652,6 +678,22 @@ pub fn run(
         out,
     )?;
 
+    let sensitivity = if quick || only.is_some() {
+        "## Sensitivity: one change at a time\n\nNot run by `--quick` or `--only`; the full run and `cargo xtask sweep` (more variants, and heat maps over κ × regularisation) include it.\n\n".to_string()
+    } else {
+        eprintln!("xtask: sensitivity ...");
+        let tasks = crate::score::truth_tasks(data_dir.as_deref());
+        let table = crate::sweep::one_at_a_time(
+            &tasks,
+            &crate::sweep::variants(true),
+            &out.join("figures").join("sensitivity_f1.svg"),
+        )?;
+        format!(
+            "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (README, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants and heat maps over κ × regularisation.\n\n{}",
+            table.trim_start_matches("## One change at a time\n\n")
+        )
+    };
+
     let seconds = clock.elapsed().as_secs_f64();
     let mut report = String::new();
     let _ = writeln!(report, "# ProbS: reproduction of the paper's evaluation\n");
@@ -692,7 +734,11 @@ pub fn run(
                 );
             }
         }
+        if section.title == "real_letter_words" {
+            let _ = writeln!(report, "{}", letters_goal(section));
+        }
     }
+    report.push_str(&sensitivity);
     let _ = writeln!(report, "## Using the learned libraries\n\n{usage}");
     if !missing.is_empty() {
         let _ = writeln!(report, "## Not run\n");

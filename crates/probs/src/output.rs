@@ -77,6 +77,10 @@ pub struct Report {
     pub log_likelihood: f64,
     /// Which start ProbS kept.
     pub start: String,
+    /// The weight `c` of every segment log-likelihood (`log_likelihood` is `c`-weighted).
+    pub likelihood_weight: f64,
+    /// The cut prior's cost per segment in nats.
+    pub segment_cost: f64,
     /// Total seconds.
     pub seconds: f64,
     /// The settings.
@@ -137,6 +141,8 @@ impl Report {
                 .ok()
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
+            likelihood_weight: fit.likelihood_weight,
+            segment_cost: fit.segment_cost,
             seconds: fit.seconds,
             params: params.clone(),
         }

@@ -501,6 +501,9 @@ fn settings_file_is_read_and_flags_override_it() {
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     // Only iteration 0 ran.
     assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
+    // The calibrated likelihood weight is min(1, B/n̄) and is reported.
+    let c = report["likelihood_weight"].as_f64().unwrap();
+    assert!(c > 0.0 && c <= 1.0, "{c}");
     // A flag wins over the file.
     let again = dir.path().join("again");
     run_ok(
@@ -518,6 +521,34 @@ fn settings_file_is_read_and_flags_override_it() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(again.join("report.json")).unwrap()).unwrap();
     assert!(report["iterations"].as_array().unwrap().len() > 1);
+    // --likelihood-weight sets c; a bad value is named.
+    let weighted = dir.path().join("weighted");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&weighted)
+            .arg("--cuts")
+            .arg(&cuts)
+            .args(["--likelihood-weight", "0.25", "--restarts", "1", "--quiet"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(weighted.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["likelihood_weight"].as_f64(), Some(0.25));
+    assert_eq!(report["params"]["restarts"].as_u64(), Some(1));
+    for bad in ["none", "0"] {
+        let message = run_err(
+            probs()
+                .arg("segment")
+                .args(&files)
+                .arg("--out")
+                .arg(dir.path().join("bad"))
+                .args(["--likelihood-weight", bad]),
+        );
+        assert!(message.contains("--likelihood-weight"), "{message}");
+    }
     // A malformed file is named.
     std::fs::write(&settings, r#"{"max_iterations": "many"}"#).unwrap();
     let message = run_err(
