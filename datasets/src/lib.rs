@@ -63,12 +63,27 @@ pub struct Demonstration {
     /// Ground-truth boundaries, if known: sample indices where a new segment starts, strictly
     /// increasing and strictly inside `(0, T-1)`. `Some(vec![])` means "one segment".
     pub true_cuts: Option<Vec<usize>>,
+    /// Where a true boundary is a pause or a wait, the rows `(first, last)` of it, one per
+    /// entry of `true_cuts` (which lies inside): a cut anywhere in it is equally right, and
+    /// boundary scores count it (`eval::metrics::boundary_scores_in_windows`). `None`: every
+    /// true cut is a single row.
+    pub true_cut_windows: Option<Vec<(usize, usize)>>,
     /// One label per true segment (`true_cuts.len() + 1` of them), indices into
     /// [`Task::label_names`]. Consecutive segments may share a label (e.g. the word "aaa").
     pub segment_labels: Option<Vec<usize>>,
 }
 
 impl Demonstration {
+    /// The true boundaries as windows of rows: [`Demonstration::true_cut_windows`], or every
+    /// true cut as a window of one row. `None` without ground truth.
+    pub fn true_windows(&self) -> Option<Vec<(usize, usize)>> {
+        let cuts = self.true_cuts.as_ref()?;
+        Some(match &self.true_cut_windows {
+            Some(windows) => windows.clone(),
+            None => cuts.iter().map(|&c| (c, c)).collect(),
+        })
+    }
+
     /// Number of samples `T`.
     pub fn len(&self) -> usize {
         self.data.nrows()

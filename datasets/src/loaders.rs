@@ -277,6 +277,7 @@ pub fn real_letter_words_with(dir: &Path, seed: u64, connect_samples: usize) -> 
             data,
             dt: CHARACTER_TRAJECTORIES_DT,
             true_cuts: Some(cuts),
+            true_cut_windows: None,
             segment_labels: Some(word.to_vec()),
         });
     }
@@ -453,6 +454,7 @@ fn mocap(dir: &Path, rate_hz: u32, task_name: &str) -> Result<Task> {
             data,
             dt,
             true_cuts,
+            true_cut_windows: None,
             segment_labels,
         });
     }
@@ -517,6 +519,7 @@ fn manifest_demos(
             data,
             dt,
             true_cuts: label.map(|_| Vec::new()),
+            true_cut_windows: None,
             segment_labels: label.map(|label| vec![label]),
         });
     }

@@ -77,6 +77,20 @@ fn check_ground_truth(task: &Task) {
         );
         assert!(cuts.iter().all(|&c| c > 0 && c < rows - 1), "{}", demo.name);
         assert!(labels.iter().all(|&l| l < task.label_names.len()));
+        let windows = demo.true_windows().unwrap();
+        assert_eq!(windows.len(), cuts.len(), "{}", demo.name);
+        for (&(first, last), &cut) in windows.iter().zip(cuts) {
+            assert!(
+                first <= cut && cut <= last,
+                "{}: {cut} outside its window",
+                demo.name
+            );
+        }
+        assert!(
+            windows.windows(2).all(|pair| pair[0].1 < pair[1].0),
+            "{}: windows overlap",
+            demo.name
+        );
         let per_sample = demo.sample_labels().unwrap();
         assert_eq!(per_sample.len(), rows);
         let segments = demo.true_segments().unwrap();
@@ -312,9 +326,12 @@ fn sample_labels_expand_segments() {
         data: Mat::zeros(6, 1),
         dt: 1.0,
         true_cuts: Some(vec![2, 5]),
+        true_cut_windows: None,
         segment_labels: Some(vec![4, 1, 4]),
     };
     assert_eq!(demo.sample_labels().unwrap(), vec![4, 4, 1, 1, 1, 4]);
+    // Without windows, every true cut is a window of one row.
+    assert_eq!(demo.true_windows().unwrap(), vec![(2, 2), (5, 5)]);
     let mismatched = Demonstration {
         segment_labels: Some(vec![1]),
         ..demo.clone()
@@ -353,5 +370,11 @@ fn table_tennis_swings_cut_in_the_middle_of_waits() {
             );
         }
         assert_eq!(s.sample_labels().unwrap().len(), s.data.nrows());
+        // Each cut's window is its whole wait.
+        let windows = s.true_cut_windows.as_ref().unwrap();
+        for (k, &window) in windows.iter().enumerate() {
+            assert_eq!(window, (wait_cuts[2 * k + 1], wait_cuts[2 * k + 2]));
+        }
     }
+    check_ground_truth(&swings);
 }

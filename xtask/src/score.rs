@@ -29,22 +29,27 @@ pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, b
 }
 
 /// The true cuts of every demonstration snapped to the nearest candidate within the
-/// tolerance (true cuts without one are dropped).
+/// tolerance of the cut's window (its pause or wait, or the cut itself); true cuts without one
+/// are dropped.
 pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Vec<usize>> {
     task.demonstrations
         .iter()
         .zip(cuts)
         .map(|(d, c)| {
-            let mut out: Vec<usize> = d
-                .true_cuts
+            let centres = d.true_cuts.clone().unwrap_or_default();
+            let windows = d.true_windows().unwrap_or_default();
+            let mut out: Vec<usize> = centres
                 .iter()
-                .flatten()
-                .filter_map(|&t| {
+                .zip(&windows)
+                .filter_map(|(&t, &(first, last))| {
                     c.interior()
                         .iter()
                         .copied()
+                        .filter(|&x| {
+                            x + crate::sweep::TOLERANCE >= first
+                                && x <= last + crate::sweep::TOLERANCE
+                        })
                         .min_by_key(|&x| x.abs_diff(t))
-                        .filter(|x| x.abs_diff(t) <= crate::sweep::TOLERANCE)
                 })
                 .collect();
             out.dedup();

@@ -52,16 +52,15 @@ pub(crate) fn score(
     let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
     for (demo, s) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
         truth.extend(
-            demo.true_cuts
-                .clone()
+            demo.true_windows()
                 .unwrap_or_default()
                 .iter()
-                .map(|c| c + offset),
+                .map(|&(first, last)| (first + offset, last + offset)),
         );
         estimate.extend(s.cuts.iter().map(|c| c + offset));
         offset += demo.data.nrows() + 10 * TOLERANCE;
     }
-    let boundary = metrics::boundary_scores(&truth, &estimate, TOLERANCE);
+    let boundary = metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE);
     let bits = |m: &probs::Model| {
         m.segmentations
             .iter()

@@ -6,7 +6,8 @@
 //!   potentials, `O(n² m)`).
 //! - [`hamming_distance`]: fraction of mislabelled samples after optimal one-to-one label
 //!   matching (the BP-HMM literature's convention, NPBayesHMM `calcHammingDistance`).
-//! - [`boundary_scores`]: boundary precision / recall / F1 within a tolerance, greedy one-to-one
+//! - [`boundary_scores`] (and [`boundary_scores_in_windows`] for boundaries that are intervals):
+//!   boundary precision / recall / F1 within a tolerance, greedy one-to-one
 //!   matching.
 //! - [`normalized_mutual_information`] (arithmetic normalisation) and [`adjusted_rand_index`].
 //!
@@ -395,22 +396,41 @@ pub struct BoundaryScores {
 /// `f1 = 2PR / (P + R)` (0 if `P + R = 0`). Both inputs are treated as sets (sorted, duplicates
 /// removed).
 pub fn boundary_scores(truth: &[usize], estimate: &[usize], tolerance: usize) -> BoundaryScores {
-    let mut truth = truth.to_vec();
+    let windows: Vec<(usize, usize)> = truth.iter().map(|&b| (b, b)).collect();
+    boundary_scores_in_windows(&windows, estimate, tolerance)
+}
+
+/// [`boundary_scores`] for true boundaries that are intervals of rows rather than single rows,
+/// such as a pause between two movements, in which every cut is equally right: an estimated
+/// boundary `b` is within the tolerance of the window `[lo, hi]` when its distance to it,
+/// `max(lo − b, b − hi, 0)`, is at most `tolerance`. Windows are visited in increasing order of
+/// `(lo, hi)`; each is matched to the nearest still unused estimated boundary (ties to the
+/// smaller index), exactly as [`boundary_scores`] does for windows of one row, which it calls.
+/// Windows with `lo > hi` are read as `[hi, lo]`; duplicates count once.
+pub fn boundary_scores_in_windows(
+    windows: &[(usize, usize)],
+    estimate: &[usize],
+    tolerance: usize,
+) -> BoundaryScores {
+    let mut truth: Vec<(usize, usize)> = windows
+        .iter()
+        .map(|&(lo, hi)| (lo.min(hi), lo.max(hi)))
+        .collect();
     truth.sort_unstable();
     truth.dedup();
     let mut estimate = estimate.to_vec();
     estimate.sort_unstable();
     estimate.dedup();
+    let distance =
+        |(lo, hi): (usize, usize), b: usize| lo.saturating_sub(b).max(b.saturating_sub(hi));
     let mut used = vec![false; estimate.len()];
     let mut true_positives = 0_usize;
-    for &boundary in &truth {
+    for &window in &truth {
         let best = estimate
             .iter()
             .enumerate()
-            .filter(|&(index, &candidate)| {
-                !used[index] && boundary.abs_diff(candidate) <= tolerance
-            })
-            .min_by_key(|&(_, &candidate)| (boundary.abs_diff(candidate), candidate));
+            .filter(|&(index, &candidate)| !used[index] && distance(window, candidate) <= tolerance)
+            .min_by_key(|&(_, &candidate)| (distance(window, candidate), candidate));
         if let Some((index, _)) = best {
             used[index] = true;
             true_positives += 1;
@@ -608,6 +628,39 @@ mod tests {
         // Ties go to the smaller estimated index.
         let s = boundary_scores(&[10, 13], &[9, 11], 2);
         assert_eq!((s.precision, s.recall), (1.0, 1.0));
+    }
+
+    #[test]
+    fn boundary_windows_by_hand() {
+        // Every row of a window is a true boundary; the tolerance extends it on both sides.
+        let s = boundary_scores_in_windows(&[(100, 130)], &[95, 115, 140], 3);
+        assert_eq!((s.precision, s.recall), (1.0 / 3.0, 1.0));
+        assert_eq!(
+            boundary_scores_in_windows(&[(100, 130)], &[97], 3).recall,
+            1.0
+        );
+        assert_eq!(
+            boundary_scores_in_windows(&[(100, 130)], &[96, 134], 3).recall,
+            0.0
+        );
+        // One estimate serves one window; windows are visited in order.
+        let s = boundary_scores_in_windows(&[(22, 30), (10, 20)], &[21], 3);
+        assert_eq!((s.precision, s.recall), (1.0, 0.5));
+        // The nearest estimate wins, inside the window before one at its edge.
+        let s = boundary_scores_in_windows(&[(10, 20), (24, 26)], &[18, 22], 3);
+        assert_eq!((s.precision, s.recall), (1.0, 1.0));
+        // Reversed bounds are read as an interval; windows of one row are boundary_scores.
+        assert_eq!(
+            boundary_scores_in_windows(&[(130, 100)], &[115], 0).recall,
+            1.0
+        );
+        let truth = [10, 13, 40];
+        let estimate = [9, 11, 38, 60];
+        let windows: Vec<(usize, usize)> = truth.iter().map(|&b| (b, b)).collect();
+        assert_eq!(
+            boundary_scores_in_windows(&windows, &estimate, 2),
+            boundary_scores(&truth, &estimate, 2)
+        );
     }
 
     #[test]

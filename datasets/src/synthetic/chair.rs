@@ -90,7 +90,8 @@ fn random_rotation(rng: &mut StdRng, std: f64) -> Quaternion {
 /// (then renormalised). Quaternions have unit norm and no sign flips (consecutive samples have
 /// a positive dot product; `qw > 0` at the start).
 ///
-/// Ground truth: the 3 phase boundaries, each in the middle of the pause between two phases.
+/// Ground truth: the 3 phase boundaries, each in the middle of the pause between two phases;
+/// `true_cut_windows` are the pauses, in which any cut is an equally right boundary.
 /// Deterministic for a seed.
 pub fn chair_assembly(seed: u64) -> Task {
     let mut rng = StdRng::seed_from_u64(seed);
@@ -176,6 +177,7 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
     // (start, end, start orientation, end orientation) of every phase's rotation.
     let mut rotations: Vec<(f64, f64, Quaternion, Quaternion)> = Vec::new();
     let mut cut_times = Vec::new();
+    let mut pauses = Vec::new();
     let mut time = 0.3 * rng.random_range(0.8..1.2);
     let mut current = home;
     let mut orientation = start_orientation;
@@ -202,6 +204,7 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
         let pause = rng.random_range(0.1..0.3);
         if phase < 3 {
             cut_times.push(phase_end + 0.5 * pause);
+            pauses.push((phase_end, phase_end + pause));
         }
         time = phase_end + pause;
     }
@@ -251,6 +254,17 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
             cut_times
                 .iter()
                 .map(|&t| interior_index(t, CHAIR_DT, samples))
+                .collect(),
+        ),
+        true_cut_windows: Some(
+            pauses
+                .iter()
+                .map(|&(from, to)| {
+                    (
+                        interior_index(from, CHAIR_DT, samples),
+                        interior_index(to, CHAIR_DT, samples),
+                    )
+                })
                 .collect(),
         ),
         segment_labels: Some(vec![0, 1, 2, 3]),

@@ -70,7 +70,9 @@ pub fn table_tennis(seed: u64) -> Task {
 
 /// [`table_tennis`] with the ground truth the paper's table tennis experiment asks for: one
 /// segment per swing, the waiting periods split at their middle between the neighbouring
-/// swings (the first and last waits belong to the first and last swing). That is where the
+/// swings (the first and last waits belong to the first and last swing), and each true cut's
+/// window (`true_cut_windows`) is its whole wait: a cut anywhere in it separates the same two
+/// swings. The middle of the wait is where the
 /// "all joints below a velocity threshold" heuristic puts its cuts, and the primitives the
 /// paper reports are forehand and backhand swings. `label_names = ["forehand", "backhand"]`.
 pub fn table_tennis_swings(seed: u64) -> Task {
@@ -84,12 +86,16 @@ pub fn table_tennis_swings(seed: u64) -> Task {
         let middles = (1..interior_waits)
             .map(|k| (cuts[2 * k - 1] + cuts[2 * k]) / 2)
             .collect();
+        let waits = (1..interior_waits)
+            .map(|k| (cuts[2 * k - 1], cuts[2 * k]))
+            .collect();
         let swings = labels
             .iter()
             .filter(|&&l| l != WAIT)
             .map(|&l| l - FOREHAND)
             .collect();
         demo.true_cuts = Some(middles);
+        demo.true_cut_windows = Some(waits);
         demo.segment_labels = Some(swings);
     }
     task.name = "table_tennis".into();
@@ -181,6 +187,7 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
                 .map(|&t| interior_index(t, TENNIS_DT, samples))
                 .collect(),
         ),
+        true_cut_windows: None,
         segment_labels: Some(labels),
     }
 }

@@ -195,6 +195,7 @@ fn write_word(word: &[usize; 3], rng: &mut StdRng) -> Demonstration {
         data,
         dt: WRITING_DT,
         true_cuts: Some(true_cuts),
+        true_cut_windows: None,
         segment_labels: Some(word.to_vec()),
     }
 }
