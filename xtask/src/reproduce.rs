@@ -628,56 +628,31 @@ pub fn run(
     let mut writing_fit = None;
     let mut chair = None;
 
-    let mut builtin = vec![
-        (datasets::writing(1), "curvature"),
-        (datasets::chair_assembly(1), "velocity-extrema"),
-        (datasets::table_tennis_swings(1), "low-velocity"),
-    ];
+    let (mut tasks, missing) = crate::score::tasks(data_dir.as_deref(), true);
     if quick {
-        for (task, _) in &mut builtin {
-            task.demonstrations.truncate(6);
+        // Smoke run: a few demonstrations of each task.
+        for (task, ..) in &mut tasks {
+            let keep = if task.name == "writing"
+                || task.name == "chair_assembly"
+                || task.name == "table_tennis"
+            {
+                6
+            } else {
+                4
+            };
+            task.demonstrations.truncate(keep);
         }
     }
-    for (task, heuristic) in builtin.iter().filter(|(t, _)| selected(&t.name)) {
+    for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
         eprintln!("xtask: {} ...", task.name);
         let (section, fit, trajectories) =
-            evaluate(task, heuristic, false, &params, &sampler, out)?;
+            evaluate(task, heuristic, *add_truth, &params, &sampler, out)?;
         sections.push(section);
-        if task.name.to_lowercase().contains("writ") {
+        if task.name == "writing" {
             writing_fit = Some((fit, trajectories));
-        } else if task.name.to_lowercase().contains("chair") {
+        } else if task.name == "chair_assembly" {
             chair = Some((task.clone(), fit));
         }
-    }
-    let mut missing = Vec::new();
-    match &data_dir {
-        Some(dir) => {
-            let mut real: Vec<(Task, &str, bool)> = Vec::new();
-            match datasets::mocap6(&dir.join("mocap6")) {
-                Ok(task) => real.push((task, "velocity-extrema", false)),
-                Err(e) => missing.push(format!("mocap6: {e}")),
-            }
-            match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
-                Ok(task) => real.push((task, "curvature", true)),
-                Err(e) => missing.push(format!("character_trajectories: {e}")),
-            }
-            match datasets::fda(&dir.join("fda_handwriting")) {
-                Ok(task) => real.push((task, "curvature", false)),
-                Err(e) => missing.push(format!("fda_handwriting: {e}")),
-            }
-            if quick {
-                for (task, ..) in &mut real {
-                    task.demonstrations.truncate(4);
-                }
-            }
-            for (task, heuristic, add_truth) in real.iter().filter(|(t, ..)| selected(&t.name)) {
-                eprintln!("xtask: {} ...", task.name);
-                sections.push(evaluate(task, heuristic, *add_truth, &params, &sampler, out)?.0);
-            }
-        }
-        None => missing.push(
-            "no data directory: pass --data-dir or place the data in ../shared/datasets".into(),
-        ),
     }
     let usage = usage(
         writing_fit.as_ref(),

@@ -9,23 +9,48 @@ use probs::Params;
 use std::path::{Path, PathBuf};
 
 /// The tasks with ground truth: (task, heuristic, add the true boundaries to the candidates).
+/// Real data that cannot be loaded is reported on stderr and left out.
 pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, bool)> {
+    let (tasks, missing) = tasks(data_dir, false);
+    for m in missing {
+        eprintln!("xtask: {m}");
+    }
+    tasks
+}
+
+/// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
+/// (with ground truth first; `fda` when `with_fda`), and a line for each that is missing.
+pub(crate) fn tasks(
+    data_dir: Option<&Path>,
+    with_fda: bool,
+) -> (Vec<(Task, &'static str, bool)>, Vec<String>) {
     let mut tasks = vec![
         (datasets::writing(1), "curvature", false),
         (datasets::chair_assembly(1), "velocity-extrema", false),
         (datasets::table_tennis_swings(1), "low-velocity", false),
     ];
-    if let Some(dir) = data_dir {
-        match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
-            Ok(task) => tasks.push((task, "curvature", true)),
-            Err(e) => eprintln!("xtask: real letter words not available: {e}"),
-        }
-        match datasets::mocap6(&dir.join("mocap6")) {
-            Ok(task) => tasks.push((task, "velocity-extrema", false)),
-            Err(e) => eprintln!("xtask: mocap6 not available: {e}"),
+    let mut missing = Vec::new();
+    let Some(dir) = data_dir else {
+        missing.push(
+            "no data directory: pass --data-dir or place the data in ../shared/datasets".into(),
+        );
+        return (tasks, missing);
+    };
+    match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
+        Ok(task) => tasks.push((task, "curvature", true)),
+        Err(e) => missing.push(format!("character_trajectories: {e}")),
+    }
+    match datasets::mocap6(&dir.join("mocap6")) {
+        Ok(task) => tasks.push((task, "velocity-extrema", false)),
+        Err(e) => missing.push(format!("mocap6: {e}")),
+    }
+    if with_fda {
+        match datasets::fda(&dir.join("fda_handwriting")) {
+            Ok(task) => tasks.push((task, "curvature", false)),
+            Err(e) => missing.push(format!("fda_handwriting: {e}")),
         }
     }
-    tasks
+    (tasks, missing)
 }
 
 /// The true cuts of every demonstration snapped to the nearest candidate within the
