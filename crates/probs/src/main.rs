@@ -62,6 +62,12 @@ struct SegmentArgs {
     /// directory input the directory joined with the file name (e.g. `demos/a.csv`).
     #[arg(long)]
     cuts: Option<PathBuf>,
+    /// Start EM from this segmentation instead of --start: CSV `file,index` (as for --cuts)
+    /// of the active cuts, which are added to the candidates; a file without rows starts with
+    /// no cuts. With --max-iter 0 the result scores this segmentation (a ground truth, say)
+    /// under ProbS's objective.
+    #[arg(long)]
+    initial_cuts: Option<PathBuf>,
     /// Settings as a JSON file (fields of probs::Params, e.g. {"learn_noise": true}; missing
     /// fields take their defaults); the options below override it.
     #[arg(long)]
@@ -279,6 +285,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         ));
     }
     if args.baseline.is_some() {
+        if args.initial_cuts.is_some() {
+            return Err("--baseline and --initial-cuts: choose one".into());
+        }
         params = params.max_iterations(0).start(Start::AllCuts);
     }
     params.validate().map_err(|e| option_message(&e))?;
@@ -363,6 +372,39 @@ fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<()
     Ok(())
 }
 
+/// Reads a `file,index` CSV of cuts and checks that every file is an input and every cut lies
+/// strictly inside its trajectory; one (sorted) list per trajectory.
+fn cuts_file(
+    flag: &str,
+    path: &Path,
+    trajectories: &[Trajectory],
+) -> Result<Vec<Vec<usize>>, String> {
+    let map = heuristics::read_cuts_csv(path).map_err(|e| format!("{flag}: {e}"))?;
+    for name in map.keys() {
+        if !trajectories.iter().any(|t| &t.name == name) {
+            return Err(format!(
+                "{flag} {}: file `{name}` is not one of the inputs",
+                path.display()
+            ));
+        }
+    }
+    trajectories
+        .iter()
+        .map(|trajectory| {
+            let cuts = map.get(&trajectory.name).cloned().unwrap_or_default();
+            match cuts.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
+                Some(bad) => Err(format!(
+                    "{flag} {}: cut {bad} for {} is not strictly inside its {} rows",
+                    path.display(),
+                    trajectory.name,
+                    trajectory.len()
+                )),
+                None => Ok(cuts),
+            }
+        })
+        .collect()
+}
+
 fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cuts>, String> {
     let mut specs = args.heuristics.clone();
     if specs.is_empty() && args.cuts.is_none() {
@@ -376,18 +418,7 @@ fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cut
         })
         .collect::<Result<Vec<_>, _>>()?;
     let explicit = match &args.cuts {
-        Some(path) => {
-            let map = heuristics::read_cuts_csv(path).map_err(|e| e.to_string())?;
-            for name in map.keys() {
-                if !trajectories.iter().any(|t| &t.name == name) {
-                    return Err(format!(
-                        "{}: file `{name}` is not one of the inputs",
-                        path.display()
-                    ));
-                }
-            }
-            Some((path, map))
-        }
+        Some(path) => Some(cuts_file("--cuts", path, trajectories)?),
         None => None,
     };
     let finder = heuristics::Candidates::new(parsed.clone());
@@ -401,21 +432,18 @@ fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cut
                 .find(trajectory.data.as_ref(), trajectory.dt)
                 .map_err(|e| format!("{}: {e}", trajectory.name))?
         };
-        if let Some((path, map)) = &explicit
-            && let Some(extra) = map.get(&trajectory.name)
-        {
-            if let Some(&bad) = extra.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
-                return Err(format!(
-                    "{}: cut {bad} for {} is not strictly inside its {} rows",
-                    path.display(),
-                    trajectory.name,
-                    trajectory.len()
-                ));
-            }
-            cuts = heuristics::merge_cuts(&cuts, extra)
+        if let (Some(explicit), Some(path)) = (&explicit, &args.cuts) {
+            cuts = heuristics::merge_cuts(&cuts, &explicit[all.len()])
                 .map_err(|e| format!("{}: {e}", path.display()))?;
         }
         all.push(cuts);
+    }
+    if let Some(path) = &args.initial_cuts {
+        let initial = cuts_file("--initial-cuts", path, trajectories)?;
+        for (cuts, extra) in all.iter_mut().zip(&initial) {
+            *cuts = heuristics::merge_cuts(cuts, extra)
+                .map_err(|e| format!("--initial-cuts {}: {e}", path.display()))?;
+        }
     }
     Ok(all)
 }
@@ -447,9 +475,14 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let fit = params
-        .fit_with_progress(&trajectories, &cuts, &mut on_iteration)
-        .map_err(|e| e.to_string())?;
+    let fit = match &args.initial_cuts {
+        Some(path) => {
+            let initial = cuts_file("--initial-cuts", path, &trajectories)?;
+            params.fit_from(&trajectories, &cuts, &initial)
+        }
+        None => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
+    }
+    .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
     let baseline_only = args.baseline.is_some();
     write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;

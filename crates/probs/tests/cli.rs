@@ -562,3 +562,69 @@ fn settings_file_is_read_and_flags_override_it() {
     );
     assert!(message.contains("settings.json"), "{message}");
 }
+
+#[test]
+fn initial_cuts_start_em_and_score_a_segmentation() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts, task) = write_task(dir.path(), 6);
+    let mut initial = String::from("file,index\n");
+    for (file, true_cuts) in files.iter().zip(&task.true_cuts) {
+        for c in true_cuts {
+            initial.push_str(&format!("{},{c}\n", file.display()));
+        }
+    }
+    let initial_path = dir.path().join("initial.csv");
+    std::fs::write(&initial_path, initial).unwrap();
+    // Without iterations: the library learned on the given (true) segmentation, which is a
+    // fixed point here, so its most probable segmentation keeps exactly the true cuts.
+    let out = dir.path().join("scored");
+    run_ok(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(&out)
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--initial-cuts")
+            .arg(&initial_path)
+            .args(["--max-iter", "0", "--quiet"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["start"].as_str(), Some("given"));
+    for (file, true_cuts) in files.iter().zip(&task.true_cuts) {
+        let key = file.display().to_string();
+        assert_eq!(
+            report["active_cuts"][&key].as_u64(),
+            Some(true_cuts.len() as u64),
+            "{key}"
+        );
+    }
+    // An unknown file, and --baseline with it, are one-line errors naming the option.
+    std::fs::write(&initial_path, "file,index\nnowhere.csv,10\n").unwrap();
+    let message = run_err(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(dir.path().join("bad"))
+            .arg("--initial-cuts")
+            .arg(&initial_path),
+    );
+    assert!(
+        message.contains("--initial-cuts") && message.contains("nowhere.csv"),
+        "{message}"
+    );
+    let message = run_err(
+        probs()
+            .arg("segment")
+            .args(&files)
+            .arg("--out")
+            .arg(dir.path().join("bad"))
+            .arg("--initial-cuts")
+            .arg(&initial_path)
+            .args(["--baseline", "em-gmm"]),
+    );
+    assert!(message.contains("--initial-cuts"), "{message}");
+}
