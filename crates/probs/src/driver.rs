@@ -370,16 +370,8 @@ impl Params {
                             "start: library fitted on all segments with uniform weights",
                         )
                     };
-                    let mixture = self.m_step(&context, &alpha, map, None, false, 0)?;
-                    let e = self.e_step(&context, &mixture)?;
-                    let record = Iteration {
-                        iteration: 1,
-                        log_likelihood: e.total(),
-                        primitives: mixture.promps.len(),
-                        active_cuts: e.active_cuts(),
-                        seconds: started.elapsed().as_secs_f64(),
-                        note: Some(note.into()),
-                    };
+                    let (mixture, e, record) =
+                        self.learn_on(&context, &alpha, map, started, note.into())?;
                     progress(&record);
                     history.push(record);
                     (mixture, e)
@@ -410,6 +402,29 @@ impl Params {
         })
     }
 
+    /// The first library of a start: learned with weights `alpha` on the segmentations `map`,
+    /// its E-step, and the history record (iteration 1) saying how it was made.
+    fn learn_on(
+        &self,
+        context: &Context,
+        alpha: &[f64],
+        map: &[Vec<Segment>],
+        started: Instant,
+        note: String,
+    ) -> Result<(Mixture, EStep, Iteration)> {
+        let mixture = self.m_step(context, alpha, map, None, false, 0)?;
+        let e = self.e_step(context, &mixture)?;
+        let record = Iteration {
+            iteration: 1,
+            log_likelihood: e.total(),
+            primitives: mixture.promps.len(),
+            active_cuts: e.active_cuts(),
+            seconds: started.elapsed().as_secs_f64(),
+            note: Some(note),
+        };
+        Ok((mixture, e, record))
+    }
+
     /// [`Params::restarts`] rounds of iterated local search: EM from the best run's most
     /// probable segmentation with every candidate cut flipped with probability
     /// [`Params::restart_flip`]; a run whose final objective is higher replaces `best`.
@@ -431,21 +446,14 @@ impl Params {
                 .map(|(segments, graph)| perturbed(graph, segments, self.restart_flip, &mut rng))
                 .collect();
             let alpha = segmentation_weights(context, &segmentation);
-            let mixture = self.m_step(context, &alpha, &segmentation, None, false, 0)?;
-            let e = self.e_step(context, &mixture)?;
-            let record = Iteration {
-                iteration: 1,
-                log_likelihood: e.total(),
-                primitives: mixture.promps.len(),
-                active_cuts: e.active_cuts(),
-                seconds: started.elapsed().as_secs_f64(),
-                note: Some(format!(
-                    "restart {round} of {}: library learned on the best run's segmentation with {:.0}% of the candidate cuts flipped (best objective {:.6e})",
-                    self.restarts,
-                    100.0 * self.restart_flip,
-                    best.0
-                )),
-            };
+            let note = format!(
+                "restart {round} of {}: library learned on the best run's segmentation with {:.0}% of the candidate cuts flipped (best objective {:.6e})",
+                self.restarts,
+                100.0 * self.restart_flip,
+                best.0
+            );
+            let (mixture, e, record) =
+                self.learn_on(context, &alpha, &segmentation, started, note)?;
             progress(&record);
             let mut history = vec![baseline.clone(), record];
             let (mixture, e) = self.iterate(context, mixture, e, &mut history, progress)?;
