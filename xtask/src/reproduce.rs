@@ -376,7 +376,6 @@ fn evaluate(
     ))
 }
 
-/// Fraction of true boundaries with a candidate within the tolerance.
 /// Issue 10's goal on the real-letter words, line by line: letter boundaries kept (recall
 /// ≥ 0.95), at most 4 cuts per word, and at most a third of EM-GMM's encoding bits.
 fn letters_goal(section: &Section) -> String {
@@ -403,6 +402,7 @@ fn letters_goal(section: &Section) -> String {
     )
 }
 
+/// Fraction of true boundaries (or their windows) with a candidate within the tolerance.
 fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
     let mut found = 0usize;
     let mut total = 0usize;

@@ -96,8 +96,10 @@ pub struct Fit {
     pub candidates: Vec<Vec<usize>>,
     /// Per-iteration history of the run that was kept (iteration 0 first).
     pub history: Vec<Iteration>,
-    /// The start that was kept.
+    /// The start that was kept (the one the winning restart descends from, if any).
     pub start: Start,
+    /// The restart round ([`Params::restarts`], from 1) whose run was kept; `None`: a start's.
+    pub restart: Option<usize>,
     /// The weight `c` given to every segment log-likelihood
     /// ([`Params::effective_likelihood_weight`]); `log p` in [`Fit::history`] and
     /// [`Model::log_likelihood`] is `c`-weighted.
@@ -226,6 +228,20 @@ impl Params {
         cuts: &[Cuts],
         initial: &[Vec<usize>],
     ) -> Result<Fit> {
+        self.fit_from_with_progress(trajectories, cuts, initial, &mut |_| {})
+    }
+
+    /// [`Params::fit_from`] calling `progress` after every iteration.
+    ///
+    /// # Errors
+    /// As [`Params::fit_from`].
+    pub fn fit_from_with_progress(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
         self.validate()?;
         check_input(trajectories, cuts)?;
         if initial.len() != cuts.len() {
@@ -286,7 +302,7 @@ impl Params {
             );
         }
         self.pool()?
-            .install(|| self.run(trajectories, cuts, Some(segmentations), &mut |_| {}))
+            .install(|| self.run(trajectories, cuts, Some(segmentations), progress))
     }
 
     fn run(
@@ -385,9 +401,11 @@ impl Params {
             }
         }
         let mut best = best.expect("at least one start");
-        if initial.is_none() && self.max_iterations > 0 {
-            self.restart(&context, &baseline_record, &mut best, progress)?;
-        }
+        let restart = if initial.is_none() && self.max_iterations > 0 {
+            self.restart(&context, &baseline_record, &mut best, progress)?
+        } else {
+            None
+        };
         let (_, start, mixture, e, history) = best;
         let probs = self.model(&context, trajectories, &mixture, &e);
         Ok(Fit {
@@ -396,6 +414,7 @@ impl Params {
             candidates: cuts.iter().map(|c| c.interior().to_vec()).collect(),
             history,
             start,
+            restart,
             likelihood_weight: context.likelihood_weight,
             segment_cost: context.segment_cost,
             seconds: clock.elapsed().as_secs_f64(),
@@ -427,14 +446,16 @@ impl Params {
 
     /// [`Params::restarts`] rounds of iterated local search: EM from the best run's most
     /// probable segmentation with every candidate cut flipped with probability
-    /// [`Params::restart_flip`]; a run whose final objective is higher replaces `best`.
+    /// [`Params::restart_flip`]; a run whose final objective is higher replaces `best`. Returns
+    /// the round of the last replacement.
     fn restart(
         &self,
         context: &Context,
         baseline: &Iteration,
         best: &mut (f64, Start, Mixture, EStep, Vec<Iteration>),
         progress: &mut (dyn FnMut(&Iteration) + Send),
-    ) -> Result<()> {
+    ) -> Result<Option<usize>> {
+        let mut kept = None;
         let mut rng = StdRng::seed_from_u64(self.seed ^ RESTART_SEED);
         for round in 1..=self.restarts {
             let started = Instant::now();
@@ -447,10 +468,8 @@ impl Params {
                 .collect();
             let alpha = segmentation_weights(context, &segmentation);
             let note = format!(
-                "restart {round} of {}: library learned on the best run's segmentation with {:.0}% of the candidate cuts flipped (best objective {:.6e})",
-                self.restarts,
-                100.0 * self.restart_flip,
-                best.0
+                "restart {round} of {}: library learned on the best run's segmentation with each candidate cut flipped with probability {} (best objective {:.6e})",
+                self.restarts, self.restart_flip, best.0
             );
             let (mixture, e, record) =
                 self.learn_on(context, &alpha, &segmentation, started, note)?;
@@ -460,9 +479,10 @@ impl Params {
             let objective = e.total() - self.library_cost(context, &mixture, &e);
             if objective > best.0 {
                 *best = (objective, best.1, mixture, e, history);
+                kept = Some(round);
             }
         }
-        Ok(())
+        Ok(kept)
     }
 
     /// Alternates M- and E-steps from `(mixture, e)` until converged. G-means proposes the
@@ -1235,8 +1255,9 @@ fn perturbed(
 
 /// `α` of every segment under a uniform distribution over segmentations (every candidate cut
 /// active with probability 1/2, the same likelihood for every segment; Eq. 12 with flat
-/// factors): a segment skipping `j` candidate cuts weighs `2^{-(j+1)}` away from the ends, so
-/// short segments dominate without the long ones being left out.
+/// factors): a segment skipping `j` candidate cuts weighs `2^{-(j+2)}` when both its ends are
+/// candidate cuts and `2^{-(j+1)}` when one is an end of the trajectory, so short segments
+/// dominate; those below [`ALPHA_FLOOR`] (skipping about 28 cuts or more) are left out.
 fn random_segmentation_weights(graphs: &[SegmentGraph]) -> Result<Vec<f64>> {
     let mut alpha = Vec::with_capacity(graphs.iter().map(SegmentGraph::len).sum());
     let flat = CutPrior::new(0.5).map_err(|source| Error::Graph {

@@ -62,10 +62,11 @@ struct SegmentArgs {
     /// directory input the directory joined with the file name (e.g. `demos/a.csv`).
     #[arg(long)]
     cuts: Option<PathBuf>,
-    /// Start EM from this segmentation instead of --start: CSV `file,index` (as for --cuts)
-    /// of the active cuts, which are added to the candidates; a file without rows starts with
-    /// no cuts. With --max-iter 0 the result scores this segmentation (a ground truth, say)
-    /// under ProbS's objective.
+    /// Start EM from this segmentation instead of --start (no restarts): CSV `file,index` (as
+    /// for --cuts) of the active cuts; a file without rows starts as one segment. Cuts that are
+    /// not candidates are added to them, with a warning: more candidates change n̄, and with
+    /// it the likelihood weight and the cut cost. With --max-iter 0 the result scores this
+    /// segmentation (a ground truth, say) under ProbS's objective.
     #[arg(long)]
     initial_cuts: Option<PathBuf>,
     /// Settings as a JSON file (fields of probs::Params, e.g. {"learn_noise": true}; missing
@@ -94,7 +95,8 @@ struct SegmentArgs {
     #[arg(long, value_name = "auto|C")]
     likelihood_weight: Option<String>,
     /// Perturbation restarts after the starts converge: EM from the best segmentation with
-    /// a fraction of its cuts flipped, kept when the objective rises [default: 0].
+    /// each candidate cut flipped with probability 1/4, kept when the objective rises
+    /// [default: 0].
     #[arg(long)]
     restarts: Option<usize>,
     /// Basis functions per dimension [default: 8].
@@ -440,9 +442,20 @@ fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cut
     }
     if let Some(path) = &args.initial_cuts {
         let initial = cuts_file("--initial-cuts", path, trajectories)?;
+        let mut added = 0;
         for (cuts, extra) in all.iter_mut().zip(&initial) {
+            added += extra
+                .iter()
+                .filter(|c| cuts.interior().binary_search(c).is_err())
+                .count();
             *cuts = heuristics::merge_cuts(cuts, extra)
                 .map_err(|e| format!("--initial-cuts {}: {e}", path.display()))?;
+        }
+        if added > 0 && !args.quiet {
+            eprintln!(
+                "probs: --initial-cuts {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
+                path.display()
+            );
         }
     }
     Ok(all)
@@ -478,7 +491,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     let fit = match &args.initial_cuts {
         Some(path) => {
             let initial = cuts_file("--initial-cuts", path, &trajectories)?;
-            params.fit_from(&trajectories, &cuts, &initial)
+            params.fit_from_with_progress(&trajectories, &cuts, &initial, &mut on_iteration)
         }
         None => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
     }

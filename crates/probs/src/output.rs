@@ -77,6 +77,8 @@ pub struct Report {
     pub log_likelihood: f64,
     /// Which start ProbS kept.
     pub start: String,
+    /// The restart round whose run was kept, if any.
+    pub restart: Option<usize>,
     /// The weight `c` of every segment log-likelihood (`log_likelihood` is `c`-weighted).
     pub likelihood_weight: f64,
     /// The cut prior's cost per segment in nats.
@@ -141,6 +143,7 @@ impl Report {
                 .ok()
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
+            restart: fit.restart,
             likelihood_weight: fit.likelihood_weight,
             segment_cost: fit.segment_cost,
             seconds: fit.seconds,

@@ -19,7 +19,8 @@ pub enum Start {
     AllSegments,
     /// A library fitted on all segments, each weighted by its probability in a uniformly
     /// random segmentation (every candidate cut active with probability 1/2): a segment
-    /// skipping `j` candidate cuts weighs about `2^{-(j+1)}`, so the library is not dominated
+    /// skipping `j` candidate cuts weighs `2^{-(j+2)}` (`2^{-(j+1)}` at an end), so the library
+    /// is not dominated
     /// by long segments (beyond the paper).
     RandomSegmentation,
     /// Run the three starts and keep the run with the higher final objective (with
@@ -174,7 +175,11 @@ pub struct Params {
     /// calibrates the composite likelihood to its effective sample size,
     /// `c = min(1, B/n̄)` (`n̄` the mean length of the segments between consecutive candidate
     /// cuts), for the per-step likelihood, and `c = 1` for the joint one, which already
-    /// counts the weights once.
+    /// counts the weights once. One constant for all segments: a segment spanning `k` candidate
+    /// intervals still counts about `k·B` effective samples, and denser candidates raise `c`
+    /// and lower the cut cost (both depend on `n̄`), so it is a heuristic calibration, not an
+    /// exact one. [`Params::library_penalty`]'s BIC cost is not weighted, so with `c ≪ 1` it
+    /// weighs relatively more.
     pub likelihood_weight: Option<f64>,
     /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
     /// their raw weights (beyond the paper).
@@ -186,7 +191,8 @@ pub struct Params {
     /// local search): each flips every candidate cut of the best run's most probable
     /// segmentation with probability [`Params::restart_flip`] (seeded by [`Params::seed`]),
     /// runs EM from that segmentation, and replaces the best run when its final objective is
-    /// higher. `0` turns them off.
+    /// higher ([`Fit::restart`](crate::Fit::restart) says which). `0` turns them off; they are
+    /// not run by [`Params::fit_from`], which starts from its given segmentation.
     pub restarts: usize,
     /// Probability with which a restart flips each candidate cut, `0 < q ≤ 1`.
     pub restart_flip: f64,
@@ -459,6 +465,46 @@ mod tests {
     }
 
     #[test]
+    fn likelihood_weight_is_the_effective_sample_ratio() {
+        let params = Params::default();
+        // B = 8 weights per dimension, segments of 32 samples between candidates: c = 1/4.
+        assert_eq!(params.effective_likelihood_weight(32.0), 0.25);
+        // Segments shorter than B are not up-weighted.
+        assert_eq!(params.effective_likelihood_weight(5.0), 1.0);
+        assert_eq!(
+            params
+                .clone()
+                .basis_count(16)
+                .effective_likelihood_weight(32.0),
+            0.5
+        );
+        // The joint likelihood counts the weights once already; an explicit weight wins.
+        let joint = params.clone().likelihood(Likelihood::Joint);
+        assert_eq!(joint.effective_likelihood_weight(32.0), 1.0);
+        assert_eq!(
+            joint
+                .likelihood_weight(Some(0.3))
+                .effective_likelihood_weight(32.0),
+            0.3
+        );
+    }
+
+    #[test]
+    fn starts_parse_from_their_names() {
+        for start in [
+            Start::AllCuts,
+            Start::AllSegments,
+            Start::RandomSegmentation,
+            Start::Best,
+        ] {
+            let name = serde_json::to_value(start).unwrap();
+            let parsed: Start = name.as_str().unwrap().parse().unwrap();
+            assert_eq!(parsed, start);
+        }
+        assert!("given".parse::<Start>().is_err());
+    }
+
+    #[test]
     fn bad_settings_are_named() {
         let cases = [
             (Params::default().p_cut(Some(1.0)), "p_cut"),
@@ -470,6 +516,17 @@ mod tests {
             (Params::default().regularization(0.0), "regularization"),
             (Params::default().threads(Some(0)), "threads"),
             (Params::default().ridge(f64::INFINITY), "ridge"),
+            (
+                Params::default().likelihood_weight(Some(0.0)),
+                "likelihood_weight",
+            ),
+            (
+                Params::default().likelihood_weight(Some(f64::NAN)),
+                "likelihood_weight",
+            ),
+            (Params::default().restart_flip(0.0), "restart_flip"),
+            (Params::default().restart_flip(f64::NAN), "restart_flip"),
+            (Params::default().restart_flip(1.5), "restart_flip"),
         ];
         for (params, name) in cases {
             match params.validate() {

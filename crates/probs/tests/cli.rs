@@ -566,7 +566,7 @@ fn settings_file_is_read_and_flags_override_it() {
 #[test]
 fn initial_cuts_start_em_and_score_a_segmentation() {
     let dir = tempfile::tempdir().unwrap();
-    let (files, cuts, task) = write_task(dir.path(), 6);
+    let (files, _, task) = write_task(dir.path(), 6);
     let mut initial = String::from("file,index\n");
     for (file, true_cuts) in files.iter().zip(&task.true_cuts) {
         for c in true_cuts {
@@ -575,31 +575,50 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
     }
     let initial_path = dir.path().join("initial.csv");
     std::fs::write(&initial_path, initial).unwrap();
+    // Candidates without the true cuts: --initial-cuts adds them back, and says so.
+    let mut false_only = String::from("file,index\n");
+    for ((file, candidates), true_cuts) in files.iter().zip(&task.candidates).zip(&task.true_cuts) {
+        for c in candidates.iter().filter(|c| !true_cuts.contains(c)) {
+            false_only.push_str(&format!("{},{c}\n", file.display()));
+        }
+    }
+    let false_path = dir.path().join("false.csv");
+    std::fs::write(&false_path, false_only).unwrap();
     // Without iterations: the library learned on the given (true) segmentation, which is a
     // fixed point here, so its most probable segmentation keeps exactly the true cuts.
     let out = dir.path().join("scored");
-    run_ok(
+    let stderr = run_ok(
         probs()
             .arg("segment")
             .args(&files)
             .arg("--out")
             .arg(&out)
             .arg("--cuts")
-            .arg(&cuts)
+            .arg(&false_path)
             .arg("--initial-cuts")
             .arg(&initial_path)
-            .args(["--max-iter", "0", "--quiet"]),
+            .args(["--max-iter", "0"]),
+    );
+    let added: usize = task.true_cuts.iter().map(Vec::len).sum();
+    assert!(
+        stderr.contains(&format!("{added} cuts were not candidates")),
+        "{stderr}"
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["start"].as_str(), Some("given"));
+    let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();
     for (file, true_cuts) in files.iter().zip(&task.true_cuts) {
-        let key = file.display().to_string();
-        assert_eq!(
-            report["active_cuts"][&key].as_u64(),
-            Some(true_cuts.len() as u64),
-            "{key}"
-        );
+        let name = file.display().to_string();
+        // Every segment but the first starts at a kept cut.
+        let kept: Vec<usize> = csv
+            .lines()
+            .skip(1)
+            .filter(|l| l.starts_with(&format!("{name},")))
+            .map(|l| l.split(',').nth(2).unwrap().parse::<usize>().unwrap())
+            .filter(|&start| start > 0)
+            .collect();
+        assert_eq!(&kept, true_cuts, "{name}");
     }
     // An unknown file, and --baseline with it, are one-line errors naming the option.
     std::fs::write(&initial_path, "file,index\nnowhere.csv,10\n").unwrap();

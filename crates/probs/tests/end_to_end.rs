@@ -292,6 +292,16 @@ fn restarts_never_lower_the_objective_and_do_not_depend_on_threads() {
     };
     let (one, two) = (restarted(1), restarted(2));
     assert!(objective(&one) >= objective(&plain) - 1e-9 * objective(&plain).abs());
+    // The kept run says whether it came from a restart, and which.
+    let first = one.history[1].note.as_deref().unwrap_or("");
+    match one.restart {
+        Some(round) => assert!(
+            first.starts_with(&format!("restart {round} of 4")),
+            "{first}"
+        ),
+        None => assert!(first.starts_with("start:"), "{first}"),
+    }
+    assert_eq!(one.restart, two.restart);
     assert_eq!(one.probs.segmentations, two.probs.segmentations);
     assert_eq!(objective(&one).to_bits(), objective(&two).to_bits());
 }
@@ -422,6 +432,15 @@ fn fit_from_checks_the_initial_cuts() {
         Params::default().fit_from(&task.trajectories, &cuts, &initial[..2]),
         Err(probs::Error::Config { .. })
     ));
+    // A segment over exactly max_span candidate cuts is allowed: every true segment skips the
+    // one false candidate inside it.
+    assert!(
+        Params::default()
+            .max_span(Some(1))
+            .max_iterations(0)
+            .fit_from(&task.trajectories, &cuts, &task.true_cuts)
+            .is_ok()
+    );
     // No cuts at all leave segments longer than a maximum span allows.
     let none = vec![Vec::new(); cuts.len()];
     match Params::default()
