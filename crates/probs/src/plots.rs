@@ -176,7 +176,7 @@ fn draw_trajectory(
     Ok(())
 }
 
-/// Every primitive (rows) in every dimension (columns, at most [`MAX_PANELS`]): the mean ± 2σ
+/// Every primitive (rows) in every dimension (columns, at most `MAX_PANELS` = 8): the mean ± 2σ
 /// band of its ProMP over the phase, in data units, with the segments assigned to it drawn thin.
 pub fn primitives_svg(trajectories: &[Trajectory], model: &Model) -> String {
     let mut svg = String::new();
