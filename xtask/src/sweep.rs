@@ -337,6 +337,19 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         ),
         ("8 restarts", defaults.clone().restarts(8), true),
         (
+            "covariance prior n₀ = 50",
+            defaults.clone().covariance_prior(50.0),
+            false,
+        ),
+        (
+            "covariance prior n₀ = 50, critical value 0.752 (α = 0.05)",
+            defaults
+                .clone()
+                .covariance_prior(50.0)
+                .critical_value(0.752),
+            true,
+        ),
+        (
             "G-means α-weighted",
             defaults.clone().gmeans_on(probs::GMeansOn::Weighted),
             false,

@@ -964,13 +964,25 @@ impl Params {
         } else {
             vec![context.noise.clone(); gmm.k()]
         };
+        let pooled = (self.covariance_prior > 0.0).then(|| weighted_covariance(&points, &weights));
+        let total: f64 = weights.iter().sum();
         let mut promps = Vec::with_capacity(gmm.k());
         for (c, noise) in noise.into_iter().enumerate() {
+            let covariance = match &pooled {
+                Some(pooled) => {
+                    let (own, n0) = (gmm.covariance(c), self.covariance_prior);
+                    let nk = gmm.weights()[c] * total;
+                    Mat::from_fn(own.nrows(), own.ncols(), |i, j| {
+                        (nk * own[(i, j)] + n0 * pooled[(i, j)]) / (nk + n0)
+                    })
+                }
+                None => gmm.covariance(c).to_owned(),
+            };
             let promp = Promp::new(
                 context.basis.clone(),
                 dims,
                 gmm.mean(c).to_vec(),
-                gmm.covariance(c).to_owned(),
+                covariance,
                 noise,
             )
             .map_err(|source| Error::Promp {
@@ -1277,6 +1289,26 @@ fn random_segmentation_weights(graphs: &[SegmentGraph]) -> Result<Vec<f64>> {
     Ok(alpha)
 }
 
+/// The weighted covariance `Σ w_i (x_i − x̄)(x_i − x̄)ᵀ / Σ w_i` of the rows of `points`
+/// (`x̄` the weighted mean).
+fn weighted_covariance(points: &Mat<f64>, weights: &[f64]) -> Mat<f64> {
+    let (n, width) = (points.nrows(), points.ncols());
+    let total: f64 = weights.iter().sum();
+    let mean: Vec<f64> = (0..width)
+        .map(|j| (0..n).map(|i| weights[i] * points[(i, j)]).sum::<f64>() / total)
+        .collect();
+    let centred = Mat::from_fn(n, width, |i, j| {
+        weights[i].sqrt() * (points[(i, j)] - mean[j])
+    });
+    let mut out = centred.transpose() * &centred;
+    for j in 0..width {
+        for i in 0..width {
+            out[(i, j)] /= total;
+        }
+    }
+    out
+}
+
 /// `α = 1` for the segments of the given segmentations, 0 for all others.
 fn segmentation_weights(context: &Context, segmentations: &[Vec<Segment>]) -> Vec<f64> {
     let mut alpha = vec![0.0; context.lengths.len()];
@@ -1455,6 +1487,20 @@ mod tests {
                     .then_some(segments)
             })
             .collect()
+    }
+
+    #[test]
+    fn weighted_covariance_by_hand() {
+        // Points (0, 0), (2, 0), (0, 4) with weights 1, 1, 2: mean (0.5, 2); the covariance
+        // is Σ w (x − x̄)(x − x̄)ᵀ / 4.
+        let points = Mat::from_fn(3, 2, |i, j| [[0.0, 0.0], [2.0, 0.0], [0.0, 4.0]][i][j]);
+        let c = weighted_covariance(&points, &[1.0, 1.0, 2.0]);
+        let expected = [[0.75, -1.0], [-1.0, 4.0]];
+        for (i, row) in expected.iter().enumerate() {
+            for (j, &value) in row.iter().enumerate() {
+                assert!((c[(i, j)] - value).abs() < 1e-12, "{i},{j}: {}", c[(i, j)]);
+            }
+        }
     }
 
     #[test]

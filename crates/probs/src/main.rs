@@ -99,6 +99,10 @@ struct SegmentArgs {
     /// [default: 0].
     #[arg(long)]
     restarts: Option<usize>,
+    /// Pseudo-segments n0 of a prior pulling every primitive's covariance towards that of all
+    /// segments, (N_k Σ_k + n0 Σ̄)/(N_k + n0); 0 turns it off [default: 0].
+    #[arg(long)]
+    covariance_prior: Option<f64>,
     /// Basis functions per dimension [default: 8].
     #[arg(long)]
     basis: Option<usize>,
@@ -243,6 +247,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     if let Some(v) = args.restarts {
         params = params.restarts(v);
     }
+    if let Some(v) = args.covariance_prior {
+        params = params.covariance_prior(v);
+    }
     if let Some(v) = args.basis {
         params = params.basis_count(v);
     }
@@ -311,6 +318,7 @@ fn option_message(error: &Error) -> String {
                 "prior_strength" => "--prior-strength",
                 "basis_width" => "--basis-width",
                 "likelihood_weight" => "--likelihood-weight",
+                "covariance_prior" => "--covariance-prior",
                 _ => name,
             };
             format!("{flag}: {message}")

@@ -187,6 +187,13 @@ pub struct Params {
     /// Judge a change of the library size, and the choice between starts, by the objective
     /// minus the BIC cost of the library's parameters (beyond the paper).
     pub library_penalty: bool,
+    /// Pseudo-segments `n₀` of a prior on every primitive's weight covariance (beyond the
+    /// paper; 0, the default, turns it off): after the weighted EM-GMM, each `Σ_k` becomes
+    /// `(N_k Σ_k + n₀ Σ̄) / (N_k + n₀)`, the MAP estimate under an inverse-Wishart prior centred
+    /// on the `α`-weighted covariance `Σ̄` of all segments' weights (`N_k` the primitive's
+    /// weighted segment count). A primitive learned from a few segments in many dimensions is
+    /// otherwise so narrow that its per-step likelihood loses to one broad primitive.
+    pub covariance_prior: f64,
     /// Perturbation restarts after the starts have converged (beyond the paper; iterated
     /// local search): each flips every candidate cut of the best run's most probable
     /// segmentation with probability [`Params::restart_flip`] (seeded by [`Params::seed`]),
@@ -227,6 +234,7 @@ impl Default for Params {
             likelihood_weight: None,
             gmeans_on_shapes: false,
             library_penalty: false,
+            covariance_prior: 0.0,
             restarts: 0,
             restart_flip: 0.25,
         }
@@ -301,6 +309,8 @@ setters! {
     library_penalty: bool,
     /// Sets [`Params::likelihood_weight`].
     likelihood_weight: Option<f64>,
+    /// Sets [`Params::covariance_prior`].
+    covariance_prior: f64,
     /// Sets [`Params::restarts`].
     restarts: usize,
     /// Sets [`Params::restart_flip`].
@@ -418,6 +428,12 @@ impl Params {
         if let Some(c) = self.likelihood_weight {
             positive("likelihood_weight", c)?;
         }
+        if !(self.covariance_prior.is_finite() && self.covariance_prior >= 0.0) {
+            return Err(Error::config(
+                "covariance_prior",
+                format!("{}: must be non-negative and finite", self.covariance_prior),
+            ));
+        }
         if !(self.restart_flip > 0.0 && self.restart_flip <= 1.0) {
             return Err(Error::config(
                 "restart_flip",
@@ -525,6 +541,11 @@ mod tests {
                 "likelihood_weight",
             ),
             (Params::default().restart_flip(0.0), "restart_flip"),
+            (Params::default().covariance_prior(-1.0), "covariance_prior"),
+            (
+                Params::default().covariance_prior(f64::NAN),
+                "covariance_prior",
+            ),
             (Params::default().restart_flip(f64::NAN), "restart_flip"),
             (Params::default().restart_flip(1.5), "restart_flip"),
         ];

@@ -461,3 +461,36 @@ fn library_penalty_keeps_the_true_primitives() {
     // the true cuts.
     assert_recovers_true_cuts(Params::default().library_penalty(true));
 }
+
+#[test]
+fn covariance_prior_pulls_every_primitive_to_the_pooled_covariance() {
+    // With n0 far above every primitive's segment count, (N_k Σ_k + n0 Σ̄)/(N_k + n0) is Σ̄
+    // for every primitive; without it the primitives' covariances differ.
+    let task = common::synthetic(8, 5, 5);
+    let cuts = cuts_of(&task);
+    let covariances = |n0: f64| {
+        let fit = Params::default()
+            .covariance_prior(n0)
+            .max_iterations(0)
+            .fit_from(&task.trajectories, &cuts, &task.true_cuts)
+            .unwrap();
+        fit.probs
+            .library
+            .primitives
+            .iter()
+            .map(|p| p.promp.covariance().to_owned())
+            .collect::<Vec<_>>()
+    };
+    let spread = |c: &[faer::Mat<f64>]| {
+        let scale = c[0].norm_l2();
+        c.iter()
+            .map(|x| (x - &c[0]).norm_l2() / scale)
+            .fold(0.0_f64, f64::max)
+    };
+    let free = covariances(0.0);
+    assert!(free.len() > 1);
+    assert!(spread(&free) > 0.1, "primitives already share a covariance");
+    let pooled = covariances(1e12);
+    assert_eq!(pooled.len(), free.len());
+    assert!(spread(&pooled) < 1e-6, "spread {}", spread(&pooled));
+}
