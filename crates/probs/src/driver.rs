@@ -666,6 +666,22 @@ impl Params {
             })?;
         let width = dims * self.basis_count;
         let basis_count = self.basis_count;
+        let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (g, &n) in lengths.iter().enumerate() {
+            groups.entry(n).or_default().push(g);
+        }
+        // The features of every segment length, once per length, for the projection
+        // residuals (only learned noise uses them).
+        let mut residual_features: BTreeMap<usize, Mat<f64>> = BTreeMap::new();
+        if self.learn_noise {
+            for &n in groups.keys() {
+                let features = promp::feature_matrix(&basis, n).map_err(|source| Error::Promp {
+                    context: format!("features of length {n}"),
+                    source: Box::new(source),
+                })?;
+                residual_features.insert(n, features);
+            }
+        }
         let rows: Vec<(Vec<f64>, Vec<f64>, usize)> = owner
             .par_iter()
             .map(|&(t, k)| {
@@ -674,11 +690,7 @@ impl Params {
                 let (start, end) = graph.rows(segment);
                 let n = end - start + 1;
                 let operator = projector.operator(n).expect("length >= 2 by construction");
-                let range = scored_rows(
-                    n,
-                    segment.end == graph.cuts().count() + 1,
-                    self.translation_invariant,
-                );
+                let range = self.scored(graph, segment);
                 let mut w = vec![0.0; width];
                 let mut residual = vec![0.0; dims];
                 with_segment_shape(
@@ -688,10 +700,9 @@ impl Params {
                     self.translation_invariant,
                     |shape| {
                         operator.project_into(shape, &mut w);
-                        if !self.learn_noise {
+                        let Some(features) = residual_features.get(&n) else {
                             return;
-                        }
-                        let features = promp::feature_matrix(&basis, n).expect("length >= 2");
+                        };
                         for i in range.clone() {
                             for (d, r) in residual.iter_mut().enumerate() {
                                 let fit: f64 = (0..basis_count)
@@ -710,10 +721,6 @@ impl Params {
             .learn_noise
             .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
         let scored_counts = rows.iter().map(|r| r.2).collect();
-        let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-        for (g, &n) in lengths.iter().enumerate() {
-            groups.entry(n).or_default().push(g);
-        }
         let shape_features =
             promp::feature_matrix(&basis, self.basis_count.max(2)).map_err(|source| {
                 Error::Promp {

@@ -20,8 +20,7 @@ pub enum Start {
     /// A library fitted on all segments, each weighted by its probability in a uniformly
     /// random segmentation (every candidate cut active with probability 1/2): a segment
     /// skipping `j` candidate cuts weighs `2^{-(j+2)}` (`2^{-(j+1)}` at an end), so the library
-    /// is not dominated
-    /// by long segments (beyond the paper).
+    /// is not dominated by long segments (beyond the paper).
     RandomSegmentation,
     /// Run the three starts and keep the run with the higher final objective (with
     /// `max_iterations = 0`, only all-cuts).
@@ -369,6 +368,16 @@ impl Params {
                 ))
             }
         };
+        let non_negative = |name: &'static str, value: f64| {
+            if value.is_finite() && value >= 0.0 {
+                Ok(())
+            } else {
+                Err(Error::config(
+                    name,
+                    format!("{value}: must be non-negative and finite"),
+                ))
+            }
+        };
         if let Some(p) = self.p_cut
             && !(p > 0.0 && p < 1.0)
         {
@@ -377,12 +386,7 @@ impl Params {
                 format!("{p}: must lie strictly between 0 and 1"),
             ));
         }
-        if !(self.prior_strength.is_finite() && self.prior_strength >= 0.0) {
-            return Err(Error::config(
-                "prior_strength",
-                format!("{}: must be non-negative and finite", self.prior_strength),
-            ));
-        }
+        non_negative("prior_strength", self.prior_strength)?;
         if self.basis_count == 0 {
             return Err(Error::config(
                 "basis_count",
@@ -390,12 +394,7 @@ impl Params {
             ));
         }
         positive("basis_width", self.basis_width)?;
-        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
-            return Err(Error::config(
-                "ridge",
-                format!("{}: must be non-negative and finite", self.ridge),
-            ));
-        }
+        non_negative("ridge", self.ridge)?;
         positive("noise", self.noise)?;
         positive("regularization", self.regularization)?;
         positive("critical_value", self.critical_value)?;
@@ -428,12 +427,7 @@ impl Params {
         if let Some(c) = self.likelihood_weight {
             positive("likelihood_weight", c)?;
         }
-        if !(self.covariance_prior.is_finite() && self.covariance_prior >= 0.0) {
-            return Err(Error::config(
-                "covariance_prior",
-                format!("{}: must be non-negative and finite", self.covariance_prior),
-            ));
-        }
+        non_negative("covariance_prior", self.covariance_prior)?;
         if !(self.restart_flip > 0.0 && self.restart_flip <= 1.0) {
             return Err(Error::config(
                 "restart_flip",
