@@ -230,11 +230,7 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         params = params.basis_width(v);
     }
     if let Some(likelihood) = &args.likelihood {
-        params = params.likelihood(
-            likelihood
-                .parse::<probs::Likelihood>()
-                .map_err(|e| format!("--likelihood: {e}"))?,
-        );
+        params = params.likelihood(parse_flag("--likelihood", likelihood)?);
     }
     if let Some(weight) = &args.likelihood_weight {
         params = params.likelihood_weight(match weight.as_str() {
@@ -269,11 +265,7 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         params = params.seed(v);
     }
     if let Some(start) = &args.start {
-        params = params.start(
-            start
-                .parse::<Start>()
-                .map_err(|e| format!("--start: {e}"))?,
-        );
+        params = params.start(parse_flag("--start", start)?);
     }
     let translation_invariant = args
         .translation_invariant
@@ -301,6 +293,14 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     }
     params.validate().map_err(|e| option_message(&e))?;
     Ok(params)
+}
+
+/// The value of option `flag`, or an error naming it.
+fn parse_flag<T: std::str::FromStr>(flag: &str, value: &str) -> Result<T, String>
+where
+    T::Err: std::fmt::Display,
+{
+    value.parse().map_err(|e| format!("{flag}: {e}"))
 }
 
 /// Names the command-line option of a settings error.
@@ -415,7 +415,33 @@ fn cuts_file(
         .collect()
 }
 
-fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cuts>, String> {
+/// Adds `lists` (one per trajectory, from the file `path` of option `flag`) to the candidate
+/// cuts `all`; returns how many of them were not candidates before.
+fn add_cuts(
+    all: &mut [Cuts],
+    lists: &[Vec<usize>],
+    flag: &str,
+    path: &Path,
+) -> Result<usize, String> {
+    let mut added = 0;
+    for (cuts, extra) in all.iter_mut().zip(lists) {
+        added += extra
+            .iter()
+            .filter(|c| cuts.interior().binary_search(c).is_err())
+            .count();
+        *cuts = heuristics::merge_cuts(cuts, extra)
+            .map_err(|e| format!("{flag} {}: {e}", path.display()))?;
+    }
+    Ok(added)
+}
+
+/// The candidate cuts of every trajectory: the heuristics', plus those of --cuts and of the
+/// initial segmentation `initial` (--initial-cuts).
+fn candidates(
+    args: &SegmentArgs,
+    trajectories: &[Trajectory],
+    initial: Option<&[Vec<usize>]>,
+) -> Result<Vec<Cuts>, String> {
     let mut specs = args.heuristics.clone();
     if specs.is_empty() && args.cuts.is_none() {
         specs.push(DEFAULT_HEURISTIC.to_string());
@@ -428,37 +454,26 @@ fn candidates(args: &SegmentArgs, trajectories: &[Trajectory]) -> Result<Vec<Cut
         })
         .collect::<Result<Vec<_>, _>>()?;
     let explicit = match &args.cuts {
-        Some(path) => Some(cuts_file("--cuts", path, trajectories)?),
+        Some(path) => Some((path, cuts_file("--cuts", path, trajectories)?)),
         None => None,
     };
     let finder = heuristics::Candidates::new(parsed.clone());
     let mut all = Vec::with_capacity(trajectories.len());
     for trajectory in trajectories {
-        let mut cuts = if parsed.is_empty() {
+        all.push(if parsed.is_empty() {
             Cuts::new(trajectory.len(), Vec::new())
                 .map_err(|e| format!("{}: {e}", trajectory.name))?
         } else {
             finder
                 .find(trajectory.data.as_ref(), trajectory.dt)
                 .map_err(|e| format!("{}: {e}", trajectory.name))?
-        };
-        if let (Some(explicit), Some(path)) = (&explicit, &args.cuts) {
-            cuts = heuristics::merge_cuts(&cuts, &explicit[all.len()])
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-        }
-        all.push(cuts);
+        });
     }
-    if let Some(path) = &args.initial_cuts {
-        let initial = cuts_file("--initial-cuts", path, trajectories)?;
-        let mut added = 0;
-        for (cuts, extra) in all.iter_mut().zip(&initial) {
-            added += extra
-                .iter()
-                .filter(|c| cuts.interior().binary_search(c).is_err())
-                .count();
-            *cuts = heuristics::merge_cuts(cuts, extra)
-                .map_err(|e| format!("--initial-cuts {}: {e}", path.display()))?;
-        }
+    if let Some((path, explicit)) = &explicit {
+        add_cuts(&mut all, explicit, "--cuts", path)?;
+    }
+    if let (Some(initial), Some(path)) = (initial, &args.initial_cuts) {
+        let added = add_cuts(&mut all, initial, "--initial-cuts", path)?;
         if added > 0 && !args.quiet {
             eprintln!(
                 "probs: --initial-cuts {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
@@ -475,7 +490,12 @@ const DEFAULT_HEURISTIC: &str = "velocity-extrema";
 fn segment(args: &SegmentArgs) -> Result<(), String> {
     let params = params(args)?;
     let trajectories = load(args)?;
-    let cuts = candidates(args, &trajectories)?;
+    let initial = args
+        .initial_cuts
+        .as_ref()
+        .map(|path| cuts_file("--initial-cuts", path, &trajectories))
+        .transpose()?;
+    let cuts = candidates(args, &trajectories, initial.as_deref())?;
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -496,10 +516,9 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let fit = match &args.initial_cuts {
-        Some(path) => {
-            let initial = cuts_file("--initial-cuts", path, &trajectories)?;
-            params.fit_from_with_progress(&trajectories, &cuts, &initial, &mut on_iteration)
+    let fit = match &initial {
+        Some(initial) => {
+            params.fit_from_with_progress(&trajectories, &cuts, initial, &mut on_iteration)
         }
         None => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
     }
