@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Boundary tolerance (rows) of the ground-truth scores.
-const TOLERANCE: usize = 3;
+pub(crate) const TOLERANCE: usize = 3;
 
 /// BP-AR-HMM segmentations with more segments per observation than this get no LOOCV.
 const MAX_LOOCV_SEGMENTS: f64 = 100.0;
@@ -91,28 +91,38 @@ fn row_labels(len: usize, segments: &[(usize, usize, usize)]) -> Vec<usize> {
     labels
 }
 
-/// Ground-truth scores of estimated cuts and per-row labels against a task's truth.
-fn truth_scores(task: &Task, cuts: &[Vec<usize>], labels: &[Vec<usize>]) -> Option<TruthScores> {
-    let mut true_cuts = Vec::new();
-    let mut estimated = Vec::new();
-    let mut true_labels = Vec::new();
-    let mut estimated_labels = Vec::new();
-    let mut offset = 0;
-    for (i, demo) in task.demonstrations.iter().enumerate() {
-        let truth = demo.true_windows()?;
-        let rows = demo.sample_labels()?;
-        true_cuts.extend(
-            truth
+/// Boundary scores of `cuts` (one list per demonstration) against the task's true boundaries
+/// (the windows of [`datasets::Demonstration::true_windows`]; none for a demonstration
+/// without truth), the demonstrations laid end to end.
+pub(crate) fn boundary_scores<'a>(
+    task: &Task,
+    cuts: impl IntoIterator<Item = &'a Vec<usize>>,
+) -> metrics::BoundaryScores {
+    let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
+    for (demo, demo_cuts) in task.demonstrations.iter().zip(cuts) {
+        truth.extend(
+            demo.true_windows()
+                .unwrap_or_default()
                 .iter()
                 .map(|&(first, last)| (first + offset, last + offset)),
         );
-        estimated.extend(cuts[i].iter().map(|c| c + offset));
-        true_labels.extend(rows);
-        estimated_labels.extend(labels[i].iter().copied());
+        estimate.extend(demo_cuts.iter().map(|c| c + offset));
         // A gap wider than the tolerance keeps cuts of different trajectories from matching.
         offset += demo.data.nrows() + 10 * TOLERANCE;
     }
-    let boundary = metrics::boundary_scores_in_windows(&true_cuts, &estimated, TOLERANCE);
+    metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
+}
+
+/// Ground-truth scores of estimated cuts and per-row labels against a task's truth.
+fn truth_scores(task: &Task, cuts: &[Vec<usize>], labels: &[Vec<usize>]) -> Option<TruthScores> {
+    let mut true_labels = Vec::new();
+    let mut estimated_labels = Vec::new();
+    for (demo, labels) in task.demonstrations.iter().zip(labels) {
+        demo.true_cuts.as_ref()?;
+        true_labels.extend(demo.sample_labels()?);
+        estimated_labels.extend(labels.iter().copied());
+    }
+    let boundary = boundary_scores(task, cuts);
     Some(TruthScores {
         precision: boundary.precision,
         recall: boundary.recall,
@@ -411,7 +421,7 @@ fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
             total += 1;
             if c.interior()
                 .iter()
-                .any(|&x| x + TOLERANCE >= first && x <= last + TOLERANCE)
+                .any(|&x| metrics::window_distance((first, last), x) <= TOLERANCE)
             {
                 found += 1;
             }

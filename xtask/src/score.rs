@@ -71,8 +71,8 @@ pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Ve
                         .iter()
                         .copied()
                         .filter(|&x| {
-                            x + crate::sweep::TOLERANCE >= first
-                                && x <= last + crate::sweep::TOLERANCE
+                            eval::metrics::window_distance((first, last), x)
+                                <= crate::reproduce::TOLERANCE
                         })
                         .min_by_key(|&x| x.abs_diff(t))
                 })

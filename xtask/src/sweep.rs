@@ -4,15 +4,12 @@
 
 use crate::reproduce::prepare;
 use datasets::Task;
-use eval::metrics;
 use plotters::prelude::*;
 use probs::{Params, Start, Trajectory};
 use segment_graph::Cuts;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-pub(crate) const TOLERANCE: usize = 3;
 
 /// ProbS's scores on one task with one set of settings.
 pub(crate) struct Cell {
@@ -49,18 +46,8 @@ pub(crate) fn score(
             );
         }
     }
-    let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
-    for (demo, s) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
-        truth.extend(
-            demo.true_windows()
-                .unwrap_or_default()
-                .iter()
-                .map(|&(first, last)| (first + offset, last + offset)),
-        );
-        estimate.extend(s.cuts.iter().map(|c| c + offset));
-        offset += demo.data.nrows() + 10 * TOLERANCE;
-    }
-    let boundary = metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE);
+    let boundary =
+        crate::reproduce::boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts));
     let bits = |m: &probs::Model| {
         m.segmentations
             .iter()

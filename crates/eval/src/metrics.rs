@@ -400,10 +400,15 @@ pub fn boundary_scores(truth: &[usize], estimate: &[usize], tolerance: usize) ->
     boundary_scores_in_windows(&windows, estimate, tolerance)
 }
 
+/// Distance of row `b` to the window of rows `[lo, hi]`: `max(lo − b, b − hi, 0)` (`lo ≤ hi`).
+pub fn window_distance((lo, hi): (usize, usize), b: usize) -> usize {
+    lo.saturating_sub(b).max(b.saturating_sub(hi))
+}
+
 /// [`boundary_scores`] for true boundaries that are intervals of rows rather than single rows,
 /// such as a pause between two movements, in which every cut is equally right: an estimated
-/// boundary `b` is within the tolerance of the window `[lo, hi]` when its distance to it,
-/// `max(lo − b, b − hi, 0)`, is at most `tolerance`. Windows are visited in increasing order of
+/// boundary `b` is within the tolerance of the window `[lo, hi]` when its distance to it
+/// ([`window_distance`]) is at most `tolerance`. Windows are visited in increasing order of
 /// `(lo, hi)`; each is matched to the nearest still unused estimated boundary (ties to the
 /// smaller index), exactly as [`boundary_scores`] does for windows of one row, which it calls.
 /// Windows with `lo > hi` are read as `[hi, lo]`; duplicates count once.
@@ -421,16 +426,16 @@ pub fn boundary_scores_in_windows(
     let mut estimate = estimate.to_vec();
     estimate.sort_unstable();
     estimate.dedup();
-    let distance =
-        |(lo, hi): (usize, usize), b: usize| lo.saturating_sub(b).max(b.saturating_sub(hi));
     let mut used = vec![false; estimate.len()];
     let mut true_positives = 0_usize;
     for &window in &truth {
         let best = estimate
             .iter()
             .enumerate()
-            .filter(|&(index, &candidate)| !used[index] && distance(window, candidate) <= tolerance)
-            .min_by_key(|&(_, &candidate)| (distance(window, candidate), candidate));
+            .filter(|&(index, &candidate)| {
+                !used[index] && window_distance(window, candidate) <= tolerance
+            })
+            .min_by_key(|&(_, &candidate)| (window_distance(window, candidate), candidate));
         if let Some((index, _)) = best {
             used[index] = true;
             true_positives += 1;
