@@ -71,13 +71,7 @@ impl Promp {
             c[(i, i)] += 1.0;
         }
         // Symmetrise against round-off before factoring.
-        for i in 0..width {
-            for j in 0..i {
-                let v = 0.5 * (c[(i, j)] + c[(j, i)]);
-                c[(i, j)] = v;
-                c[(j, i)] = v;
-            }
-        }
+        let c = crate::gaussian::symmetrised(c.as_ref());
         let chol_c = c.llt(Side::Lower).map_err(|_| Error::NotPositiveDefinite {
             what: "joint marginal I + Lᵀ A L",
             index: None,
