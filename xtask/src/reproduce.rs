@@ -373,6 +373,34 @@ fn evaluate(
                 "the objective prefers ProbS's answer, so a better search alone would not find the truth (with this way of sizing the library)."
             }
         );
+        // A stronger search: where does the objective's maximum lie?
+        let annealed = params
+            .clone()
+            .start(probs::Start::Annealed)
+            .fit(&trajectories, &cuts)
+            .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
+        let scores = boundary_scores(task, annealed.probs.segmentations.iter().map(|s| &s.cuts));
+        let kept = annealed
+            .probs
+            .segmentations
+            .iter()
+            .map(|s| s.cuts.len())
+            .sum::<usize>() as f64
+            / trajectories.len() as f64;
+        let annealed_objective = annealed.probs.log_likelihood();
+        let _ = write!(
+            text,
+            " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives.",
+            if annealed_objective > found.max(true_one) {
+                "above both"
+            } else if annealed_objective > found {
+                "above the defaults' answer"
+            } else {
+                "not above the defaults' answer"
+            },
+            scores.f1,
+            annealed.probs.library.len()
+        );
     }
     Ok((
         Section {

@@ -322,6 +322,11 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
             defaults.clone().start(Start::RandomSegmentation),
             false,
         ),
+        (
+            "start annealed (deterministic annealing)",
+            defaults.clone().start(Start::Annealed),
+            true,
+        ),
         ("8 restarts", defaults.clone().restarts(8), true),
         (
             "covariance prior n₀ = 50",

@@ -5,7 +5,7 @@
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
-use crate::params::{GMeansOn, Likelihood, Params, Start};
+use crate::params::{ANNEALING_SCHEDULE, GMeansOn, Likelihood, Params, Start};
 use crate::sequencing::Transitions;
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
@@ -153,6 +153,11 @@ struct EStep {
     map: Vec<Vec<Segment>>,
     /// Best primitive for every global segment.
     best: Vec<usize>,
+    /// `log p(s|Θ)` of every global segment (weighted by `c`, untempered); the tests check
+    /// the tempered posterior against it.
+    #[cfg_attr(not(test), allow(dead_code))]
+    log_score: Vec<f64>,
+    /// `log Z` of every trajectory (of the tempered posterior when tempered).
     log_z: Vec<f64>,
 }
 
@@ -392,6 +397,12 @@ impl Params {
                     history.push(record);
                     (mixture, e)
                 }
+                Start::Annealed => {
+                    let (mixture, e, record) = self.anneal(&context, baseline_mixture.clone())?;
+                    progress(&record);
+                    history.push(record);
+                    (mixture, e)
+                }
                 _ => (baseline_mixture.clone(), baseline_e.clone()),
             };
             let (mixture, e) = self.iterate(&context, mixture, e, &mut history, progress)?;
@@ -440,6 +451,38 @@ impl Params {
             active_cuts: e.active_cuts(),
             seconds: started.elapsed().as_secs_f64(),
             note: Some(note),
+        };
+        Ok((mixture, e, record))
+    }
+
+    /// The library of [`Start::Annealed`]: EM from `mixture` converged at every `β` of
+    /// [`ANNEALING_SCHEDULE`] in turn, its untempered E-step, and the history record
+    /// (iteration 1) that says how many tempered iterations it took.
+    fn anneal(
+        &self,
+        context: &Context,
+        mut mixture: Mixture,
+    ) -> Result<(Mixture, EStep, Iteration)> {
+        let started = Instant::now();
+        let mut iterations = Vec::with_capacity(ANNEALING_SCHEDULE.len());
+        for beta in ANNEALING_SCHEDULE {
+            let e = self.tempered_e_step(context, &mixture, beta)?;
+            let mut stage = Vec::new();
+            (mixture, _) =
+                self.tempered_iterate(context, mixture, e, beta, &mut stage, &mut |_| {})?;
+            iterations.push(format!("{} at β = {beta}", stage.len()));
+        }
+        let e = self.e_step(context, &mixture)?;
+        let record = Iteration {
+            iteration: 1,
+            log_likelihood: e.total(),
+            primitives: mixture.promps.len(),
+            active_cuts: e.active_cuts(),
+            seconds: started.elapsed().as_secs_f64(),
+            note: Some(format!(
+                "start: deterministic annealing from the EM-GMM baseline, the segmentation posterior tempered ({} EM iterations)",
+                iterations.join(", ")
+            )),
         };
         Ok((mixture, e, record))
     }
@@ -493,8 +536,22 @@ impl Params {
     fn iterate(
         &self,
         context: &Context,
+        mixture: Mixture,
+        e: EStep,
+        history: &mut Vec<Iteration>,
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<(Mixture, EStep)> {
+        self.tempered_iterate(context, mixture, e, 1.0, history, progress)
+    }
+
+    /// [`Params::iterate`] with every E-step tempered by `beta` ([`Params::tempered_e_step`]);
+    /// the objective that never decreases is then the tempered one.
+    fn tempered_iterate(
+        &self,
+        context: &Context,
         mut mixture: Mixture,
         mut e: EStep,
+        beta: f64,
         history: &mut Vec<Iteration>,
         progress: &mut (dyn FnMut(&Iteration) + Send),
     ) -> Result<(Mixture, EStep)> {
@@ -505,7 +562,7 @@ impl Params {
             let noise = 1e-9 * previous.abs().max(1.0);
             let mut next_mixture =
                 self.m_step(context, &e.alpha, &e.map, Some(&mixture), false, iteration)?;
-            let mut next_e = self.e_step(context, &next_mixture)?;
+            let mut next_e = self.tempered_e_step(context, &next_mixture, beta)?;
             let mut note = None;
             if next_mixture.promps.len() != mixture.promps.len() {
                 let gain = next_e.total()
@@ -533,7 +590,7 @@ impl Params {
                     ));
                     next_mixture =
                         self.m_step(context, &e.alpha, &e.map, Some(&mixture), true, iteration)?;
-                    next_e = self.e_step(context, &next_mixture)?;
+                    next_e = self.tempered_e_step(context, &next_mixture, beta)?;
                 }
             }
             let objective = next_e.total();
@@ -782,6 +839,13 @@ impl Params {
     /// grouped by length so the per-step marginals of each (length, primitive) are computed
     /// once; then `α` (Eq. 12), `log Z` and the most probable segmentation per trajectory.
     fn e_step(&self, context: &Context, mixture: &Mixture) -> Result<EStep> {
+        self.tempered_e_step(context, mixture, 1.0)
+    }
+
+    /// The E-step with the posterior over segmentations tempered by `beta` (every factor of
+    /// Eq. 10, `log p(s|Θ) + log p(c_s)`, multiplied by `beta`; `beta = 1` is the E-step).
+    /// `log Z` is then that of the tempered posterior.
+    fn tempered_e_step(&self, context: &Context, mixture: &Mixture, beta: f64) -> Result<EStep> {
         let k_count = mixture.promps.len();
         let scored: Vec<Vec<(usize, f64, usize)>> = context
             .by_length
@@ -875,7 +939,7 @@ impl Params {
             .map(|(t, graph)| -> Result<(Vec<f64>, Vec<Segment>, f64)> {
                 let offset = context.offsets[t];
                 let factors: Vec<f64> = (0..graph.len())
-                    .map(|k| log_score[offset + k] + context.log_priors[t][k])
+                    .map(|k| beta * (log_score[offset + k] + context.log_priors[t][k]))
                     .collect();
                 let wrap = |source: segment_graph::Error| Error::Graph {
                     context: format!("trajectory {t}"),
@@ -898,6 +962,7 @@ impl Params {
             alpha,
             map,
             best,
+            log_score,
             log_z,
         })
     }
@@ -1494,6 +1559,75 @@ mod tests {
                     .then_some(segments)
             })
             .collect()
+    }
+
+    #[test]
+    fn tempered_posterior_is_the_enumerated_posterior_to_the_power_beta() {
+        // Independent computation: every segmentation S of each trajectory enumerated, with
+        // weight exp(β Σ_{s∈S} (log p(s|Θ) + log p(c_s))), normalised by brute force.
+        let params = Params::default();
+        let trajectories: Vec<Trajectory> = (0..3)
+            .map(|i| {
+                let phase = 0.4 * i as f64;
+                let data = Mat::from_fn(60, 2, |t, d| {
+                    let x = t as f64 / 59.0;
+                    if d == 0 {
+                        (6.0 * x + phase).sin()
+                    } else {
+                        (x * (3.0 + phase)).cos() * x
+                    }
+                });
+                Trajectory::new(format!("t{i}"), data)
+            })
+            .collect();
+        let cuts: Vec<Cuts> = [vec![12, 25, 37, 48], vec![10, 30, 45], vec![20, 40]]
+            .into_iter()
+            .map(|c| Cuts::new(60, c).unwrap())
+            .collect();
+        let context = params.prepare(&trajectories, &cuts).unwrap();
+        let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
+        let alpha = segmentation_weights(&context, &all);
+        let mixture = params
+            .m_step(&context, &alpha, &all, None, false, 0)
+            .unwrap();
+        for beta in [0.05, 0.3, 1.0] {
+            let e = params.tempered_e_step(&context, &mixture, beta).unwrap();
+            for (t, graph) in context.graphs.iter().enumerate() {
+                let offset = context.offsets[t];
+                let factor = |s: &Segment| {
+                    let k = graph.index(*s).unwrap();
+                    e.log_score[offset + k] + context.log_priors[t][k]
+                };
+                let segmentations = all_segmentations(graph);
+                let weights: Vec<f64> = segmentations
+                    .iter()
+                    .map(|s| beta * s.iter().map(factor).sum::<f64>())
+                    .collect();
+                let log_z = log_sum_exp(&weights);
+                assert!((e.log_z[t] - log_z).abs() < 1e-9 * log_z.abs().max(1.0));
+                for (k, segment) in graph.segments().iter().enumerate() {
+                    let expected: f64 = segmentations
+                        .iter()
+                        .zip(&weights)
+                        .filter(|(s, _)| s.contains(segment))
+                        .map(|(_, w)| (w - log_z).exp())
+                        .sum();
+                    let got = e.alpha[offset + k];
+                    assert!(
+                        (got - expected).abs() < 1e-9,
+                        "β {beta}, {segment:?}: {got} vs {expected}"
+                    );
+                }
+                // The most probable segmentation does not depend on β > 0.
+                let best = segmentations
+                    .iter()
+                    .zip(&weights)
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .unwrap()
+                    .0;
+                assert_eq!(&e.map[t], best);
+            }
+        }
     }
 
     #[test]

@@ -54,4 +54,4 @@ pub use driver::{AssignedSegment, Fit, Iteration, Model, TrajectorySegmentation}
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
 pub use output::{Report, encoding_bits, segmentation_csv};
-pub use params::{GMeansOn, Likelihood, Params, Start};
+pub use params::{ANNEALING_SCHEDULE, GMeansOn, Likelihood, Params, Start};

@@ -130,8 +130,9 @@ struct SegmentArgs {
     /// Relative tolerance on the log-likelihood [default: 1e-6].
     #[arg(long)]
     tol: Option<f64>,
-    /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, or best (all
-    /// three, keeping the highest objective) [default: best].
+    /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, best (those
+    /// three, keeping the highest objective), or annealed (deterministic annealing from
+    /// all-cuts: slower, often a higher objective) [default: best].
     #[arg(long)]
     start: Option<String>,
     /// Seed of all random choices [default: 0].

@@ -22,6 +22,13 @@ pub enum Start {
     /// skipping `j` candidate cuts weighs `2^{-(j+2)}` (`2^{-(j+1)}` at an end), so the library
     /// is not dominated by long segments (beyond the paper).
     RandomSegmentation,
+    /// Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: EM runs to
+    /// convergence with the posterior over segmentations tempered, `p(S|τ)^β ∝ Π_s (p(s|Θ)
+    /// p(c_s))^β` (Eq. 10 with every factor raised to `β`), for `β` in
+    /// [`ANNEALING_SCHEDULE`], then untempered (`β = 1`). A flat posterior lets the library
+    /// learn from many segmentations before it commits to one, which escapes fixed points that
+    /// the three other starts share (beyond the paper; not part of `Best`).
+    Annealed,
     /// Run the three starts and keep the run with the higher final objective (with
     /// `max_iterations = 0`, only all-cuts).
     Best,
@@ -38,14 +45,21 @@ impl std::str::FromStr for Start {
             "all-cuts" => Ok(Self::AllCuts),
             "all-segments" => Ok(Self::AllSegments),
             "random-segmentation" => Ok(Self::RandomSegmentation),
+            "annealed" => Ok(Self::Annealed),
             "best" => Ok(Self::Best),
             _ => Err(Error::config(
                 "start",
-                format!("`{s}`: expected all-cuts, all-segments, random-segmentation or best"),
+                format!(
+                    "`{s}`: expected all-cuts, all-segments, random-segmentation, annealed or best"
+                ),
             )),
         }
     }
 }
+
+/// The tempering exponents `β < 1` of [`Start::Annealed`], in the order they are run; EM
+/// converges at each before the next (and finally at `β = 1`).
+pub const ANNEALING_SCHEDULE: [f64; 4] = [0.01, 0.03, 0.1, 0.3];
 
 /// Which segments G-means runs on in the M-step to choose the library size `K`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -505,6 +519,7 @@ mod tests {
             Start::AllCuts,
             Start::AllSegments,
             Start::RandomSegmentation,
+            Start::Annealed,
             Start::Best,
         ] {
             let name = serde_json::to_value(start).unwrap();

@@ -73,6 +73,7 @@ fn log_likelihood_never_decreases() {
         Start::AllCuts,
         Start::AllSegments,
         Start::RandomSegmentation,
+        Start::Annealed,
     ] {
         let task = common::synthetic(8, 5, 5);
         let cuts = cuts_of(&task);
@@ -329,6 +330,30 @@ fn restarts_escape_a_start_that_merges_true_segments() {
             .iter()
             .any(|i| i.note.as_deref().is_some_and(|n| n.starts_with("restart ")))
     );
+}
+
+#[test]
+fn annealing_recovers_the_true_cuts_and_does_not_depend_on_threads() {
+    let (_, fit) = assert_recovers_true_cuts(Params::default().start(Start::Annealed));
+    assert_eq!(fit.start, Start::Annealed);
+    let note = fit.history[1].note.as_deref().unwrap_or_default();
+    assert!(
+        note.starts_with("start: deterministic annealing") && note.contains("at β = 0.3"),
+        "{note}"
+    );
+    let task = common::synthetic(6, 4, 9);
+    let cuts = cuts_of(&task);
+    let run = |threads| {
+        Params::default()
+            .start(Start::Annealed)
+            .seed(4)
+            .threads(Some(threads))
+            .fit(&task.trajectories, &cuts)
+            .unwrap()
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.probs.segmentations, two.probs.segmentations);
+    assert_eq!(one.probs.library.to_json(), two.probs.library.to_json());
 }
 
 #[test]

@@ -72,9 +72,10 @@ pub fn table_tennis(seed: u64) -> Task {
 /// segment per swing, the waiting periods split at their middle between the neighbouring
 /// swings (the first and last waits belong to the first and last swing), and each true cut's
 /// window (`true_cut_windows`) is its whole wait: a cut anywhere in it separates the same two
-/// swings. The middle of the wait is where the
-/// "all joints below a velocity threshold" heuristic puts its cuts, and the primitives the
-/// paper reports are forehand and backhand swings. `label_names = ["forehand", "backhand"]`.
+/// swings. The middle of the wait is where our "all joints below a velocity threshold"
+/// heuristic puts its cuts, so a wait cannot be a segment of its own. (The paper reports four
+/// primitives, forehand, backhand and two waiting ones: its candidates allowed waits as
+/// segments; [`table_tennis`] has that ground truth.) `label_names = ["forehand", "backhand"]`.
 pub fn table_tennis_swings(seed: u64) -> Task {
     let mut task = table_tennis(seed);
     for demo in &mut task.demonstrations {
