@@ -388,9 +388,14 @@ fn evaluate(
             .sum::<usize>() as f64
             / trajectories.len() as f64;
         let annealed_objective = annealed.probs.log_likelihood();
+        let stopped = annealed
+            .history
+            .last()
+            .and_then(|i| i.note.as_deref())
+            .is_some_and(|n| n.contains("stopped:"));
         let _ = write!(
             text,
-            " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives.",
+            " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives{}.",
             if annealed_objective > found.max(true_one) {
                 "above both"
             } else if annealed_objective > found {
@@ -399,7 +404,12 @@ fn evaluate(
                 "not above the defaults' answer"
             },
             scores.f1,
-            annealed.probs.library.len()
+            annealed.probs.library.len(),
+            if stopped {
+                "; that library is not a fixed point of EM (its next M-step would lower the objective, so EM stopped there), and its most probable segmentation need not be where its posterior mass is"
+            } else {
+                ""
+            }
         );
     }
     Ok((
