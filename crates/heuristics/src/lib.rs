@@ -67,7 +67,7 @@
 //! heuristic (σ = 1: 71 cuts per word), so smooth densely sampled data more (σ ≈ 5 samples
 //! there); `curvature:threshold=50` gives 12 (σ = 5) per word, close to the paper's count.
 //! For point-to-point motions (minimum-jerk strokes) use `velocity-extrema:kind=minima`,
-//! which the property test shows catches every stroke boundary within 3 samples under noise.
+//! which the property test shows catches every stroke boundary within 4 samples under noise.
 //!
 //! # Example
 //! ```

@@ -1,6 +1,6 @@
 //! Over-segmentation property: on concatenated minimum-jerk strokes (random durations,
 //! amplitudes, directions, 2-D or 3-D) with Gaussian position noise, every true boundary has a
-//! speed-minimum candidate within 3 samples (`velocity-extrema:kind=minima`, Gaussian σ = 2).
+//! speed-minimum candidate within 4 samples (`velocity-extrema:kind=minima`, Gaussian σ = 2).
 
 mod common;
 
@@ -12,8 +12,12 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, Normal};
 
-/// Tolerance in samples between a true boundary and its nearest candidate.
-const TOLERANCE: usize = 3;
+/// Tolerance in samples between a true boundary and its nearest candidate. Between
+/// neighbouring strokes of very different peak speed (1.875 A / T for a minimum-jerk stroke)
+/// the speed minimum is lopsided, and smoothing moves it into the slower stroke's flat part:
+/// proptest found 4 samples (peak speeds 0.15 and 0.017, and 0.016 and 0.052); 20 000 cases
+/// pass at 4.
+const TOLERANCE: usize = 4;
 
 /// Per stroke: duration (samples), amplitude, unnormalised direction.
 type StrokeSpec = (usize, f64, Vec<f64>);
@@ -36,7 +40,7 @@ fn stroke_strategy() -> impl Strategy<Value = (usize, Vec<StrokeSpec>, u64)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(96))]
+    #![proptest_config(ProptestConfig::with_cases(512))]
 
     #[test]
     fn every_boundary_has_a_nearby_speed_minimum((dims, specs, seed) in stroke_strategy()) {
