@@ -396,17 +396,16 @@ fn evaluate(
         let _ = write!(
             text,
             " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives{}.",
-            if annealed_objective > found.max(true_one) {
-                "above both"
-            } else if annealed_objective > found {
-                "above the defaults' answer"
-            } else {
-                "not above the defaults' answer"
+            match (annealed_objective > found, annealed_objective > true_one) {
+                (true, true) => "above both",
+                (true, false) => "above the defaults' answer, below the truth",
+                (false, true) => "below the defaults' answer, above the truth",
+                (false, false) => "below both",
             },
             scores.f1,
             annealed.probs.library.len(),
             if stopped {
-                "; that library is not a fixed point of EM (its next M-step would lower the objective, so EM stopped there), and its most probable segmentation need not be where its posterior mass is"
+                "; that library is not a fixed point of EM (its next M-step would lower the objective, so EM stopped there)"
             } else {
                 ""
             }

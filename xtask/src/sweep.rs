@@ -325,7 +325,7 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         (
             "start annealed (deterministic annealing)",
             defaults.clone().start(Start::Annealed),
-            true,
+            false,
         ),
         ("8 restarts", defaults.clone().restarts(8), true),
         (

@@ -350,7 +350,8 @@ impl Params {
 
         let starts: Vec<Start> = match self.start {
             _ if initial.is_some() => vec![Start::Given],
-            // Without iterations there is nothing to continue from the second start.
+            // Without iterations there is nothing to continue from the second start, nor
+            // anything to anneal.
             Start::Best if self.max_iterations > 0 => {
                 vec![
                     Start::AllCuts,
@@ -359,6 +360,7 @@ impl Params {
                 ]
             }
             Start::Best => vec![Start::AllCuts],
+            Start::Annealed if self.max_iterations == 0 => vec![Start::AllCuts],
             other => vec![other],
         };
         let mut best: Option<(f64, Start, Mixture, EStep, Vec<Iteration>)> = None;
@@ -444,14 +446,7 @@ impl Params {
     ) -> Result<(Mixture, EStep, Iteration)> {
         let mixture = self.m_step(context, alpha, map, None, false, 0)?;
         let e = self.e_step(context, &mixture)?;
-        let record = Iteration {
-            iteration: 1,
-            log_likelihood: e.total(),
-            primitives: mixture.promps.len(),
-            active_cuts: e.active_cuts(),
-            seconds: started.elapsed().as_secs_f64(),
-            note: Some(note),
-        };
+        let record = start_record(&e, &mixture, started, note);
         Ok((mixture, e, record))
     }
 
@@ -464,26 +459,32 @@ impl Params {
         mut mixture: Mixture,
     ) -> Result<(Mixture, EStep, Iteration)> {
         let started = Instant::now();
-        let mut iterations = Vec::with_capacity(ANNEALING_SCHEDULE.len());
+        let mut stages = Vec::with_capacity(ANNEALING_SCHEDULE.len());
         for beta in ANNEALING_SCHEDULE {
             let e = self.tempered_e_step(context, &mixture, beta)?;
             let mut stage = Vec::new();
             (mixture, _) =
                 self.tempered_iterate(context, mixture, e, beta, &mut stage, &mut |_| {})?;
-            iterations.push(format!("{} at β = {beta}", stage.len()));
+            let stopped = stage
+                .last()
+                .and_then(|i| i.note.as_deref())
+                .is_some_and(|n| n.contains("stopped:"));
+            // A stopped stage's last record is the M-step it rejected.
+            let (count, outcome) = if stopped {
+                (stage.len() - 1, "then stopped")
+            } else if stage.len() == self.max_iterations {
+                (stage.len(), "the cap")
+            } else {
+                (stage.len(), "converged")
+            };
+            stages.push(format!("β = {beta}: {count} iterations, {outcome}"));
         }
         let e = self.e_step(context, &mixture)?;
-        let record = Iteration {
-            iteration: 1,
-            log_likelihood: e.total(),
-            primitives: mixture.promps.len(),
-            active_cuts: e.active_cuts(),
-            seconds: started.elapsed().as_secs_f64(),
-            note: Some(format!(
-                "start: deterministic annealing from the EM-GMM baseline, the segmentation posterior tempered ({} EM iterations)",
-                iterations.join(", ")
-            )),
-        };
+        let note = format!(
+            "start: deterministic annealing from the EM-GMM baseline, the segmentation posterior tempered ({})",
+            stages.join("; ")
+        );
+        let record = start_record(&e, &mixture, started, note);
         Ok((mixture, e, record))
     }
 
@@ -565,9 +566,10 @@ impl Params {
             let mut next_e = self.tempered_e_step(context, &next_mixture, beta)?;
             let mut note = None;
             if next_mixture.promps.len() != mixture.promps.len() {
+                // The tempered objective is `log Z_β − β · cost`.
                 let gain = next_e.total()
-                    - self.library_cost(context, &next_mixture, &next_e)
-                    - (previous - self.library_cost(context, &mixture, &e));
+                    - beta * self.library_cost(context, &next_mixture, &next_e)
+                    - (previous - beta * self.library_cost(context, &mixture, &e));
                 if gain >= -noise {
                     note = Some(format!(
                         "library size {} -> {}: G-means on the {}; log p rose by {:.3e}",
@@ -842,9 +844,11 @@ impl Params {
         self.tempered_e_step(context, mixture, 1.0)
     }
 
-    /// The E-step with the posterior over segmentations tempered by `beta` (every factor of
-    /// Eq. 10, `log p(s|Θ) + log p(c_s)`, multiplied by `beta`; `beta = 1` is the E-step).
-    /// `log Z` is then that of the tempered posterior.
+    /// The E-step with the posterior over segmentations tempered by `β = beta`: with the
+    /// factors `f_s = log p(s|Θ) + log p(c_s)` of Eq. 10 (`log p(s|Θ) = logsumexp_k(log λ_k +
+    /// c Σ_t log p(s_t|θ_k))`), `α_s = Σ_{S∋s} exp(β Σ_{s'∈S} f_{s'}) / Z_β` and `log Z_β = log
+    /// Σ_S exp(β Σ_{s∈S} f_s)`, by message passing; `β = 1` is the E-step. The most probable
+    /// segmentation and `log p(s|Θ)` do not depend on `β`.
     fn tempered_e_step(&self, context: &Context, mixture: &Mixture, beta: f64) -> Result<EStep> {
         let k_count = mixture.promps.len();
         let scored: Vec<Vec<(usize, f64, usize)>> = context
@@ -1248,6 +1252,18 @@ impl Params {
     }
 }
 
+/// The history record (iteration 1) of a start's first library and its E-step.
+fn start_record(e: &EStep, mixture: &Mixture, started: Instant, note: String) -> Iteration {
+    Iteration {
+        iteration: 1,
+        log_likelihood: e.total(),
+        primitives: mixture.promps.len(),
+        active_cuts: e.active_cuts(),
+        seconds: started.elapsed().as_secs_f64(),
+        note: Some(note),
+    }
+}
+
 /// Calls `f` with the rows `start ..= end` of a trajectory as the segment's shape: a view of
 /// the rows, or a copy relative to the first sample when `translation_invariant` (the only
 /// case that needs one: the E-step calls this for every segment in every iteration).
@@ -1561,11 +1577,8 @@ mod tests {
             .collect()
     }
 
-    #[test]
-    fn tempered_posterior_is_the_enumerated_posterior_to_the_power_beta() {
-        // Independent computation: every segmentation S of each trajectory enumerated, with
-        // weight exp(β Σ_{s∈S} (log p(s|Θ) + log p(c_s))), normalised by brute force.
-        let params = Params::default();
+    /// Three smooth 2-D trajectories of 60 rows with 2–4 candidate cuts each.
+    fn small_problem() -> (Vec<Trajectory>, Vec<Cuts>) {
         let trajectories: Vec<Trajectory> = (0..3)
             .map(|i| {
                 let phase = 0.4 * i as f64;
@@ -1584,14 +1597,65 @@ mod tests {
             .into_iter()
             .map(|c| Cuts::new(60, c).unwrap())
             .collect();
+        (trajectories, cuts)
+    }
+
+    #[test]
+    fn tempered_iterations_never_lower_the_tempered_objective() {
+        let params = Params::default();
+        let (trajectories, cuts) = small_problem();
         let context = params.prepare(&trajectories, &cuts).unwrap();
         let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
         let alpha = segmentation_weights(&context, &all);
         let mixture = params
             .m_step(&context, &alpha, &all, None, false, 0)
             .unwrap();
+        for beta in [0.1, 0.5] {
+            let e = params.tempered_e_step(&context, &mixture, beta).unwrap();
+            let first = e.total();
+            let mut history = Vec::new();
+            let (_, last) = params
+                .tempered_iterate(
+                    &context,
+                    mixture.clone(),
+                    e,
+                    beta,
+                    &mut history,
+                    &mut |_| {},
+                )
+                .unwrap();
+            assert!(!history.is_empty());
+            let mut previous = first;
+            for record in &history {
+                let noise = 1e-9 * previous.abs().max(1.0);
+                assert!(
+                    record.log_likelihood >= previous - noise,
+                    "β {beta}: {history:#?}"
+                );
+                previous = record.log_likelihood;
+            }
+            // The records are the tempered objective: the last one is log Z_β of the result.
+            assert!((last.total() - previous).abs() <= 1e-9 * previous.abs().max(1.0));
+        }
+    }
+
+    #[test]
+    fn tempered_posterior_is_the_enumerated_posterior_to_the_power_beta() {
+        // Independent computation: every segmentation S of each trajectory enumerated, with
+        // weight exp(β Σ_{s∈S} (log p(s|Θ) + log p(c_s))), normalised by brute force.
+        let params = Params::default();
+        let (trajectories, cuts) = small_problem();
+        let context = params.prepare(&trajectories, &cuts).unwrap();
+        let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
+        let alpha = segmentation_weights(&context, &all);
+        let mixture = params
+            .m_step(&context, &alpha, &all, None, false, 0)
+            .unwrap();
+        let untempered = params.e_step(&context, &mixture).unwrap();
         for beta in [0.05, 0.3, 1.0] {
             let e = params.tempered_e_step(&context, &mixture, beta).unwrap();
+            assert_eq!(e.log_score, untempered.log_score);
+            assert_eq!(e.map, untempered.map);
             for (t, graph) in context.graphs.iter().enumerate() {
                 let offset = context.offsets[t];
                 let factor = |s: &Segment| {

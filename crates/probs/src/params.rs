@@ -22,12 +22,15 @@ pub enum Start {
     /// skipping `j` candidate cuts weighs `2^{-(j+2)}` (`2^{-(j+1)}` at an end), so the library
     /// is not dominated by long segments (beyond the paper).
     RandomSegmentation,
-    /// Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: EM runs to
-    /// convergence with the posterior over segmentations tempered, `p(S|τ)^β ∝ Π_s (p(s|Θ)
-    /// p(c_s))^β` (Eq. 10 with every factor raised to `β`), for `β` in
-    /// [`ANNEALING_SCHEDULE`], then untempered (`β = 1`). A flat posterior lets the library
-    /// learn from many segmentations before it commits to one, which escapes fixed points that
-    /// the three other starts share (beyond the paper; not part of `Best`).
+    /// Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: for each `β` of
+    /// [`ANNEALING_SCHEDULE`] in turn, EM runs (until it converges, stops or reaches
+    /// `max_iterations`) with the posterior over segmentations tempered, `p_β(S|τ) ∝
+    /// p(S|τ)^β = Π_{s∈S} (p(s|Θ) p(c_s))^β` (Eq. 10 with every factor raised to `β`, `p(s|Θ)`
+    /// including the likelihood weight `c`), then untempered (`β = 1`). A flatter posterior
+    /// spreads the weights `α` of the weighted EM-GMM over many segmentations before it
+    /// commits to one (G-means still sizes the library from the most probable segmentation,
+    /// which does not depend on `β`), so it can escape fixed points that the three other
+    /// starts share. Beyond the paper; not part of `Best`; with `max_iterations = 0`, all-cuts.
     Annealed,
     /// Run the three starts and keep the run with the higher final objective (with
     /// `max_iterations = 0`, only all-cuts).
@@ -57,8 +60,9 @@ impl std::str::FromStr for Start {
     }
 }
 
-/// The tempering exponents `β < 1` of [`Start::Annealed`], in the order they are run; EM
-/// converges at each before the next (and finally at `β = 1`).
+/// The tempering exponents `β < 1` of [`Start::Annealed`], in the order they are run; EM runs
+/// at each (until it converges or stops, at most `max_iterations` times) before the next, and
+/// finally at `β = 1`.
 pub const ANNEALING_SCHEDULE: [f64; 4] = [0.01, 0.03, 0.1, 0.3];
 
 /// Which segments G-means runs on in the M-step to choose the library size `K`.

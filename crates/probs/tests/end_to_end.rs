@@ -333,27 +333,58 @@ fn restarts_escape_a_start_that_merges_true_segments() {
 }
 
 #[test]
-fn annealing_recovers_the_true_cuts_and_does_not_depend_on_threads() {
-    let (_, fit) = assert_recovers_true_cuts(Params::default().start(Start::Annealed));
-    assert_eq!(fit.start, Start::Annealed);
-    let note = fit.history[1].note.as_deref().unwrap_or_default();
-    assert!(
-        note.starts_with("start: deterministic annealing") && note.contains("at β = 0.3"),
-        "{note}"
-    );
+fn annealing_escapes_the_fixed_point_of_every_other_start() {
+    // Six segments per demonstration: all three starts (hence `Best`) end at fixed points
+    // that keep no true segmentation; annealing from the all-cuts start finds all twelve, at
+    // a higher objective.
+    let task = common::synthetic(12, 6, 3);
+    let cuts = cuts_of(&task);
+    let fit = |start| {
+        Params::default()
+            .start(start)
+            .seed(3)
+            .fit(&task.trajectories, &cuts)
+            .unwrap()
+    };
+    let exact = |fit: &probs::Fit| {
+        fit.probs
+            .segmentations
+            .iter()
+            .zip(&task.true_cuts)
+            .filter(|(s, t)| &s.cuts == *t)
+            .count()
+    };
+    let best = fit(Start::Best);
+    assert_eq!(exact(&best), 0, "the best of three found the true cuts");
+    let annealed = fit(Start::Annealed);
+    assert_eq!(exact(&annealed), 12);
+    assert_eq!(annealed.probs.library.len(), 3);
+    assert_eq!(annealed.start, Start::Annealed);
+    assert!(annealed.probs.log_likelihood() > best.probs.log_likelihood());
+    let note = annealed.history[1].note.as_deref().unwrap_or_default();
+    assert!(note.starts_with("start: deterministic annealing"), "{note}");
+    // Every stage ran: no stage was stopped before its first iteration.
+    assert!(!note.contains(": 0 iterations"), "{note}");
+}
+
+#[test]
+fn annealing_does_not_depend_on_threads_and_needs_iterations() {
     let task = common::synthetic(6, 4, 9);
     let cuts = cuts_of(&task);
-    let run = |threads| {
+    let run = |threads, iterations| {
         Params::default()
             .start(Start::Annealed)
             .seed(4)
             .threads(Some(threads))
+            .max_iterations(iterations)
             .fit(&task.trajectories, &cuts)
             .unwrap()
     };
-    let (one, two) = (run(1), run(2));
+    let (one, two) = (run(1, 30), run(2, 30));
     assert_eq!(one.probs.segmentations, two.probs.segmentations);
     assert_eq!(one.probs.library.to_json(), two.probs.library.to_json());
+    // Without iterations there is nothing to anneal: the all-cuts start, as for `Best`.
+    assert_eq!(run(2, 0).start, Start::AllCuts);
 }
 
 #[test]

@@ -75,7 +75,7 @@ pub fn table_tennis(seed: u64) -> Task {
 /// swings. The middle of the wait is where our "all joints below a velocity threshold"
 /// heuristic puts its cuts, so a wait cannot be a segment of its own. (The paper reports four
 /// primitives, forehand, backhand and two waiting ones: its candidates allowed waits as
-/// segments; [`table_tennis`] has that ground truth.) `label_names = ["forehand", "backhand"]`.
+/// segments; [`table_tennis`] has waits as segments of their own, with one label.) `label_names = ["forehand", "backhand"]`.
 pub fn table_tennis_swings(seed: u64) -> Task {
     let mut task = table_tennis(seed);
     for demo in &mut task.demonstrations {
