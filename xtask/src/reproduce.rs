@@ -650,6 +650,60 @@ fn usage(
     Ok(text)
 }
 
+/// Generator seeds of the built-in tasks in [`seed_table`] (seed 1 is the one of the sections).
+const SEEDS: [u64; 3] = [1, 2, 3];
+
+/// Boundary F1 (cuts kept per demonstration, library size) of the defaults and of the annealed
+/// start on the built-in tasks generated with each of [`SEEDS`]: how much of a task's score is
+/// its draw.
+fn seed_table(params: &Params) -> Result<String, String> {
+    type Generator = fn(u64) -> Task;
+    let tasks: [(Generator, &str); 3] = [
+        (datasets::writing, "curvature"),
+        (datasets::chair_assembly, "velocity-extrema"),
+        (datasets::table_tennis_swings, "low-velocity"),
+    ];
+    let settings = [
+        ("defaults", params.clone()),
+        (
+            "start annealed",
+            params.clone().start(probs::Start::Annealed),
+        ),
+    ];
+    let mut text = String::from(
+        "## Built-in tasks over generator seeds\n\nBoundary F1 (cuts kept per demonstration, library size) with the task drawn from each generator seed; the sections above use seed 1.\n\n| task | settings |",
+    );
+    for seed in SEEDS {
+        let _ = write!(text, " seed {seed} |");
+    }
+    text.push_str(" mean F1 |\n|---|---|");
+    text.push_str(&"---|".repeat(SEEDS.len() + 1));
+    text.push('\n');
+    for (generate, heuristic) in tasks {
+        let drawn: Vec<Task> = SEEDS.iter().map(|&seed| generate(seed)).collect();
+        let prepared = drawn
+            .iter()
+            .map(|task| prepare(task, heuristic, false))
+            .collect::<Result<Vec<_>, String>>()?;
+        for (name, settings) in &settings {
+            let _ = write!(text, "| {} | {name} |", drawn[0].name);
+            let mut sum = 0.0;
+            for (task, (trajectories, cuts)) in drawn.iter().zip(&prepared) {
+                let cell = crate::sweep::score(task, trajectories, cuts, settings)?;
+                sum += cell.f1;
+                let _ = write!(
+                    text,
+                    " {:.2} ({:.1}, {}) |",
+                    cell.f1, cell.cuts, cell.primitives
+                );
+            }
+            let _ = writeln!(text, " {:.2} |", sum / SEEDS.len() as f64);
+        }
+    }
+    text.push('\n');
+    Ok(text)
+}
+
 /// Runs everything and writes `out/REPORT.md`.
 pub fn run(
     quick: bool,
@@ -723,6 +777,14 @@ pub fn run(
         )
     };
 
+    let seeds = if quick || only.is_some() {
+        "## Built-in tasks over generator seeds\n\nNot run by `--quick` or `--only`.\n\n"
+            .to_string()
+    } else {
+        eprintln!("xtask: generator seeds ...");
+        seed_table(&params)?
+    };
+
     let seconds = clock.elapsed().as_secs_f64();
     let mut report = String::new();
     let _ = writeln!(report, "# ProbS: reproduction of the paper's evaluation\n");
@@ -767,6 +829,7 @@ pub fn run(
             let _ = writeln!(report, "{}", letters_goal(section));
         }
     }
+    report.push_str(&seeds);
     report.push_str(&sensitivity);
     let _ = writeln!(report, "## Using the learned libraries\n\n{usage}");
     if !missing.is_empty() {
