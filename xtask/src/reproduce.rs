@@ -380,13 +380,7 @@ fn evaluate(
             .fit(&trajectories, &cuts)
             .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
         let scores = boundary_scores(task, annealed.probs.segmentations.iter().map(|s| &s.cuts));
-        let kept = annealed
-            .probs
-            .segmentations
-            .iter()
-            .map(|s| s.cuts.len())
-            .sum::<usize>() as f64
-            / trajectories.len() as f64;
+        let kept = annealed.probs.mean_cuts();
         let annealed_objective = annealed.probs.log_likelihood();
         let stopped = annealed
             .history

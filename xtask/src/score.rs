@@ -148,13 +148,7 @@ pub fn run(
                     .max_iterations(iterations)
                     .fit_from(&trajectories, &cuts, &snapped)
                     .map_err(|e| e.to_string())?;
-                let kept = fit
-                    .probs
-                    .segmentations
-                    .iter()
-                    .map(|s| s.cuts.len())
-                    .sum::<usize>() as f64
-                    / cuts.len() as f64;
+                let kept = fit.probs.mean_cuts();
                 let log_p = fit.probs.log_likelihood();
                 println!(
                     "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}",

@@ -54,18 +54,11 @@ pub(crate) fn score(
             .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
             .sum::<f64>()
     };
-    let n = trajectories.len() as f64;
     Ok(Cell {
         f1: boundary.f1,
         precision: boundary.precision,
         recall: boundary.recall,
-        cuts: fit
-            .probs
-            .segmentations
-            .iter()
-            .map(|s| s.cuts.len())
-            .sum::<usize>() as f64
-            / n,
+        cuts: fit.probs.mean_cuts(),
         primitives: fit.probs.library.len(),
         bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
         log_likelihood: fit.probs.log_likelihood(),

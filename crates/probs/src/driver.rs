@@ -83,6 +83,13 @@ impl Model {
     pub fn log_likelihood(&self) -> f64 {
         self.segmentations.iter().map(|s| s.log_likelihood).sum()
     }
+
+    /// Active cuts per trajectory of the most probable segmentations (Fig. 7a), averaged over
+    /// the trajectories (0 without any).
+    pub fn mean_cuts(&self) -> f64 {
+        let kept: usize = self.segmentations.iter().map(|s| s.cuts.len()).sum();
+        kept as f64 / self.segmentations.len().max(1) as f64
+    }
 }
 
 /// The result of [`Params::fit`].
@@ -1577,8 +1584,10 @@ mod tests {
             .collect()
     }
 
-    /// Three smooth 2-D trajectories of 60 rows with 2–4 candidate cuts each.
-    fn small_problem() -> (Vec<Trajectory>, Vec<Cuts>) {
+    /// Three smooth 2-D trajectories of 60 rows with 2–4 candidate cuts each: the defaults,
+    /// their context and the library of the all-cuts segmentation.
+    fn small_problem() -> (Params, Context, Mixture) {
+        let params = Params::default();
         let trajectories: Vec<Trajectory> = (0..3)
             .map(|i| {
                 let phase = 0.4 * i as f64;
@@ -1597,19 +1606,18 @@ mod tests {
             .into_iter()
             .map(|c| Cuts::new(60, c).unwrap())
             .collect();
-        (trajectories, cuts)
-    }
-
-    #[test]
-    fn tempered_iterations_never_lower_the_tempered_objective() {
-        let params = Params::default();
-        let (trajectories, cuts) = small_problem();
         let context = params.prepare(&trajectories, &cuts).unwrap();
         let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
         let alpha = segmentation_weights(&context, &all);
         let mixture = params
             .m_step(&context, &alpha, &all, None, false, 0)
             .unwrap();
+        (params, context, mixture)
+    }
+
+    #[test]
+    fn tempered_iterations_never_lower_the_tempered_objective() {
+        let (params, context, mixture) = small_problem();
         for beta in [0.1, 0.5] {
             let e = params.tempered_e_step(&context, &mixture, beta).unwrap();
             let first = e.total();
@@ -1643,14 +1651,7 @@ mod tests {
     fn tempered_posterior_is_the_enumerated_posterior_to_the_power_beta() {
         // Independent computation: every segmentation S of each trajectory enumerated, with
         // weight exp(β Σ_{s∈S} (log p(s|Θ) + log p(c_s))), normalised by brute force.
-        let params = Params::default();
-        let (trajectories, cuts) = small_problem();
-        let context = params.prepare(&trajectories, &cuts).unwrap();
-        let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
-        let alpha = segmentation_weights(&context, &all);
-        let mixture = params
-            .m_step(&context, &alpha, &all, None, false, 0)
-            .unwrap();
+        let (params, context, mixture) = small_problem();
         let untempered = params.e_step(&context, &mixture).unwrap();
         for beta in [0.05, 0.3, 1.0] {
             let e = params.tempered_e_step(&context, &mixture, beta).unwrap();

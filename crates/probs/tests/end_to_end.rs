@@ -27,6 +27,11 @@ fn assert_recovers_true_cuts(params: Params) -> (common::Synthetic, probs::Fit) 
         );
     }
     assert_eq!(fit.probs.library.len(), 3, "history: {:#?}", fit.history);
+    let true_cuts: usize = task.true_cuts.iter().map(Vec::len).sum();
+    assert_eq!(
+        fit.probs.mean_cuts(),
+        true_cuts as f64 / task.true_cuts.len() as f64
+    );
     (task, fit)
 }
 
