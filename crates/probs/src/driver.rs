@@ -196,7 +196,9 @@ impl Params {
         self.fit_with_progress(trajectories, cuts, &mut |_| {})
     }
 
-    /// [`Params::fit`] calling `progress` after every iteration.
+    /// [`Params::fit`] calling `progress` after every iteration (with [`Start::Annealed`], also
+    /// after every tempered one, whose note starts with `annealing at β`; those are not in
+    /// [`Fit::history`]).
     ///
     /// # Errors
     /// As [`Params::fit`].
@@ -407,7 +409,8 @@ impl Params {
                     (mixture, e)
                 }
                 Start::Annealed => {
-                    let (mixture, e, record) = self.anneal(&context, baseline_mixture.clone())?;
+                    let (mixture, e, record) =
+                        self.anneal(&context, baseline_mixture.clone(), progress)?;
                     progress(&record);
                     history.push(record);
                     (mixture, e)
@@ -464,14 +467,25 @@ impl Params {
         &self,
         context: &Context,
         mut mixture: Mixture,
+        progress: &mut (dyn FnMut(&Iteration) + Send),
     ) -> Result<(Mixture, EStep, Iteration)> {
         let started = Instant::now();
         let mut stages = Vec::with_capacity(ANNEALING_SCHEDULE.len());
         for beta in ANNEALING_SCHEDULE {
             let e = self.tempered_e_step(context, &mixture, beta)?;
             let mut stage = Vec::new();
+            // Progress sees the tempered iterations too, marked as such (they are not part of
+            // the history: their objective is the tempered one).
+            let mut tempered = |record: &Iteration| {
+                let mut record = record.clone();
+                record.note = Some(match record.note.take() {
+                    Some(note) => format!("annealing at β = {beta}: {note}"),
+                    None => format!("annealing at β = {beta}"),
+                });
+                progress(&record);
+            };
             (mixture, _) =
-                self.tempered_iterate(context, mixture, e, beta, &mut stage, &mut |_| {})?;
+                self.tempered_iterate(context, mixture, e, beta, &mut stage, &mut tempered)?;
             let stopped = stage
                 .last()
                 .and_then(|i| i.note.as_deref())

@@ -387,6 +387,25 @@ fn annealing_does_not_depend_on_threads_and_needs_iterations() {
     };
     let (one, two) = (run(1, 30), run(2, 30));
     assert_eq!(one.probs.segmentations, two.probs.segmentations);
+    // Progress sees the tempered iterations, marked; the history does not hold them.
+    let mut seen = Vec::new();
+    let fit = Params::default()
+        .start(Start::Annealed)
+        .seed(4)
+        .fit_with_progress(&task.trajectories, &cuts, &mut |i| {
+            seen.push(i.note.clone())
+        })
+        .unwrap();
+    let tempered = |n: &Option<String>| {
+        n.as_deref()
+            .is_some_and(|n| n.starts_with("annealing at β"))
+    };
+    assert!(seen.iter().any(tempered));
+    assert!(!fit.history.iter().any(|i| tempered(&i.note)));
+    assert_eq!(
+        seen.iter().filter(|n| !tempered(n)).count(),
+        fit.history.len()
+    );
     assert_eq!(one.probs.library.to_json(), two.probs.library.to_json());
     // Without iterations there is nothing to anneal: the all-cuts start, as for `Best`.
     assert_eq!(run(2, 0).start, Start::AllCuts);
