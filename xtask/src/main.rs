@@ -4,8 +4,9 @@
 //!   BP-AR-HMM on the built-in tasks and the real data, written up as `REPORT.md` with figures.
 //! - `sweep [--quick] [--data-dir DIR] [--out DIR]`: sensitivity of ProbS to the prior, the
 //!   regularisation and the start, written up as `SWEEP.md` with heat maps.
-//! - `score [--only NAME] [--params JSON|FILE]`: ProbS with one set of settings on every task
-//!   with ground truth, one line per task.
+//! - `score [--only NAME] [--params JSON|FILE] [--seeds N]`: ProbS with one set of settings on
+//!   every task with ground truth, one line per task (the built-in ones also over generator
+//!   seeds 1..=N).
 
 mod reproduce;
 mod score;
@@ -52,6 +53,10 @@ enum Task {
         /// objective, and EM started from it.
         #[arg(long)]
         oracle: bool,
+        /// Also draw the built-in tasks from generator seeds 2..=N and report their mean F1
+        /// (a setting tuned on seed 1 alone is tuned on one draw).
+        #[arg(long, default_value_t = 1)]
+        seeds: u64,
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
@@ -86,9 +91,10 @@ fn main() -> ExitCode {
             params,
             only,
             oracle,
+            seeds,
             data_dir,
         } => score::params_from(params.as_deref())
-            .and_then(|p| score::run(data_dir, only.as_deref(), &p, oracle)),
+            .and_then(|p| score::run(data_dir, only.as_deref(), &p, oracle, seeds)),
         Task::Sweep {
             quick,
             data_dir,

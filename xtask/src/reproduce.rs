@@ -651,12 +651,6 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 /// start on the built-in tasks generated with each of [`SEEDS`]: how much of a task's score is
 /// its draw.
 fn seed_table(params: &Params) -> Result<String, String> {
-    type Generator = fn(u64) -> Task;
-    let tasks: [(Generator, &str); 3] = [
-        (datasets::writing, "curvature"),
-        (datasets::chair_assembly, "velocity-extrema"),
-        (datasets::table_tennis_swings, "low-velocity"),
-    ];
     let settings = [
         ("defaults", params.clone()),
         (
@@ -673,7 +667,7 @@ fn seed_table(params: &Params) -> Result<String, String> {
     text.push_str(" mean F1 |\n|---|---|");
     text.push_str(&"---|".repeat(SEEDS.len() + 1));
     text.push('\n');
-    for (generate, heuristic) in tasks {
+    for (generate, heuristic) in crate::score::BUILT_IN {
         let drawn: Vec<Task> = SEEDS.iter().map(|&seed| generate(seed)).collect();
         let prepared = drawn
             .iter()

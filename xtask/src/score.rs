@@ -18,17 +18,27 @@ pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, b
     tasks
 }
 
+/// A seeded generator of a built-in task.
+pub(crate) type Generator = fn(u64) -> Task;
+
+/// The built-in tasks, in the order of [`tasks`]: generator and heuristic. The evaluation uses
+/// seed 1.
+pub(crate) const BUILT_IN: [(Generator, &str); 3] = [
+    (datasets::writing, "curvature"),
+    (datasets::chair_assembly, "velocity-extrema"),
+    (datasets::table_tennis_swings, "low-velocity"),
+];
+
 /// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
 /// (with ground truth first; `fda` when `with_fda`), and a line for each that is missing.
 pub(crate) fn tasks(
     data_dir: Option<&Path>,
     with_fda: bool,
 ) -> (Vec<(Task, &'static str, bool)>, Vec<String>) {
-    let mut tasks = vec![
-        (datasets::writing(1), "curvature", false),
-        (datasets::chair_assembly(1), "velocity-extrema", false),
-        (datasets::table_tennis_swings(1), "low-velocity", false),
-    ];
+    let mut tasks: Vec<(Task, &'static str, bool)> = BUILT_IN
+        .iter()
+        .map(|&(generate, heuristic)| (generate(1), heuristic, false))
+        .collect();
     let mut missing = Vec::new();
     let Some(dir) = data_dir else {
         missing.push(
@@ -105,15 +115,21 @@ pub fn run(
     only: Option<&str>,
     params: &Params,
     oracle: bool,
+    seeds: u64,
 ) -> Result<(), String> {
+    if seeds == 0 {
+        return Err("--seeds: at least 1".into());
+    }
     let data_dir = data_dir.or_else(datasets::default_data_dir);
     println!(
         "settings: {}",
         serde_json::to_string(params).map_err(|e| e.to_string())?
     );
-    for (task, heuristic, add_truth) in truth_tasks(data_dir.as_deref())
+    let mut means = Vec::new();
+    for (index, (task, heuristic, add_truth)) in truth_tasks(data_dir.as_deref())
         .into_iter()
-        .filter(|(t, ..)| only.is_none_or(|o| t.name.contains(o)))
+        .enumerate()
+        .filter(|(_, (t, ..))| only.is_none_or(|o| t.name.contains(o)))
     {
         let (trajectories, cuts) = prepare(&task, heuristic, add_truth)?;
         let candidates =
@@ -138,6 +154,25 @@ pub fn run(
             "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  {seconds:.1} s",
             task.name
         );
+        // The same task drawn from the other generator seeds.
+        let mut scores = vec![f1];
+        if let Some(&(generate, _)) = BUILT_IN.get(index) {
+            for seed in 2..=seeds {
+                let drawn = generate(seed);
+                let (trajectories, cuts) = prepare(&drawn, heuristic, add_truth)?;
+                scores.push(score(&drawn, &trajectories, &cuts, params)?.f1);
+            }
+        }
+        if scores.len() > 1 {
+            let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+            let list: Vec<String> = scores.iter().map(|f| format!("{f:.2}")).collect();
+            println!(
+                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}",
+                "",
+                list.join(" ")
+            );
+        }
+        means.push(scores.iter().sum::<f64>() / scores.len() as f64);
         if oracle {
             // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
             // objective for a library learned on them, before and after EM.
@@ -157,6 +192,17 @@ pub fn run(
                 );
             }
         }
+    }
+    if means.len() > 1 {
+        println!(
+            "mean F1 over the tasks{}: {:.3}",
+            if seeds > 1 {
+                " (built-in ones averaged over their seeds first)"
+            } else {
+                ""
+            },
+            means.iter().sum::<f64>() / means.len() as f64
+        );
     }
     Ok(())
 }
