@@ -1,12 +1,15 @@
-//! ProbS with its defaults on the built-in writing task: the invariants of the EM driver on
-//! data where the library size changes.
+//! ProbS with its defaults on the built-in tasks: the invariants of the EM driver on data
+//! where the library size changes.
 
-use probs::{Params, Trajectory, encoding_bits};
+use probs::{Params, Start, Trajectory, encoding_bits};
 use segment_graph::Cuts;
 
 fn writing() -> (Vec<Trajectory>, Vec<Cuts>) {
-    let task = datasets::writing(1);
-    let finder = heuristics::Candidates::new(vec!["curvature".parse().unwrap()]);
+    prepared(&datasets::writing(1), "curvature")
+}
+
+fn prepared(task: &datasets::Task, heuristic: &str) -> (Vec<Trajectory>, Vec<Cuts>) {
+    let finder = heuristics::Candidates::new(vec![heuristic.parse().unwrap()]);
     let mut trajectories = Vec::new();
     let mut cuts = Vec::new();
     for demo in &task.demonstrations {
@@ -55,4 +58,44 @@ fn objective_never_falls_and_the_library_is_more_compact_than_em_gmm() {
     for (s, c) in fit.probs.segmentations.iter().zip(&cuts) {
         assert!(s.cuts.len() < c.interior().len());
     }
+}
+
+#[test]
+fn components_the_em_gmm_drops_are_reported() {
+    // Table tennis from the all-segments start: after G-means' proposal is rejected, the
+    // M-step at the current size loses two components whose weight vanishes (8 -> 6). The
+    // history must say so: every record's size is the one its note gives, and the objective
+    // falls only where the note says components were dropped.
+    let (trajectories, cuts) = prepared(&datasets::table_tennis_swings(1), "low-velocity");
+    let fit = Params::default()
+        .start(Start::AllSegments)
+        .fit(&trajectories, &cuts)
+        .unwrap();
+    let mut dropped = 0;
+    for pair in fit.history.windows(2).skip(1) {
+        let note = pair[1].note.as_deref().unwrap_or("");
+        if note.contains("dropped") {
+            dropped += 1;
+            let expected = format!("-> {})", pair[1].primitives);
+            assert!(note.contains(&expected), "{note}");
+            continue;
+        }
+        if let Some(kept) = note.split("kept ").nth(1) {
+            let kept: usize = kept
+                .split(|c: char| !c.is_ascii_digit())
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            assert_eq!(kept, pair[1].primitives, "{note}");
+        }
+        let noise = 1e-9 * pair[0].log_likelihood.abs();
+        assert!(
+            pair[1].log_likelihood >= pair[0].log_likelihood - noise,
+            "objective fell at iteration {} without a note: {:#?}",
+            pair[1].iteration,
+            fit.history
+        );
+    }
+    assert!(dropped > 0, "no component was dropped: {:#?}", fit.history);
 }

@@ -554,7 +554,10 @@ impl Params {
     /// library size in every M-step; a proposal that changes the size is accepted only when it
     /// does not lower `Σ log p(τ|Θ)`, otherwise the M-step is redone at the current size. An
     /// M-step that lowers the objective at the current size ends the run. So the objective
-    /// never decreases from one iteration to the next, at a fixed size or across a change.
+    /// never decreases from one iteration to the next at a fixed size, nor across a change
+    /// G-means proposes. The one other change: the weighted EM-GMM drops a component whose
+    /// weight vanishes (it cannot be kept), which the iteration's note reports with the change
+    /// of the objective.
     fn iterate(
         &self,
         context: &Context,
@@ -586,12 +589,14 @@ impl Params {
                 self.m_step(context, &e.alpha, &e.map, Some(&mixture), false, iteration)?;
             let mut next_e = self.tempered_e_step(context, &next_mixture, beta)?;
             let mut note = None;
+            // The tempered objective is `log Z_β − β · cost`.
+            let mut accepted_change = false;
             if next_mixture.promps.len() != mixture.promps.len() {
-                // The tempered objective is `log Z_β − β · cost`.
                 let gain = next_e.total()
                     - beta * self.library_cost(context, &next_mixture, &next_e)
                     - (previous - beta * self.library_cost(context, &mixture, &e));
                 if gain >= -noise {
+                    accepted_change = true;
                     note = Some(format!(
                         "library size {} -> {}: G-means on the {}; log p rose by {:.3e}",
                         mixture.promps.len(),
@@ -618,6 +623,22 @@ impl Params {
             }
             let objective = next_e.total();
             let same_size = next_mixture.promps.len() == mixture.promps.len();
+            // The weighted EM-GMM drops components that lose all their weight, so even an
+            // M-step at the current size can shrink the library: a component without weight
+            // cannot be kept, so the smaller library is taken and the history says so.
+            if !same_size && !accepted_change {
+                note = Some(format!(
+                    "{}the weighted EM-GMM dropped {} components that lost their weight (library size {} -> {}); log p changed by {:.3e}",
+                    note.map(|n| format!("{n}; ")).unwrap_or_default(),
+                    mixture
+                        .promps
+                        .len()
+                        .saturating_sub(next_mixture.promps.len()),
+                    mixture.promps.len(),
+                    next_mixture.promps.len(),
+                    objective - previous
+                ));
+            }
             if same_size && objective < previous - noise {
                 let record = Iteration {
                     iteration,

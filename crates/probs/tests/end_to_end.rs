@@ -93,8 +93,13 @@ fn log_likelihood_never_decreases() {
                 .as_deref()
                 .is_some_and(|n| n.starts_with("start:") || n.starts_with("restart "));
             // Across changes of the library size too: a size G-means proposes is accepted only
-            // when it does not lower the objective.
-            if pair[1].iteration > 0 && !new_start {
+            // when it does not lower the objective. (Components the weighted EM-GMM drops are
+            // the one exception, and say so: `builtin_tasks.rs` has that case.)
+            let dropped = pair[1]
+                .note
+                .as_deref()
+                .is_some_and(|n| n.contains("dropped"));
+            if pair[1].iteration > 0 && !new_start && !dropped {
                 let noise = 1e-9 * pair[0].log_likelihood.abs();
                 assert!(
                     pair[1].log_likelihood >= pair[0].log_likelihood - noise,
