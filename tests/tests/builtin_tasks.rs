@@ -65,7 +65,8 @@ fn components_the_em_gmm_drops_are_reported() {
     // Table tennis from the all-segments start: after G-means' proposal is rejected, the
     // M-step at the current size loses two components whose weight vanishes (8 -> 6). The
     // history must say so: every record's size is the one its note gives, and the objective
-    // falls only where the note says components were dropped.
+    // falls only where the note says components were dropped. (A regression test of a real
+    // case: should the numerics change so that nothing is dropped here, find another.)
     let (trajectories, cuts) = prepared(&datasets::table_tennis_swings(1), "low-velocity");
     let fit = Params::default()
         .start(Start::AllSegments)
@@ -76,17 +77,22 @@ fn components_the_em_gmm_drops_are_reported() {
         let note = pair[1].note.as_deref().unwrap_or("");
         if note.contains("dropped") {
             dropped += 1;
-            let expected = format!("-> {})", pair[1].primitives);
+            let expected = format!(
+                "{} -> {}: the weighted EM-GMM dropped {} components",
+                pair[0].primitives,
+                pair[1].primitives,
+                pair[0].primitives - pair[1].primitives
+            );
             assert!(note.contains(&expected), "{note}");
+            assert!(!note.contains("kept"), "{note}");
             continue;
         }
-        if let Some(kept) = note.split("kept ").nth(1) {
-            let kept: usize = kept
-                .split(|c: char| !c.is_ascii_digit())
-                .next()
-                .unwrap()
-                .parse()
-                .unwrap();
+        let kept = note
+            .split("kept ")
+            .nth(1)
+            .and_then(|k| k.split(|c: char| !c.is_ascii_digit()).next())
+            .and_then(|k| k.parse::<usize>().ok());
+        if let Some(kept) = kept {
             assert_eq!(kept, pair[1].primitives, "{note}");
         }
         let noise = 1e-9 * pair[0].log_likelihood.abs();

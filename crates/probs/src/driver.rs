@@ -184,6 +184,10 @@ struct Mixture {
     promps: Vec<Promp>,
     log_weights: Vec<f64>,
     gmm: mixture::GaussianMixture,
+    /// The size the M-step started from: G-means' `K`, or the current size when it was kept.
+    proposed: usize,
+    /// Components the weighted EM-GMM dropped from that start because they lost their weight.
+    dropped: usize,
 }
 
 impl Params {
@@ -556,8 +560,8 @@ impl Params {
     /// M-step that lowers the objective at the current size ends the run. So the objective
     /// never decreases from one iteration to the next at a fixed size, nor across a change
     /// G-means proposes. The one other change: the weighted EM-GMM drops a component whose
-    /// weight vanishes (it cannot be kept), which the iteration's note reports with the change
-    /// of the objective.
+    /// weight vanishes; the smaller library is taken (a choice, see the code) and the
+    /// iteration's note says so with the change of the objective.
     fn iterate(
         &self,
         context: &Context,
@@ -590,31 +594,43 @@ impl Params {
             let mut next_e = self.tempered_e_step(context, &next_mixture, beta)?;
             let mut note = None;
             // The tempered objective is `log Z_β − β · cost`.
+            let current = mixture.promps.len();
+            let dropped_note = |m: &Mixture| {
+                if m.dropped > 0 {
+                    format!(
+                        " (the weighted EM-GMM dropped {} of them, which lost their weight)",
+                        m.dropped
+                    )
+                } else {
+                    String::new()
+                }
+            };
             let mut accepted_change = false;
-            if next_mixture.promps.len() != mixture.promps.len() {
+            if next_mixture.proposed != current {
+                // The tempered objective is `log Z_β − β · cost`.
                 let gain = next_e.total()
                     - beta * self.library_cost(context, &next_mixture, &next_e)
                     - (previous - beta * self.library_cost(context, &mixture, &e));
                 if gain >= -noise {
                     accepted_change = true;
                     note = Some(format!(
-                        "library size {} -> {}: G-means on the {}; log p rose by {:.3e}",
-                        mixture.promps.len(),
+                        "library size {current} -> {}: G-means on the {} proposed {}{}; log p rose by {:.3e}",
                         next_mixture.promps.len(),
                         self.gmeans_source(),
+                        next_mixture.proposed,
+                        dropped_note(&next_mixture),
                         next_e.total() - previous
                     ));
                 } else {
                     note = Some(format!(
-                        "G-means proposed {} primitives; rejected, it would lower the objective by {:.3e}{}; kept {}",
-                        next_mixture.promps.len(),
+                        "G-means proposed {} primitives; rejected, it would lower the objective by {:.3e}{}",
+                        next_mixture.proposed,
                         -gain,
                         if self.library_penalty {
                             " (log p minus the library's BIC cost)"
                         } else {
                             ""
                         },
-                        mixture.promps.len()
                     ));
                     next_mixture =
                         self.m_step(context, &e.alpha, &e.map, Some(&mixture), true, iteration)?;
@@ -622,24 +638,32 @@ impl Params {
                 }
             }
             let objective = next_e.total();
-            let same_size = next_mixture.promps.len() == mixture.promps.len();
-            // The weighted EM-GMM drops components that lose all their weight, so even an
-            // M-step at the current size can shrink the library: a component without weight
-            // cannot be kept, so the smaller library is taken and the history says so.
-            if !same_size && !accepted_change {
-                note = Some(format!(
-                    "{}the weighted EM-GMM dropped {} components that lost their weight (library size {} -> {}); log p changed by {:.3e}",
-                    note.map(|n| format!("{n}; ")).unwrap_or_default(),
-                    mixture
-                        .promps
-                        .len()
-                        .saturating_sub(next_mixture.promps.len()),
-                    mixture.promps.len(),
-                    next_mixture.promps.len(),
-                    objective - previous
-                ));
+            let same_size = next_mixture.promps.len() == current;
+            // An M-step at the current size can still shrink the library: the weighted
+            // EM-GMM drops components that lose their weight. The history says so.
+            if !accepted_change {
+                let kept = if same_size {
+                    format!("kept {current}")
+                } else {
+                    format!(
+                        "library size {current} -> {}: the weighted EM-GMM dropped {} components that lost their weight; log p changed by {:.3e}",
+                        next_mixture.promps.len(),
+                        next_mixture.dropped,
+                        objective - previous
+                    )
+                };
+                note = match note {
+                    Some(n) => Some(format!("{n}; {kept}")),
+                    None if !same_size => Some(kept),
+                    None => None,
+                };
             }
-            if same_size && objective < previous - noise {
+            // An M-step at the current size that lowers the objective ends the run with the
+            // previous library. Components the EM-GMM dropped are removed even when that lowers
+            // it (as in the paper's EM-GMM): stopping there instead ends table tennis at a lower
+            // final objective (7.93e3 against 8.01e3).
+            let lowered = !accepted_change && same_size && objective < previous - noise;
+            if lowered {
                 let record = Iteration {
                     iteration,
                     log_likelihood: previous,
@@ -1053,8 +1077,8 @@ impl Params {
             context.projections[(active[i], j)]
         });
         let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
-        let init = match current {
-            Some(mixture) if keep_size => Init::Model(mixture.gmm.clone()),
+        let (init, proposed) = match current {
+            Some(mixture) if keep_size => (Init::Model(mixture.gmm.clone()), mixture.gmm.k()),
             _ => self.gmeans_init(
                 context,
                 &gmeans,
@@ -1075,6 +1099,7 @@ impl Params {
                 context: format!("weighted EM-GMM, iteration {iteration}"),
                 source: Box::new(source),
             })?;
+        let dropped = fit.dropped.len();
         let gmm = fit.model;
         let dims = context.data[0].ncols();
         let noise = if self.learn_noise {
@@ -1114,6 +1139,8 @@ impl Params {
             promps,
             log_weights,
             gmm,
+            proposed,
+            dropped,
         })
     }
 
@@ -1130,7 +1157,7 @@ impl Params {
         weights: &[f64],
         current: Option<&Mixture>,
         iteration: usize,
-    ) -> Result<Init> {
+    ) -> Result<(Init, usize)> {
         // G-means compares segments by their mean shapes `Φ w` at fixed phases, not by raw
         // weights: overlapping basis functions make some weight directions ill-determined, and
         // their amplified noise would otherwise dominate the split test.
@@ -1155,7 +1182,7 @@ impl Params {
         })?;
         let centers = &clusters.centers;
         let k = centers.nrows();
-        Ok(match current {
+        let init = match current {
             Some(mixture) if mixture.gmm.k() == k => Init::Model(mixture.gmm.clone()),
             _ => Init::Labels(
                 (0..points.nrows())
@@ -1175,7 +1202,8 @@ impl Params {
                     })
                     .collect(),
             ),
-        })
+        };
+        Ok((init, k))
     }
 
     /// The observation noise `Σ_y` of every primitive (beyond the paper): the weighted mean
