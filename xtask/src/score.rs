@@ -125,7 +125,7 @@ pub fn run(
         "settings: {}",
         serde_json::to_string(params).map_err(|e| e.to_string())?
     );
-    let mut means = Vec::new();
+    let (mut means, mut drew_seeds) = (Vec::new(), false);
     for (index, (task, heuristic, add_truth)) in truth_tasks(data_dir.as_deref())
         .into_iter()
         .enumerate()
@@ -159,6 +159,12 @@ pub fn run(
         if let Some(&(generate, _)) = BUILT_IN.get(index) {
             for seed in 2..=seeds {
                 let drawn = generate(seed);
+                if drawn.name != task.name {
+                    return Err(format!(
+                        "xtask: the built-in generator {index} makes {}, not {}",
+                        drawn.name, task.name
+                    ));
+                }
                 let (trajectories, cuts) = prepare(&drawn, heuristic, add_truth)?;
                 scores.push(score(&drawn, &trajectories, &cuts, params)?.f1);
             }
@@ -172,6 +178,7 @@ pub fn run(
                 list.join(" ")
             );
         }
+        drew_seeds |= scores.len() > 1;
         means.push(scores.iter().sum::<f64>() / scores.len() as f64);
         if oracle {
             // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
@@ -196,7 +203,7 @@ pub fn run(
     if means.len() > 1 {
         println!(
             "mean F1 over the tasks{}: {:.3}",
-            if seeds > 1 {
+            if drew_seeds {
                 " (built-in ones averaged over their seeds first)"
             } else {
                 ""

@@ -201,8 +201,9 @@ impl Params {
     }
 
     /// [`Params::fit`] calling `progress` after every iteration (with [`Start::Annealed`], also
-    /// after every tempered one, whose note starts with `annealing at β`; those are not in
-    /// [`Fit::history`]).
+    /// after every tempered one: its note starts with `annealing at β`, its `iteration` counts
+    /// from 0 at every `β` and its `log_likelihood` is the tempered objective `log Z_β`; those
+    /// are not in [`Fit::history`]).
     ///
     /// # Errors
     /// As [`Params::fit`].
@@ -1676,6 +1677,51 @@ mod tests {
             .m_step(&context, &alpha, &all, None, false, 0)
             .unwrap();
         (params, context, mixture)
+    }
+
+    #[test]
+    fn a_component_without_weight_is_dropped_and_reported() {
+        // The library of the all-cuts segmentation plus a component far from every segment:
+        // the weighted EM-GMM of an M-step that keeps the size must drop it, and count it (the
+        // notes built from the count: `builtin_tasks.rs`, on table tennis).
+        let (params, context, mixture) = small_problem();
+        let e = params.e_step(&context, &mixture).unwrap();
+        let k = mixture.promps.len();
+        let far: Vec<f64> = mixture.gmm.mean(0).iter().map(|m| m + 1e6).collect();
+        let mut weights: Vec<f64> = mixture.gmm.weights().iter().map(|w| w * 0.99).collect();
+        weights.push(0.01);
+        let mut means: Vec<Vec<f64>> = (0..k).map(|c| mixture.gmm.mean(c).to_vec()).collect();
+        means.push(far.clone());
+        let mut covariances: Vec<Mat<f64>> = (0..k)
+            .map(|c| mixture.gmm.covariance(c).to_owned())
+            .collect();
+        covariances.push(mixture.gmm.covariance(0).to_owned());
+        let gmm = mixture::GaussianMixture::new(weights, means, covariances).unwrap();
+        let mut promps = mixture.promps.clone();
+        promps.push(
+            Promp::new(
+                context.basis.clone(),
+                2,
+                far,
+                mixture.gmm.covariance(0).to_owned(),
+                context.noise.clone(),
+            )
+            .unwrap(),
+        );
+        let padded = Mixture {
+            promps,
+            log_weights: gmm.weights().iter().map(|w| w.ln()).collect(),
+            gmm,
+            proposed: k + 1,
+            dropped: 0,
+        };
+        let next = params
+            .m_step(&context, &e.alpha, &e.map, Some(&padded), true, 1)
+            .unwrap();
+        assert_eq!(
+            (next.proposed, next.dropped, next.promps.len()),
+            (k + 1, 1, k)
+        );
     }
 
     #[test]
