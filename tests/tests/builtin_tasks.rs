@@ -21,6 +21,16 @@ fn prepared(task: &datasets::Task, heuristic: &str) -> (Vec<Trajectory>, Vec<Cut
     (trajectories, cuts)
 }
 
+/// The second record of `pair` does not have a lower objective than the first.
+fn assert_not_lower(pair: &[probs::Iteration], history: &[probs::Iteration]) {
+    let noise = 1e-9 * pair[0].log_likelihood.abs();
+    assert!(
+        pair[1].log_likelihood >= pair[0].log_likelihood - noise,
+        "objective fell at iteration {}: {history:#?}",
+        pair[1].iteration
+    );
+}
+
 #[test]
 fn objective_never_falls_and_the_library_is_more_compact_than_em_gmm() {
     let (trajectories, cuts) = writing();
@@ -34,13 +44,7 @@ fn objective_never_falls_and_the_library_is_more_compact_than_em_gmm() {
         if pair[0].primitives != pair[1].primitives || note.contains("G-means proposed") {
             changes += 1;
         }
-        let noise = 1e-9 * pair[0].log_likelihood.abs();
-        assert!(
-            pair[1].log_likelihood >= pair[0].log_likelihood - noise,
-            "objective fell at iteration {}: {:#?}",
-            pair[1].iteration,
-            fit.history
-        );
+        assert_not_lower(pair, &fit.history);
     }
     assert!(
         changes > 0,
@@ -95,13 +99,7 @@ fn components_the_em_gmm_drops_are_reported() {
         if let Some(kept) = kept {
             assert_eq!(kept, pair[1].primitives, "{note}");
         }
-        let noise = 1e-9 * pair[0].log_likelihood.abs();
-        assert!(
-            pair[1].log_likelihood >= pair[0].log_likelihood - noise,
-            "objective fell at iteration {} without a note: {:#?}",
-            pair[1].iteration,
-            fit.history
-        );
+        assert_not_lower(pair, &fit.history);
     }
     assert!(dropped > 0, "no component was dropped: {:#?}", fit.history);
 }
