@@ -322,6 +322,14 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         ),
         ("8 restarts", defaults.clone().restarts(8), true),
         (
+            "split likelihood, κ = 2",
+            defaults
+                .clone()
+                .likelihood(probs::Likelihood::Split)
+                .prior_strength(2.0),
+            true,
+        ),
+        (
             "covariance prior n₀ = 50",
             defaults.clone().covariance_prior(50.0),
             false,

@@ -131,7 +131,7 @@ struct Context {
     lengths: Vec<usize>,
     /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection
     /// over its scored rows, per dimension (segments × D): what the basis cannot represent.
-    /// Only with [`Params::learn_noise`], the one user.
+    /// Only with [`Params::learn_noise`] or [`Likelihood::Split`], the users.
     residuals: Option<Mat<f64>>,
     /// Number of scored rows of every global segment.
     scored_counts: Vec<usize>,
@@ -151,6 +151,8 @@ struct Context {
     likelihood_weight: f64,
     /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
     segment_cost: f64,
+    /// `σ_r²` per dimension of [`Likelihood::Split`].
+    residual_noise: Vec<f64>,
 }
 
 /// The result of one E-step.
@@ -799,7 +801,8 @@ impl Params {
         // The features of every segment length, once per length, for the projection
         // residuals (only learned noise uses them).
         let mut residual_features: BTreeMap<usize, Mat<f64>> = BTreeMap::new();
-        if self.learn_noise {
+        let want_residuals = self.learn_noise || self.likelihood == Likelihood::Split;
+        if want_residuals {
             for &n in groups.keys() {
                 let features = promp::feature_matrix(&basis, n).map_err(|source| Error::Promp {
                     context: format!("features of length {n}"),
@@ -843,9 +846,26 @@ impl Params {
             })
             .collect();
         let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
-        let residuals = self
-            .learn_noise
-            .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
+        let residuals = want_residuals.then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
+        // σ_r² of the split likelihood: the mean squared residual of the segments between
+        // consecutive candidate cuts, at least the observation noise.
+        let mut residual_noise = noise.clone();
+        if want_residuals {
+            let mut sums = vec![0.0; dims];
+            let mut count = 0usize;
+            for (t, graph) in graphs.iter().enumerate() {
+                for segment in all_cuts_segmentation(graph) {
+                    let g = offsets[t] + graph.index(segment).expect("segment of this graph");
+                    for (sum, r) in sums.iter_mut().zip(&rows[g].1) {
+                        *sum += r;
+                    }
+                    count += rows[g].2;
+                }
+            }
+            for (v, sum) in residual_noise.iter_mut().zip(&sums) {
+                *v = v.max(sum / count.max(1) as f64);
+            }
+        }
         let scored_counts = rows.iter().map(|r| r.2).collect();
         let shape_features =
             promp::feature_matrix(&basis, self.basis_count.max(2)).map_err(|source| {
@@ -873,6 +893,7 @@ impl Params {
             preprocessing,
             likelihood_weight: self.effective_likelihood_weight(mean_segment_length),
             segment_cost,
+            residual_noise,
         })
     }
 
@@ -928,7 +949,7 @@ impl Params {
                     source: Box::new(source),
                 };
                 let features = promp::feature_matrix(&context.basis, *n).map_err(wrap)?;
-                let marginals = if self.likelihood == Likelihood::PerStep {
+                let marginals = if self.likelihood != Likelihood::Joint {
                     mixture
                         .promps
                         .iter()
@@ -972,6 +993,28 @@ impl Params {
                                     + context.likelihood_weight * m.log_likelihood(rows);
                             }
                         });
+                    } else if self.likelihood == Likelihood::Split {
+                        let residuals = context
+                            .residuals
+                            .as_ref()
+                            .expect("residuals are computed for the split likelihood");
+                        let represented = split_parts(context, g, features.as_ref());
+                        let scored = range.len() as f64;
+                        let residual: f64 = context
+                            .residual_noise
+                            .iter()
+                            .enumerate()
+                            .map(|(d, v)| {
+                                -0.5 * (scored * (2.0 * std::f64::consts::PI * v).ln()
+                                    + residuals[(g, d)] / v)
+                            })
+                            .sum();
+                        for (c, m) in marginals.iter().enumerate() {
+                            per_k[c] = mixture.log_weights[c]
+                                + context.likelihood_weight
+                                    * (m.log_likelihood(represented.as_ref(), range.clone())
+                                        + residual);
+                        }
                     } else {
                         with_segment_shape(data, start, end, self.translation_invariant, |shape| {
                             for (c, m) in marginals.iter().enumerate() {
@@ -1323,6 +1366,17 @@ impl Params {
     }
 }
 
+/// `Φ ŵ` of global segment `g` (`n × D`, `features` of its length): the part of its shape the
+/// basis represents.
+fn split_parts(context: &Context, g: usize, features: faer::MatRef<'_, f64>) -> Mat<f64> {
+    let (count, dims) = (features.ncols(), context.data[0].ncols());
+    Mat::from_fn(features.nrows(), dims, |i, d| {
+        (0..count)
+            .map(|b| features[(i, b)] * context.projections[(g, d * count + b)])
+            .sum()
+    })
+}
+
 /// The history record (iteration 1) of a start's first library and its E-step.
 fn start_record(e: &EStep, mixture: &Mixture, started: Instant, note: String) -> Iteration {
     Iteration {
@@ -1652,6 +1706,18 @@ mod tests {
     /// their context and the library of the all-cuts segmentation.
     fn small_problem() -> (Params, Context, Mixture) {
         let params = Params::default();
+        let (trajectories, cuts) = small_trajectories();
+        let context = params.prepare(&trajectories, &cuts).unwrap();
+        let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
+        let alpha = segmentation_weights(&context, &all);
+        let mixture = params
+            .m_step(&context, &alpha, &all, None, false, 0)
+            .unwrap();
+        (params, context, mixture)
+    }
+
+    /// The trajectories and candidate cuts of [`small_problem`].
+    fn small_trajectories() -> (Vec<Trajectory>, Vec<Cuts>) {
         let trajectories: Vec<Trajectory> = (0..3)
             .map(|i| {
                 let phase = 0.4 * i as f64;
@@ -1670,13 +1736,7 @@ mod tests {
             .into_iter()
             .map(|c| Cuts::new(60, c).unwrap())
             .collect();
-        let context = params.prepare(&trajectories, &cuts).unwrap();
-        let all: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
-        let alpha = segmentation_weights(&context, &all);
-        let mixture = params
-            .m_step(&context, &alpha, &all, None, false, 0)
-            .unwrap();
-        (params, context, mixture)
+        (trajectories, cuts)
     }
 
     #[test]
@@ -1722,6 +1782,61 @@ mod tests {
             (next.proposed, next.dropped, next.promps.len()),
             (k + 1, 1, k)
         );
+    }
+
+    #[test]
+    fn split_likelihood_by_hand() {
+        // Independent computation for every segment: the per-step density of `Φ ŵ` under each
+        // primitive (promp's marginals), plus the residual `s − Φ ŵ` of the raw rows under
+        // N(0, σ_r²), weighted by c and summed out over the primitives.
+        let (_, _, mixture) = small_problem();
+        let params = Params::default().likelihood(Likelihood::Split);
+        let (trajectories, cuts) = small_trajectories();
+        let context = params.prepare(&trajectories, &cuts).unwrap();
+        let e = params.e_step(&context, &mixture).unwrap();
+        let dims = 2;
+        for (g, &(t, k)) in context.owner.iter().enumerate() {
+            let graph = &context.graphs[t];
+            let segment = graph.segments()[k];
+            let (start, end) = graph.rows(segment);
+            let n = end - start + 1;
+            let range = params.scored(graph, segment);
+            let features = promp::feature_matrix(&context.basis, n).unwrap();
+            let b = features.ncols();
+            let w = |d: usize, j: usize| context.projections[(g, d * b + j)];
+            let fit = |i: usize, d: usize| (0..b).map(|j| features[(i, j)] * w(d, j)).sum::<f64>();
+            let represented = Mat::from_fn(n, dims, fit);
+            let data = &context.data[t];
+            let mut residual = 0.0;
+            for i in range.clone() {
+                for d in 0..dims {
+                    let shape = data[(start + i, d)] - data[(start, d)];
+                    let v = context.residual_noise[d];
+                    let r = shape - fit(i, d);
+                    residual += -0.5 * ((2.0 * std::f64::consts::PI * v).ln() + r * r / v);
+                }
+            }
+            let per_k: Vec<f64> = mixture
+                .promps
+                .iter()
+                .zip(&mixture.log_weights)
+                .map(|(p, lw)| {
+                    let m = p.marginals_with_features(features.as_ref()).unwrap();
+                    lw + context.likelihood_weight
+                        * (m.log_likelihood(represented.as_ref(), range.clone()) + residual)
+                })
+                .collect();
+            let expected = log_sum_exp(&per_k);
+            let got = e.log_score[g];
+            assert!(
+                (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+                "segment {g}: {got} vs {expected}"
+            );
+        }
+        // σ_r² is the candidate segments' mean squared residual, at least Σ_y.
+        for d in 0..dims {
+            assert!(context.residual_noise[d] >= context.noise[d]);
+        }
     }
 
     #[test]

@@ -85,8 +85,10 @@ struct SegmentArgs {
     /// Width of each basis function relative to the spacing of their centres [default: 0.5].
     #[arg(long)]
     basis_width: Option<f64>,
-    /// Segment likelihood: joint (weights shared by the segment's samples) or per-step (the
-    /// paper's independent samples) [default: per-step].
+    /// Segment likelihood: per-step (the paper's independent samples), joint (weights shared
+    /// by the segment's samples) or split (per-step on what the basis represents, the rest
+    /// under one residual noise; for movements separated by pauses, with --prior-strength 2)
+    /// [default: per-step].
     #[arg(long)]
     likelihood: Option<String>,
     /// Weight c of every segment log-likelihood: `auto` calibrates the per-step likelihood to

@@ -104,6 +104,16 @@ pub enum Likelihood {
     /// segment for its weights, so use it with a weaker prior (`prior_strength = 0` or a
     /// larger `p_cut`) than the per-step default.
     Joint,
+    /// The per-step likelihood of the part of the segment its basis represents, and the rest
+    /// scored under one noise for every primitive (beyond the paper): with `ŵ` the segment's
+    /// projection (Eq. 19) and `r_t = s_t − φ_tᵀ ŵ`, `log p(s|θ) = Σ_t log N(φ_tᵀ ŵ | φ_tᵀ μ,
+    /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)`, where `σ_r²` per dimension is the mean
+    /// squared residual of the segments between consecutive candidate cuts (at least `Σ_y`).
+    /// A broad primitive then cannot excuse what the basis misses, and a merged segment pays
+    /// for its residual. It suits movements separated by pauses (chair assembly: mean F1 over
+    /// generator seeds 0.94 with `prior_strength = 2`, against 0.61) but not writing or table
+    /// tennis (REPORT, sensitivity).
+    Split,
 }
 
 impl std::str::FromStr for Likelihood {
@@ -113,9 +123,10 @@ impl std::str::FromStr for Likelihood {
         match s {
             "per-step" => Ok(Self::PerStep),
             "joint" => Ok(Self::Joint),
+            "split" => Ok(Self::Split),
             _ => Err(Error::config(
                 "likelihood",
-                format!("`{s}`: expected per-step or joint"),
+                format!("`{s}`: expected per-step, joint or split"),
             )),
         }
     }
@@ -357,7 +368,7 @@ impl Params {
     pub fn effective_likelihood_weight(&self, mean_segment_length: f64) -> f64 {
         match (self.likelihood_weight, self.likelihood) {
             (Some(c), _) => c,
-            (None, Likelihood::PerStep) => {
+            (None, Likelihood::PerStep | Likelihood::Split) => {
                 (self.basis_count as f64 / mean_segment_length.max(1.0)).min(1.0)
             }
             (None, _) => 1.0,

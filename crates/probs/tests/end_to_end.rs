@@ -417,6 +417,35 @@ fn annealing_does_not_depend_on_threads_and_needs_iterations() {
 }
 
 #[test]
+fn split_likelihood_keeps_every_true_cut() {
+    // The split likelihood scores what the basis misses under the candidate segments' residual
+    // noise, which on this nearly noise-free task is the observation noise: it keeps every
+    // true cut but also some false ones inside true segments (its documented weakness on
+    // smooth data).
+    let task = common::synthetic(12, 5, 7);
+    let cuts = cuts_of(&task);
+    let fit = Params::default()
+        .likelihood(probs::Likelihood::Split)
+        .prior_strength(2.0)
+        .seed(3)
+        .fit(&task.trajectories, &cuts)
+        .unwrap();
+    let (mut kept, mut truth) = (0, 0);
+    for (segmentation, true_cuts) in fit.probs.segmentations.iter().zip(&task.true_cuts) {
+        for cut in true_cuts {
+            assert!(
+                segmentation.cuts.contains(cut),
+                "{:?} misses {cut}",
+                segmentation.cuts
+            );
+        }
+        kept += segmentation.cuts.len();
+        truth += true_cuts.len();
+    }
+    assert!(kept > truth, "no false cut: update the documented weakness");
+}
+
+#[test]
 fn learned_noise_is_the_mean_squared_projection_residual() {
     // Independent computation: project every true segment by dense least squares (normal
     // equations with the same ridge, solved by Cholesky) and average the squared residuals per
