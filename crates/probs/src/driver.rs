@@ -151,8 +151,13 @@ struct Context {
     likelihood_weight: f64,
     /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
     segment_cost: f64,
-    /// `σ_r²` per dimension of [`Likelihood::Split`].
+    /// `σ_r²` per dimension of [`Likelihood::Split`] (what `residual_log_density` was made
+    /// with; the tests check it by hand).
+    #[cfg_attr(not(test), allow(dead_code))]
     residual_noise: Vec<f64>,
+    /// `Σ_t log N(r_t | 0, σ_r²)` of every global segment's projection residual (only with
+    /// [`Likelihood::Split`]).
+    residual_log_density: Vec<f64>,
 }
 
 /// The result of one E-step.
@@ -793,7 +798,6 @@ impl Params {
                 source: Box::new(source),
             })?;
         let width = dims * self.basis_count;
-        let basis_count = self.basis_count;
         let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
         for (g, &n) in lengths.iter().enumerate() {
             groups.entry(n).or_default().push(g);
@@ -834,9 +838,7 @@ impl Params {
                         };
                         for i in range.clone() {
                             for (d, r) in residual.iter_mut().enumerate() {
-                                let fit: f64 = (0..basis_count)
-                                    .map(|b| features[(i, b)] * w[d * basis_count + b])
-                                    .sum();
+                                let fit = fitted(features.as_ref(), &w, i, d);
                                 *r += (shape[(i, d)] - fit).powi(2);
                             }
                         }
@@ -866,6 +868,24 @@ impl Params {
                 *v = v.max(sum / count.max(1) as f64);
             }
         }
+        // Every segment's residual under N(0, σ_r²): fixed for the run, so once here rather
+        // than in every E-step.
+        let residual_log_density: Vec<f64> = match &residuals {
+            Some(residuals) if self.likelihood == Likelihood::Split => (0..rows.len())
+                .map(|g| {
+                    let scored = rows[g].2 as f64;
+                    residual_noise
+                        .iter()
+                        .enumerate()
+                        .map(|(d, v)| {
+                            -0.5 * (scored * (2.0 * std::f64::consts::PI * v).ln()
+                                + residuals[(g, d)] / v)
+                        })
+                        .sum()
+                })
+                .collect(),
+            _ => Vec::new(),
+        };
         let scored_counts = rows.iter().map(|r| r.2).collect();
         let shape_features =
             promp::feature_matrix(&basis, self.basis_count.max(2)).map_err(|source| {
@@ -894,6 +914,7 @@ impl Params {
             likelihood_weight: self.effective_likelihood_weight(mean_segment_length),
             segment_cost,
             residual_noise,
+            residual_log_density,
         })
     }
 
@@ -994,21 +1015,8 @@ impl Params {
                             }
                         });
                     } else if self.likelihood == Likelihood::Split {
-                        let residuals = context
-                            .residuals
-                            .as_ref()
-                            .expect("residuals are computed for the split likelihood");
                         let represented = split_parts(context, g, features.as_ref());
-                        let scored = range.len() as f64;
-                        let residual: f64 = context
-                            .residual_noise
-                            .iter()
-                            .enumerate()
-                            .map(|(d, v)| {
-                                -0.5 * (scored * (2.0 * std::f64::consts::PI * v).ln()
-                                    + residuals[(g, d)] / v)
-                            })
-                            .sum();
+                        let residual = context.residual_log_density[g];
                         for (c, m) in marginals.iter().enumerate() {
                             per_k[c] = mixture.log_weights[c]
                                 + context.likelihood_weight
@@ -1369,12 +1377,21 @@ impl Params {
 /// `Φ ŵ` of global segment `g` (`n × D`, `features` of its length): the part of its shape the
 /// basis represents.
 fn split_parts(context: &Context, g: usize, features: faer::MatRef<'_, f64>) -> Mat<f64> {
-    let (count, dims) = (features.ncols(), context.data[0].ncols());
-    Mat::from_fn(features.nrows(), dims, |i, d| {
-        (0..count)
-            .map(|b| features[(i, b)] * context.projections[(g, d * count + b)])
-            .sum()
+    let w: Vec<f64> = (0..context.projections.ncols())
+        .map(|j| context.projections[(g, j)])
+        .collect();
+    Mat::from_fn(features.nrows(), context.data[0].ncols(), |i, d| {
+        fitted(features, &w, i, d)
     })
+}
+
+/// `φ_iᵀ w_d`: dimension `d` of the projection `w` (`D·B` weights, dimension-major) at row `i`
+/// of `features` (`n × B`).
+fn fitted(features: faer::MatRef<'_, f64>, w: &[f64], i: usize, d: usize) -> f64 {
+    let count = features.ncols();
+    (0..count)
+        .map(|b| features[(i, b)] * w[d * count + b])
+        .sum()
 }
 
 /// The history record (iteration 1) of a start's first library and its E-step.
