@@ -9,6 +9,16 @@ fn probs() -> Command {
     Command::new(env!("CARGO_BIN_EXE_probs"))
 }
 
+/// `probs segment INPUTS --out OUT`, to which a test adds its options.
+fn segment_command<I: AsRef<std::ffi::OsStr>>(
+    inputs: impl IntoIterator<Item = I>,
+    out: impl AsRef<std::ffi::OsStr>,
+) -> Command {
+    let mut command = probs();
+    command.arg("segment").args(inputs).arg("--out").arg(out);
+    command
+}
+
 /// Writes the synthetic task as CSV files (`t,x,y`) and its candidates as a cuts file.
 fn write_task(dir: &Path, count: usize) -> (Vec<PathBuf>, PathBuf, common::Synthetic) {
     let task = common::synthetic(count, 4, 21);
@@ -63,15 +73,7 @@ fn segment_writes_every_output() {
     let dir = tempfile::tempdir().unwrap();
     let (files, cuts, task) = write_task(dir.path(), 6);
     let out = dir.path().join("out");
-    let summary = run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
-            .arg("--cuts")
-            .arg(&cuts),
-    );
+    let summary = run_ok(segment_command(&files, &out).arg("--cuts").arg(&cuts));
     assert!(summary.contains("primitives"), "{summary}");
 
     let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();
@@ -165,11 +167,7 @@ fn baseline_keeps_every_cut_and_directories_are_read_sorted() {
     std::fs::remove_file(data.join("cuts.csv")).unwrap();
     let out = dir.path().join("out");
     run_ok(
-        probs()
-            .arg("segment")
-            .arg(&data)
-            .arg("--out")
-            .arg(&out)
+        segment_command([&data], &out)
             .arg("--cuts")
             .arg(&cuts)
             .args(["--baseline", "em-gmm", "--quiet"]),
@@ -216,14 +214,7 @@ fn npy_input_is_read() {
     assert_eq!(loaded.len(), task.trajectories[0].len());
     assert_eq!(loaded.data[(3, 1)], task.trajectories[0].data[(3, 1)]);
     let out = dir.path().join("out");
-    run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
-            .args(["--heuristic", "velocity-extrema", "--quiet"]),
-    );
+    run_ok(segment_command(&files, &out).args(["--heuristic", "velocity-extrema", "--quiet"]));
     assert!(out.join("library.json").exists());
 }
 
@@ -235,11 +226,7 @@ fn same_files_for_one_and_two_threads() {
     for threads in ["1", "2"] {
         let out = dir.path().join(format!("out{threads}"));
         run_ok(
-            probs()
-                .arg("segment")
-                .args(&files)
-                .arg("--out")
-                .arg(&out)
+            segment_command(&files, &out)
                 .arg("--cuts")
                 .arg(&cuts)
                 .args(["--threads", threads, "--seed", "5", "--quiet"]),
@@ -339,11 +326,7 @@ fn sample_writes_trajectories_through_via_points() {
     let (files, cuts, _) = write_task(dir.path(), 6);
     let out = dir.path().join("out");
     run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
+        segment_command(&files, &out)
             .arg("--cuts")
             .arg(&cuts)
             .arg("--quiet"),
@@ -423,11 +406,7 @@ fn sample_refuses_absurd_sizes() {
     let (files, cuts, _) = write_task(dir.path(), 6);
     let out = dir.path().join("out");
     run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
+        segment_command(&files, &out)
             .arg("--cuts")
             .arg(&cuts)
             .arg("--quiet"),
@@ -486,11 +465,7 @@ fn settings_file_is_read_and_flags_override_it() {
     std::fs::write(&settings, r#"{"max_iterations": 0, "start": "all-cuts"}"#).unwrap();
     let out = dir.path().join("out");
     run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
+        segment_command(&files, &out)
             .arg("--cuts")
             .arg(&cuts)
             .arg("--params")
@@ -507,11 +482,7 @@ fn settings_file_is_read_and_flags_override_it() {
     // A flag wins over the file.
     let again = dir.path().join("again");
     run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&again)
+        segment_command(&files, &again)
             .arg("--cuts")
             .arg(&cuts)
             .arg("--params")
@@ -524,11 +495,7 @@ fn settings_file_is_read_and_flags_override_it() {
     // --likelihood-weight sets c; a bad value is named.
     let weighted = dir.path().join("weighted");
     run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&weighted)
+        segment_command(&files, &weighted)
             .arg("--cuts")
             .arg(&cuts)
             .args(["--likelihood-weight", "0.25", "--restarts", "1", "--quiet"]),
@@ -540,23 +507,14 @@ fn settings_file_is_read_and_flags_override_it() {
     assert_eq!(report["params"]["restarts"].as_u64(), Some(1));
     for bad in ["none", "0"] {
         let message = run_err(
-            probs()
-                .arg("segment")
-                .args(&files)
-                .arg("--out")
-                .arg(dir.path().join("bad"))
-                .args(["--likelihood-weight", bad]),
+            segment_command(&files, dir.path().join("bad")).args(["--likelihood-weight", bad]),
         );
         assert!(message.contains("--likelihood-weight"), "{message}");
     }
     // A malformed file is named.
     std::fs::write(&settings, r#"{"max_iterations": "many"}"#).unwrap();
     let message = run_err(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(dir.path().join("bad"))
+        segment_command(&files, dir.path().join("bad"))
             .arg("--params")
             .arg(&settings),
     );
@@ -588,11 +546,7 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
     // fixed point here, so its most probable segmentation keeps exactly the true cuts.
     let out = dir.path().join("scored");
     let stderr = run_ok(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(&out)
+        segment_command(&files, &out)
             .arg("--cuts")
             .arg(&false_path)
             .arg("--initial-cuts")
@@ -623,11 +577,7 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
     // An unknown file, and --baseline with it, are one-line errors naming the option.
     std::fs::write(&initial_path, "file,index\nnowhere.csv,10\n").unwrap();
     let message = run_err(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(dir.path().join("bad"))
+        segment_command(&files, dir.path().join("bad"))
             .arg("--initial-cuts")
             .arg(&initial_path),
     );
@@ -636,11 +586,7 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
         "{message}"
     );
     let message = run_err(
-        probs()
-            .arg("segment")
-            .args(&files)
-            .arg("--out")
-            .arg(dir.path().join("bad"))
+        segment_command(&files, dir.path().join("bad"))
             .arg("--initial-cuts")
             .arg(&initial_path)
             .args(["--baseline", "em-gmm"]),
