@@ -102,4 +102,16 @@ fn components_the_em_gmm_drops_are_reported() {
         assert_not_lower(pair, &fit.history);
     }
     assert!(dropped > 0, "no component was dropped: {:#?}", fit.history);
+    // The fit says how the kept run ended, in agreement with its last note.
+    let last = fit
+        .history
+        .last()
+        .and_then(|r| r.note.as_deref())
+        .unwrap_or("");
+    assert_eq!(
+        fit.ending == probs::Ending::Stopped,
+        last.contains("stopped:"),
+        "{:?}: {last}",
+        fit.ending
+    );
 }

@@ -382,11 +382,7 @@ fn evaluate(
         let scores = boundary_scores(task, annealed.probs.segmentations.iter().map(|s| &s.cuts));
         let kept = annealed.probs.mean_cuts();
         let annealed_objective = annealed.probs.log_likelihood();
-        let stopped = annealed
-            .history
-            .last()
-            .and_then(|i| i.note.as_deref())
-            .is_some_and(|n| n.contains("stopped:"));
+        let stopped = annealed.ending == probs::Ending::Stopped;
         let _ = write!(
             text,
             " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives{}.",

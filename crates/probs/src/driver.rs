@@ -69,6 +69,20 @@ pub struct Iteration {
     pub note: Option<String>,
 }
 
+/// How the EM run that was kept ended ([`Fit::ending`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Ending {
+    /// The most probable segmentations and the library size stopped changing, and the
+    /// objective changed by less than [`Params::tolerance`]: a fixed point of EM.
+    Converged,
+    /// An M-step at the current size would have lowered the objective, so the previous
+    /// library was kept: not a fixed point of EM (the last history record says by how much).
+    Stopped,
+    /// [`Params::max_iterations`] M-steps were made without either of the above.
+    IterationCap,
+}
+
 /// A learned library with the segmentations that come with it.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -107,6 +121,8 @@ pub struct Fit {
     pub start: Start,
     /// The restart round ([`Params::restarts`], from 1) whose run was kept; `None`: a start's.
     pub restart: Option<usize>,
+    /// How the kept run's EM ended.
+    pub ending: Ending,
     /// The weight `c` given to every segment log-likelihood
     /// ([`Params::effective_likelihood_weight`]); `log p` in [`Fit::history`] and
     /// [`Model::log_likelihood`] is `c`-weighted.
@@ -195,6 +211,17 @@ struct Mixture {
     proposed: usize,
     /// Components the weighted EM-GMM dropped from that start because they lost their weight.
     dropped: usize,
+}
+
+/// One EM run: its objective (minus the library cost), where it started, its library, last
+/// E-step and history, and how it ended.
+struct Run {
+    objective: f64,
+    start: Start,
+    mixture: Mixture,
+    e: EStep,
+    history: Vec<Iteration>,
+    ending: Ending,
 }
 
 impl Params {
@@ -384,7 +411,7 @@ impl Params {
             Start::Annealed if self.max_iterations == 0 => vec![Start::AllCuts],
             other => vec![other],
         };
-        let mut best: Option<(f64, Start, Mixture, EStep, Vec<Iteration>)> = None;
+        let mut best: Option<Run> = None;
         for start in starts {
             let mut history = vec![baseline_record.clone()];
             // A start other than the baseline: a library learned with weights `alpha` on the
@@ -429,10 +456,18 @@ impl Params {
                 }
                 _ => (baseline_mixture.clone(), baseline_e.clone()),
             };
-            let (mixture, e) = self.iterate(&context, mixture, e, &mut history, progress)?;
+            let (mixture, e, ending) =
+                self.iterate(&context, mixture, e, &mut history, progress)?;
             let objective = e.total() - self.library_cost(&context, &mixture, &e);
-            if best.as_ref().is_none_or(|(b, ..)| objective > *b) {
-                best = Some((objective, start, mixture, e, history));
+            if best.as_ref().is_none_or(|b| objective > b.objective) {
+                best = Some(Run {
+                    objective,
+                    start,
+                    mixture,
+                    e,
+                    history,
+                    ending,
+                });
             }
         }
         let mut best = best.expect("at least one start");
@@ -441,7 +476,14 @@ impl Params {
         } else {
             None
         };
-        let (_, start, mixture, e, history) = best;
+        let Run {
+            start,
+            mixture,
+            e,
+            history,
+            ending,
+            ..
+        } = best;
         let probs = self.model(&context, trajectories, &mixture, &e);
         Ok(Fit {
             probs,
@@ -450,6 +492,7 @@ impl Params {
             history,
             start,
             restart,
+            ending,
             likelihood_weight: context.likelihood_weight,
             segment_cost: context.segment_cost,
             seconds: clock.elapsed().as_secs_f64(),
@@ -496,19 +539,14 @@ impl Params {
                 });
                 progress(&record);
             };
-            (mixture, _) =
+            let ending;
+            (mixture, _, ending) =
                 self.tempered_iterate(context, mixture, e, beta, &mut stage, &mut tempered)?;
-            let stopped = stage
-                .last()
-                .and_then(|i| i.note.as_deref())
-                .is_some_and(|n| n.contains("stopped:"));
             // A stopped stage's last record is the M-step it rejected.
-            let (count, outcome) = if stopped {
-                (stage.len() - 1, "then stopped")
-            } else if stage.len() == self.max_iterations {
-                (stage.len(), "the cap")
-            } else {
-                (stage.len(), "converged")
+            let (count, outcome) = match ending {
+                Ending::Stopped => (stage.len() - 1, "then stopped"),
+                Ending::IterationCap => (stage.len(), "the cap"),
+                Ending::Converged => (stage.len(), "converged"),
             };
             stages.push(format!("β = {beta}: {count} iterations, {outcome}"));
         }
@@ -529,7 +567,7 @@ impl Params {
         &self,
         context: &Context,
         baseline: &Iteration,
-        best: &mut (f64, Start, Mixture, EStep, Vec<Iteration>),
+        best: &mut Run,
         progress: &mut (dyn FnMut(&Iteration) + Send),
     ) -> Result<Option<usize>> {
         let mut kept = None;
@@ -537,7 +575,7 @@ impl Params {
         for round in 1..=self.restarts {
             let started = Instant::now();
             let segmentation: Vec<Vec<Segment>> = best
-                .3
+                .e
                 .map
                 .iter()
                 .zip(&context.graphs)
@@ -546,16 +584,23 @@ impl Params {
             let alpha = segmentation_weights(context, &segmentation);
             let note = format!(
                 "restart {round} of {}: library learned on the best run's segmentation with each candidate cut flipped with probability {} (best objective {:.6e})",
-                self.restarts, self.restart_flip, best.0
+                self.restarts, self.restart_flip, best.objective
             );
             let (mixture, e, record) =
                 self.learn_on(context, &alpha, &segmentation, started, note)?;
             progress(&record);
             let mut history = vec![baseline.clone(), record];
-            let (mixture, e) = self.iterate(context, mixture, e, &mut history, progress)?;
+            let (mixture, e, ending) = self.iterate(context, mixture, e, &mut history, progress)?;
             let objective = e.total() - self.library_cost(context, &mixture, &e);
-            if objective > best.0 {
-                *best = (objective, best.1, mixture, e, history);
+            if objective > best.objective {
+                *best = Run {
+                    objective,
+                    start: best.start,
+                    mixture,
+                    e,
+                    history,
+                    ending,
+                };
                 kept = Some(round);
             }
         }
@@ -577,7 +622,7 @@ impl Params {
         e: EStep,
         history: &mut Vec<Iteration>,
         progress: &mut (dyn FnMut(&Iteration) + Send),
-    ) -> Result<(Mixture, EStep)> {
+    ) -> Result<(Mixture, EStep, Ending)> {
         self.tempered_iterate(context, mixture, e, 1.0, history, progress)
     }
 
@@ -591,7 +636,7 @@ impl Params {
         beta: f64,
         history: &mut Vec<Iteration>,
         progress: &mut (dyn FnMut(&Iteration) + Send),
-    ) -> Result<(Mixture, EStep)> {
+    ) -> Result<(Mixture, EStep, Ending)> {
         for _ in 0..self.max_iterations {
             let iteration = history.len();
             let started = Instant::now();
@@ -686,7 +731,7 @@ impl Params {
                 };
                 progress(&record);
                 history.push(record);
-                break;
+                return Ok((mixture, e, Ending::Stopped));
             }
             let stable = same_size && next_e.map == e.map;
             let small = (objective - previous).abs() <= self.tolerance * previous.abs().max(1.0);
@@ -703,10 +748,10 @@ impl Params {
             mixture = next_mixture;
             e = next_e;
             if stable && small {
-                break;
+                return Ok((mixture, e, Ending::Converged));
             }
         }
-        Ok((mixture, e))
+        Ok((mixture, e, Ending::IterationCap))
     }
 
     /// The BIC cost of the library, `(P/2) ln N`: `P = K (DB + DB(DB+1)/2 + 1) − 1`
@@ -1863,7 +1908,7 @@ mod tests {
             let e = params.tempered_e_step(&context, &mixture, beta).unwrap();
             let first = e.total();
             let mut history = Vec::new();
-            let (_, last) = params
+            let (_, last, ending) = params
                 .tempered_iterate(
                     &context,
                     mixture.clone(),
@@ -1885,6 +1930,20 @@ mod tests {
             }
             // The records are the tempered objective: the last one is log Z_β of the result.
             assert!((last.total() - previous).abs() <= 1e-9 * previous.abs().max(1.0));
+            // The ending agrees with the history: a stopped run's last note says so, and a
+            // run cut short by the cap used every iteration.
+            let stopped_note = history
+                .last()
+                .and_then(|r| r.note.as_deref())
+                .is_some_and(|n| n.contains("stopped:"));
+            assert_eq!(
+                stopped_note,
+                ending == Ending::Stopped,
+                "β {beta}: {history:#?}"
+            );
+            if ending == Ending::IterationCap {
+                assert_eq!(history.len(), params.max_iterations);
+            }
         }
     }
 

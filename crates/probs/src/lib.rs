@@ -50,7 +50,7 @@ pub mod plots;
 pub mod sequencing;
 
 pub use data::{Trajectory, expand_inputs, read_trajectory};
-pub use driver::{AssignedSegment, Fit, Iteration, Model, TrajectorySegmentation};
+pub use driver::{AssignedSegment, Ending, Fit, Iteration, Model, TrajectorySegmentation};
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
 pub use output::{Report, encoding_bits, segmentation_csv};

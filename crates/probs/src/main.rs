@@ -570,6 +570,18 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             fit.seconds,
             args.out.display()
         );
+        if !baseline_only {
+            match fit.ending {
+                probs::Ending::Converged => {}
+                probs::Ending::Stopped => eprintln!(
+                    "probs: EM stopped where its next M-step would lower the objective; the library is not a fixed point of EM (report.json, last iteration)"
+                ),
+                probs::Ending::IterationCap => eprintln!(
+                    "probs: EM did not converge in --max-iterations {}; raise it to continue",
+                    params.max_iterations
+                ),
+            }
+        }
     }
     Ok(())
 }

@@ -79,6 +79,9 @@ pub struct Report {
     pub start: String,
     /// The restart round whose run was kept, if any.
     pub restart: Option<usize>,
+    /// How the kept run's EM ended: `converged`, `stopped` (an M-step would have lowered the
+    /// objective) or `iteration-cap`.
+    pub ending: crate::Ending,
     /// The weight `c` of every segment log-likelihood (`log_likelihood` is `c`-weighted).
     pub likelihood_weight: f64,
     /// The cut prior's cost per segment in nats.
@@ -144,6 +147,7 @@ impl Report {
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
             restart: fit.restart,
+            ending: fit.ending,
             likelihood_weight: fit.likelihood_weight,
             segment_cost: fit.segment_cost,
             seconds: fit.seconds,

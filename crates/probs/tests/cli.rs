@@ -119,6 +119,16 @@ fn segment_writes_every_output() {
     );
     assert!(report["encoding_bits"][files[0].display().to_string()].is_f64());
     assert!(report["seconds"].is_f64());
+    // How EM ended agrees with the last iteration's note.
+    let stopped = iterations
+        .last()
+        .unwrap()
+        .get("note")
+        .and_then(|n| n.as_str())
+        .is_some_and(|n| n.contains("stopped:"));
+    let ending = report["ending"].as_str().unwrap();
+    assert!(["converged", "stopped", "iteration-cap"].contains(&ending));
+    assert_eq!(ending == "stopped", stopped, "{report:#}");
     let library = probs::Library::load(&out.join("library.json")).unwrap();
     assert_eq!(library.len() as u64, k);
     assert_eq!(library.columns, vec!["x", "y"]);
