@@ -413,6 +413,81 @@ fn evaluate(
     ))
 }
 
+/// The issues' goals, one row each, from the sections: boundary F1 ≥ 0.95 and fewer bits than
+/// EM-GMM on the built-in tasks, the real-letter goal, and mocap6 beside BP-AR-HMM.
+fn goals(sections: &[Section]) -> String {
+    let mark = |ok: bool| if ok { "met" } else { "**not met**" };
+    let find = |section: &Section, method: &str| {
+        section.rows.iter().find(|r| r.method == method).map(|r| {
+            (
+                r.truth.as_ref().map(|t| (t.f1, t.hamming)),
+                r.bits_per_observation,
+            )
+        })
+    };
+    let mut text = String::from(
+        "## Goals at a glance\n\nThe issues' goals with the defaults, from the sections below (built-in tasks drawn with seed 1; the seed table further down has seeds 1–3).\n\n| goal | task | ProbS | reference | |\n|---|---|---|---|---|\n",
+    );
+    for section in sections {
+        let (Some((truth, bits)), Some((_, baseline_bits))) =
+            (find(section, "ProbS"), find(section, "EM-GMM"))
+        else {
+            continue;
+        };
+        let built_in =
+            ["writing", "chair_assembly", "table_tennis"].contains(&section.title.as_str());
+        if built_in {
+            if let Some((f1, _)) = truth {
+                let _ = writeln!(
+                    text,
+                    "| boundary F1 ≥ 0.95 | {} | {f1:.2} | 0.95 | {} |",
+                    section.title,
+                    mark(f1 >= 0.95)
+                );
+            }
+            let _ = writeln!(
+                text,
+                "| fewer bits than EM-GMM | {} | {bits:.1} | {baseline_bits:.1} | {} |",
+                section.title,
+                if bits < baseline_bits {
+                    "met".to_string()
+                } else if baseline_bits == 0.0 && bits == 0.0 {
+                    "**not met**: both libraries have one primitive, 0 bits".to_string()
+                } else if baseline_bits == 0.0 {
+                    "**not met**: EM-GMM's library has one primitive, 0 bits".to_string()
+                } else {
+                    "**not met**".to_string()
+                }
+            );
+        }
+        if section.title == "real_letter_words" {
+            let goal = letters_goal(section);
+            let met = !goal.is_empty() && !goal.contains("not met");
+            let _ = writeln!(
+                text,
+                "| recall ≥ 0.95, ≤ 4 cuts, ≤ 1/3 of EM-GMM's bits | {} | {} | | {} |",
+                section.title,
+                goal.trim_start_matches("Goal on the real-letter words (defaults): ")
+                    .trim_end()
+                    .replace("**not met**", "not met"),
+                mark(met)
+            );
+        }
+        if section.title == "mocap6"
+            && let (Some((f1, hamming)), Some((Some((bp_f1, bp_hamming)), _))) =
+                (truth, find(section, "BP-AR-HMM"))
+        {
+            let _ = writeln!(
+                text,
+                "| F1 and Hamming beside BP-AR-HMM | {} | F1 {f1:.2}, Hamming {hamming:.2} | F1 {bp_f1:.2}, Hamming {bp_hamming:.2} | reported |",
+                section.title
+            );
+        }
+    }
+    text.push('\n');
+    text
+}
+
 /// Issue 10's goal on the real-letter words, line by line: letter boundaries kept (recall
 /// ≥ 0.95), at most 4 cuts per word, and at most a third of EM-GMM's encoding bits.
 fn letters_goal(section: &Section) -> String {
@@ -645,7 +720,9 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 
 /// Boundary F1 (cuts kept per demonstration, library size) of the defaults and of the annealed
 /// start on the built-in tasks generated with each of [`SEEDS`]: how much of a task's score is
-/// its draw.
+/// its draw. A second table puts the objective of the true segmentation beside both answers'
+/// on every draw: where an answer scores above the truth, the objective, not the search, is
+/// what keeps ProbS from the truth.
 fn seed_table(params: &Params) -> Result<String, String> {
     let settings = [
         ("defaults", params.clone()),
@@ -663,27 +740,67 @@ fn seed_table(params: &Params) -> Result<String, String> {
     text.push_str(" mean F1 |\n|---|---|");
     text.push_str(&"---|".repeat(SEEDS.len() + 1));
     text.push('\n');
+    let mut objectives = String::from(
+        "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start (boundary F1 in brackets). Wherever an answer below F1 0.95 scores above the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest of truth, defaults, annealed |\n|---|---|---|---|---|---|---|\n",
+    );
     for (generate, heuristic) in crate::score::BUILT_IN {
         let drawn: Vec<Task> = SEEDS.iter().map(|&seed| generate(seed)).collect();
         let prepared = drawn
             .iter()
             .map(|task| prepare(task, heuristic, false))
             .collect::<Result<Vec<_>, String>>()?;
+        // cells[setting][seed]
+        let mut cells = Vec::with_capacity(settings.len());
         for (name, settings) in &settings {
             let _ = write!(text, "| {} | {name} |", drawn[0].name);
-            let mut sum = 0.0;
+            let mut row = Vec::with_capacity(SEEDS.len());
             for (task, (trajectories, cuts)) in drawn.iter().zip(&prepared) {
                 let cell = crate::sweep::score(task, trajectories, cuts, settings)?;
-                sum += cell.f1;
                 let _ = write!(
                     text,
                     " {:.2} ({:.1}, {}) |",
                     cell.f1, cell.cuts, cell.primitives
                 );
+                row.push(cell);
             }
-            let _ = writeln!(text, " {:.2} |", sum / SEEDS.len() as f64);
+            let mean = row.iter().map(|c| c.f1).sum::<f64>() / SEEDS.len() as f64;
+            let _ = writeln!(text, " {mean:.2} |");
+            cells.push(row);
+        }
+        for (i, (task, (trajectories, cuts))) in drawn.iter().zip(&prepared).enumerate() {
+            let snapped = crate::score::snapped_truth(task, cuts);
+            let from_truth = |iterations: usize| {
+                params
+                    .clone()
+                    .max_iterations(iterations)
+                    .fit_from(trajectories, cuts, &snapped)
+                    .map_err(|e| format!("{} seed {}: from the truth: {e}", task.name, SEEDS[i]))
+            };
+            let truth = from_truth(0)?.probs.log_likelihood();
+            let after = from_truth(params.max_iterations)?;
+            let after_f1 =
+                boundary_scores(task, after.probs.segmentations.iter().map(|s| &s.cuts)).f1;
+            let (defaults, annealed) = (cells[0][i].log_likelihood, cells[1][i].log_likelihood);
+            let highest = if truth >= defaults.max(annealed) {
+                "truth"
+            } else if defaults >= annealed {
+                "defaults"
+            } else {
+                "annealed"
+            };
+            let _ = writeln!(
+                objectives,
+                "| {} | {} | {truth:.4e} | {:.4e} ({after_f1:.2}) | {defaults:.4e} ({:.2}) | {annealed:.4e} ({:.2}) | {highest} |",
+                task.name,
+                SEEDS[i],
+                after.probs.log_likelihood(),
+                cells[0][i].f1,
+                cells[1][i].f1
+            );
         }
     }
+    text.push('\n');
+    text.push_str(&objectives);
     text.push('\n');
     Ok(text)
 }
@@ -786,6 +903,7 @@ pub fn run(
         report,
         "The paper (writing task): ProbS reduced 11 candidate cuts to about 4 per word, needing 15 bits per word against 48 for EM-GMM and 113 for BP-AR-HMM; LOOCV 9272 (ProbS) vs 1021 (EM-GMM) and 4610 (BP-AR-HMM) in its units.\n"
     );
+    report.push_str(&goals(&sections));
     for section in &sections {
         let _ = writeln!(
             report,
@@ -835,4 +953,75 @@ pub fn run(
         out.join("REPORT.md").display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(method: &'static str, bits: f64, f1: Option<f64>) -> Row {
+        Row {
+            method,
+            primitives: 1,
+            cuts_per_observation: 1.0,
+            bits_per_observation: bits,
+            loocv: None,
+            truth: f1.map(|f1| TruthScores {
+                precision: f1,
+                recall: f1,
+                f1,
+                hamming: 0.5,
+                nmi: 0.0,
+                ari: 0.0,
+            }),
+            seconds: 0.0,
+        }
+    }
+
+    fn section(title: &str, rows: Vec<Row>) -> Section {
+        Section {
+            title: title.into(),
+            text: String::new(),
+            rows,
+            figures: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn goals_mark_each_line_from_the_rows() {
+        let sections = [
+            section(
+                "writing",
+                vec![
+                    row("ProbS", 10.0, Some(0.96)),
+                    row("EM-GMM", 20.0, Some(0.4)),
+                ],
+            ),
+            section(
+                "chair_assembly",
+                vec![row("ProbS", 4.0, Some(0.5)), row("EM-GMM", 0.0, Some(0.3))],
+            ),
+            section(
+                "table_tennis",
+                vec![row("ProbS", 0.0, Some(0.5)), row("EM-GMM", 0.0, Some(0.3))],
+            ),
+        ];
+        let text = goals(&sections);
+        let line = |start: &str| {
+            text.lines()
+                .find(|l| l.starts_with(start))
+                .unwrap_or_else(|| panic!("no line {start}: {text}"))
+                .to_string()
+        };
+        assert!(line("| boundary F1 ≥ 0.95 | writing | 0.96").ends_with("| met |"));
+        assert!(line("| fewer bits than EM-GMM | writing | 10.0 | 20.0").ends_with("| met |"));
+        assert!(line("| boundary F1 ≥ 0.95 | chair_assembly | 0.50").contains("**not met**"));
+        assert!(
+            line("| fewer bits than EM-GMM | chair_assembly")
+                .contains("EM-GMM's library has one primitive")
+        );
+        assert!(
+            line("| fewer bits than EM-GMM | table_tennis").contains("both libraries have one")
+        );
+    }
 }
