@@ -353,15 +353,7 @@ fn evaluate(
     if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
         // Is the gap to the truth in the search or in the model? Score the true segmentation
         // (snapped to the candidates) under the same objective.
-        let truth = params
-            .clone()
-            .max_iterations(0)
-            .fit_from(
-                &trajectories,
-                &cuts,
-                &crate::score::snapped_truth(task, &cuts),
-            )
-            .map_err(|e| format!("{}: scoring the truth: {e}", task.name))?;
+        let truth = crate::score::fit_from_truth(task, &trajectories, &cuts, params, 0)?;
         let (found, true_one) = (fit.probs.log_likelihood(), truth.probs.log_likelihood());
         let _ = write!(
             text,
@@ -414,73 +406,90 @@ fn evaluate(
 }
 
 /// The issues' goals, one row each, from the sections: boundary F1 ≥ 0.95 and fewer bits than
-/// EM-GMM on the built-in tasks, the real-letter goal, and mocap6 beside BP-AR-HMM.
-fn goals(sections: &[Section]) -> String {
+/// EM-GMM on the built-in tasks, the real-letter goal, and mocap6 beside BP-AR-HMM (reported,
+/// not judged: the issue asks for the comparison, not for a margin). A goal whose task did not
+/// run, or lacks the rows it needs, gets a row that says so. `full` is false for `--quick` and
+/// `--only` runs, whose settings or task list differ.
+fn goals(sections: &[Section], full: bool) -> String {
     let mark = |ok: bool| if ok { "met" } else { "**not met**" };
-    let find = |section: &Section, method: &str| {
-        section.rows.iter().find(|r| r.method == method).map(|r| {
-            (
-                r.truth.as_ref().map(|t| (t.f1, t.hamming)),
-                r.bits_per_observation,
-            )
-        })
-    };
-    let mut text = String::from(
-        "## Goals at a glance\n\nThe issues' goals with the defaults, from the sections below (built-in tasks drawn with seed 1; the seed table further down has seeds 1–3).\n\n| goal | task | ProbS | reference | |\n|---|---|---|---|---|\n",
+    fn row<'a>(section: &'a Section, method: &str) -> Option<&'a Row> {
+        section.rows.iter().find(|r| r.method == method)
+    }
+    let by_title = |title: &str| sections.iter().find(|s| s.title == title);
+    let mut text = format!(
+        "## Goals at a glance\n\nThe issues' goals, from the sections below{}.\n\n| goal | task | ProbS | reference | |\n|---|---|---|---|---|\n",
+        if full {
+            " (defaults; built-in tasks drawn with seed 1, the seed table further down has seeds 1–3)"
+        } else {
+            " of this smoke run (`--quick` or `--only`: not the defaults' full evaluation)"
+        }
     );
-    for section in sections {
-        let (Some((truth, bits)), Some((_, baseline_bits))) =
-            (find(section, "ProbS"), find(section, "EM-GMM"))
-        else {
+    let not_run = "not run, or without the rows it needs";
+    for title in ["writing", "chair_assembly", "table_tennis"] {
+        let pair = by_title(title).and_then(|s| Some((row(s, "ProbS")?, row(s, "EM-GMM")?)));
+        let Some((probs, baseline)) = pair else {
+            let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
+            let _ = writeln!(text, "| fewer bits than EM-GMM | {title} | | | {not_run} |");
             continue;
         };
-        let built_in =
-            ["writing", "chair_assembly", "table_tennis"].contains(&section.title.as_str());
-        if built_in {
-            if let Some((f1, _)) = truth {
+        match &probs.truth {
+            Some(t) => {
                 let _ = writeln!(
                     text,
-                    "| boundary F1 ≥ 0.95 | {} | {f1:.2} | 0.95 | {} |",
-                    section.title,
-                    mark(f1 >= 0.95)
+                    "| boundary F1 ≥ 0.95 | {title} | {:.2} | 0.95 | {} |",
+                    t.f1,
+                    mark(t.f1 >= 0.95)
                 );
             }
+            None => {
+                let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
+            }
+        }
+        let (bits, reference) = (probs.bits_per_observation, baseline.bits_per_observation);
+        let verdict = match (bits < reference, bits == 0.0, reference == 0.0) {
+            (true, true, _) => "met: ProbS's library has one primitive, 0 bits",
+            (true, false, _) => "met",
+            (false, true, true) => "**not met**: both libraries have one primitive, 0 bits",
+            (false, _, true) => "**not met**: EM-GMM's library has one primitive, 0 bits",
+            (false, _, false) => "**not met**",
+        };
+        let _ = writeln!(
+            text,
+            "| fewer bits than EM-GMM | {title} | {bits:.1} | {reference:.1} | {verdict} |"
+        );
+    }
+    let goal = "recall ≥ 0.95, ≤ 4 cuts, ≤ 1/3 of EM-GMM's bits";
+    match by_title("real_letter_words").and_then(LettersGoal::of) {
+        Some(g) => {
             let _ = writeln!(
                 text,
-                "| fewer bits than EM-GMM | {} | {bits:.1} | {baseline_bits:.1} | {} |",
-                section.title,
-                if bits < baseline_bits {
-                    "met".to_string()
-                } else if baseline_bits == 0.0 && bits == 0.0 {
-                    "**not met**: both libraries have one primitive, 0 bits".to_string()
-                } else if baseline_bits == 0.0 {
-                    "**not met**: EM-GMM's library has one primitive, 0 bits".to_string()
-                } else {
-                    "**not met**".to_string()
-                }
+                "| {goal} | real_letter_words | recall {:.2}, {:.1} cuts, {:.2} × EM-GMM's bits | 0.95, 4, 0.33 | {} |",
+                g.recall,
+                g.cuts,
+                g.ratio,
+                mark(g.met())
             );
         }
-        if section.title == "real_letter_words" {
-            let goal = letters_goal(section);
-            let met = !goal.is_empty() && !goal.contains("not met");
+        None => {
+            let _ = writeln!(text, "| {goal} | real_letter_words | | | {not_run} |");
+        }
+    }
+    let scores = |s: &Section, method: &str| {
+        row(s, method)
+            .and_then(|r| r.truth.as_ref())
+            .map(|t| (t.f1, t.hamming))
+    };
+    match by_title("mocap6").and_then(|s| Some((scores(s, "ProbS")?, scores(s, "BP-AR-HMM")?))) {
+        Some(((f1, hamming), (bp_f1, bp_hamming))) => {
             let _ = writeln!(
                 text,
-                "| recall ≥ 0.95, ≤ 4 cuts, ≤ 1/3 of EM-GMM's bits | {} | {} | | {} |",
-                section.title,
-                goal.trim_start_matches("Goal on the real-letter words (defaults): ")
-                    .trim_end()
-                    .replace("**not met**", "not met"),
-                mark(met)
+                "| F1 and Hamming distance beside BP-AR-HMM | mocap6 | F1 {f1:.2}, Hamming {hamming:.2} | F1 {bp_f1:.2}, Hamming {bp_hamming:.2} | reported |"
             );
         }
-        if section.title == "mocap6"
-            && let (Some((f1, hamming)), Some((Some((bp_f1, bp_hamming)), _))) =
-                (truth, find(section, "BP-AR-HMM"))
-        {
+        None => {
             let _ = writeln!(
                 text,
-                "| F1 and Hamming beside BP-AR-HMM | {} | F1 {f1:.2}, Hamming {hamming:.2} | F1 {bp_f1:.2}, Hamming {bp_hamming:.2} | reported |",
-                section.title
+                "| F1 and Hamming distance beside BP-AR-HMM | mocap6 | | | {not_run} |"
             );
         }
     }
@@ -488,30 +497,67 @@ fn goals(sections: &[Section]) -> String {
     text
 }
 
-/// Issue 10's goal on the real-letter words, line by line: letter boundaries kept (recall
-/// ≥ 0.95), at most 4 cuts per word, and at most a third of EM-GMM's encoding bits.
-fn letters_goal(section: &Section) -> String {
-    let probs = section.rows.iter().find(|r| r.method == "ProbS");
-    let baseline = section.rows.iter().find(|r| r.method == "EM-GMM");
-    let (Some(probs), Some(baseline)) = (probs, baseline) else {
-        return String::new();
-    };
-    let mark = |ok: bool| if ok { "met" } else { "**not met**" };
-    let recall = probs.truth.as_ref().map_or(0.0, |t| t.recall);
-    let ratio = if baseline.bits_per_observation > 0.0 {
-        probs.bits_per_observation / baseline.bits_per_observation
-    } else {
-        f64::INFINITY
-    };
-    format!(
-        "Goal on the real-letter words (defaults): recall {recall:.2} ≥ 0.95 {}; {:.1} cuts per word ≤ 4 {}; bits {:.1} = {ratio:.2} × EM-GMM's {:.1} ≤ 1/3 {}.\n",
-        mark(recall >= 0.95),
-        probs.cuts_per_observation,
-        mark(probs.cuts_per_observation <= 4.0),
-        probs.bits_per_observation,
-        baseline.bits_per_observation,
-        mark(ratio <= 1.0 / 3.0),
-    )
+/// Issue 10's goal on the real-letter words: letter boundaries kept (recall ≥ 0.95), at most
+/// 4 cuts per word, and at most a third of EM-GMM's encoding bits.
+struct LettersGoal {
+    recall: f64,
+    cuts: f64,
+    bits: f64,
+    baseline_bits: f64,
+    /// `bits / baseline_bits` (infinite when EM-GMM needs no bits).
+    ratio: f64,
+}
+
+impl LettersGoal {
+    /// From the section's ProbS and EM-GMM rows; `None` without them or without ground truth.
+    fn of(section: &Section) -> Option<Self> {
+        let find = |method: &str| section.rows.iter().find(|r| r.method == method);
+        let (probs, baseline) = (find("ProbS")?, find("EM-GMM")?);
+        let (bits, baseline_bits) = (probs.bits_per_observation, baseline.bits_per_observation);
+        Some(Self {
+            recall: probs.truth.as_ref()?.recall,
+            cuts: probs.cuts_per_observation,
+            bits,
+            baseline_bits,
+            ratio: if baseline_bits > 0.0 {
+                bits / baseline_bits
+            } else {
+                f64::INFINITY
+            },
+        })
+    }
+
+    fn recall_met(&self) -> bool {
+        self.recall >= 0.95
+    }
+
+    fn cuts_met(&self) -> bool {
+        self.cuts <= 4.0
+    }
+
+    fn bits_met(&self) -> bool {
+        self.ratio <= 1.0 / 3.0
+    }
+
+    fn met(&self) -> bool {
+        self.recall_met() && self.cuts_met() && self.bits_met()
+    }
+
+    /// The line under the section, goal by goal.
+    fn line(&self) -> String {
+        let mark = |ok: bool| if ok { "met" } else { "**not met**" };
+        format!(
+            "Goal on the real-letter words (defaults): recall {:.2} ≥ 0.95 {}; {:.1} cuts per word ≤ 4 {}; bits {:.1} = {:.2} × EM-GMM's {:.1} ≤ 1/3 {}.\n",
+            self.recall,
+            mark(self.recall_met()),
+            self.cuts,
+            mark(self.cuts_met()),
+            self.bits,
+            self.ratio,
+            self.baseline_bits,
+            mark(self.bits_met()),
+        )
+    }
 }
 
 /// Fraction of true boundaries (or their windows) with a candidate within the tolerance.
@@ -741,7 +787,7 @@ fn seed_table(params: &Params) -> Result<String, String> {
     text.push_str(&"---|".repeat(SEEDS.len() + 1));
     text.push('\n');
     let mut objectives = String::from(
-        "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start (boundary F1 in brackets). Wherever an answer below F1 0.95 scores above the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest of truth, defaults, annealed |\n|---|---|---|---|---|---|---|\n",
+        "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
     );
     for (generate, heuristic) in crate::score::BUILT_IN {
         let drawn: Vec<Task> = SEEDS.iter().map(|&seed| generate(seed)).collect();
@@ -768,21 +814,21 @@ fn seed_table(params: &Params) -> Result<String, String> {
             cells.push(row);
         }
         for (i, (task, (trajectories, cuts))) in drawn.iter().zip(&prepared).enumerate() {
-            let snapped = crate::score::snapped_truth(task, cuts);
             let from_truth = |iterations: usize| {
-                params
-                    .clone()
-                    .max_iterations(iterations)
-                    .fit_from(trajectories, cuts, &snapped)
-                    .map_err(|e| format!("{} seed {}: from the truth: {e}", task.name, SEEDS[i]))
+                crate::score::fit_from_truth(task, trajectories, cuts, params, iterations)
+                    .map_err(|e| format!("seed {}: {e}", SEEDS[i]))
             };
-            let truth = from_truth(0)?.probs.log_likelihood();
+            let truth_fit = from_truth(0)?;
+            let truth = truth_fit.probs.log_likelihood();
+            let truth_f1 =
+                boundary_scores(task, truth_fit.probs.segmentations.iter().map(|s| &s.cuts)).f1;
             let after = from_truth(params.max_iterations)?;
             let after_f1 =
                 boundary_scores(task, after.probs.segmentations.iter().map(|s| &s.cuts)).f1;
             let (defaults, annealed) = (cells[0][i].log_likelihood, cells[1][i].log_likelihood);
-            let highest = if truth >= defaults.max(annealed) {
-                "truth"
+            let truth_best = truth.max(after.probs.log_likelihood());
+            let highest = if truth_best >= defaults.max(annealed) {
+                "from the truth"
             } else if defaults >= annealed {
                 "defaults"
             } else {
@@ -790,7 +836,7 @@ fn seed_table(params: &Params) -> Result<String, String> {
             };
             let _ = writeln!(
                 objectives,
-                "| {} | {} | {truth:.4e} | {:.4e} ({after_f1:.2}) | {defaults:.4e} ({:.2}) | {annealed:.4e} ({:.2}) | {highest} |",
+                "| {} | {} | {truth:.4e} ({truth_f1:.2}) | {:.4e} ({after_f1:.2}) | {defaults:.4e} ({:.2}) | {annealed:.4e} ({:.2}) | {highest} |",
                 task.name,
                 SEEDS[i],
                 after.probs.log_likelihood(),
@@ -903,7 +949,7 @@ pub fn run(
         report,
         "The paper (writing task): ProbS reduced 11 candidate cuts to about 4 per word, needing 15 bits per word against 48 for EM-GMM and 113 for BP-AR-HMM; LOOCV 9272 (ProbS) vs 1021 (EM-GMM) and 4610 (BP-AR-HMM) in its units.\n"
     );
-    report.push_str(&goals(&sections));
+    report.push_str(&goals(&sections, !quick && only.is_none()));
     for section in &sections {
         let _ = writeln!(
             report,
@@ -927,8 +973,10 @@ pub fn run(
                 );
             }
         }
-        if section.title == "real_letter_words" {
-            let _ = writeln!(report, "{}", letters_goal(section));
+        if section.title == "real_letter_words"
+            && let Some(goal) = LettersGoal::of(section)
+        {
+            let _ = writeln!(report, "{}", goal.line());
         }
     }
     report.push_str(&seeds);
@@ -1005,8 +1053,15 @@ mod tests {
                 "table_tennis",
                 vec![row("ProbS", 0.0, Some(0.5)), row("EM-GMM", 0.0, Some(0.3))],
             ),
+            section(
+                "real_letter_words",
+                vec![
+                    row("ProbS", 10.0, Some(0.97)),
+                    row("EM-GMM", 40.0, Some(0.3)),
+                ],
+            ),
         ];
-        let text = goals(&sections);
+        let text = goals(&sections, true);
         let line = |start: &str| {
             text.lines()
                 .find(|l| l.starts_with(start))
@@ -1023,5 +1078,61 @@ mod tests {
         assert!(
             line("| fewer bits than EM-GMM | table_tennis").contains("both libraries have one")
         );
+        // Recall 0.97, one cut per word, a quarter of EM-GMM's bits.
+        assert!(line("| recall ≥ 0.95").ends_with("| met |"), "{text}");
+        // Mocap did not run: said, not left out.
+        assert!(line("| F1 and Hamming distance beside BP-AR-HMM | mocap6").contains("not run"));
+        // A library of one primitive needs no bits: fewer than EM-GMM's, and said why.
+        let one = [section(
+            "writing",
+            vec![row("ProbS", 0.0, Some(0.5)), row("EM-GMM", 20.0, Some(0.4))],
+        )];
+        let text = goals(&one, false);
+        assert!(text.contains("| fewer bits than EM-GMM | writing | 0.0 | 20.0 | met: ProbS's library has one primitive"), "{text}");
+        assert!(text.contains("smoke run"));
+        for title in ["chair_assembly", "table_tennis", "real_letter_words"] {
+            assert!(
+                text.lines()
+                    .any(|l| l.contains(&format!("| {title} |")) && l.contains("not run")),
+                "{title}: {text}"
+            );
+        }
+        // Equal bits are not fewer.
+        let equal = [section(
+            "writing",
+            vec![
+                row("ProbS", 20.0, Some(0.5)),
+                row("EM-GMM", 20.0, Some(0.4)),
+            ],
+        )];
+        assert!(goals(&equal, true).contains("| 20.0 | 20.0 | **not met** |"));
+    }
+
+    #[test]
+    fn the_letters_goal_is_judged_line_by_line() {
+        let words = |recall: f64, cuts: f64, bits: f64| {
+            let mut probs = row("ProbS", bits, Some(recall));
+            probs.cuts_per_observation = cuts;
+            section(
+                "real_letter_words",
+                vec![probs, row("EM-GMM", 30.0, Some(0.2))],
+            )
+        };
+        let met = LettersGoal::of(&words(0.96, 3.5, 9.0)).unwrap();
+        assert!(met.met());
+        assert!(!met.line().contains("not met"), "{}", met.line());
+        for (recall, cuts, bits, failing) in [
+            (0.94, 3.5, 9.0, "≥ 0.95 **not met**"),
+            (0.96, 4.5, 9.0, "≤ 4 **not met**"),
+            (0.96, 3.5, 10.5, "≤ 1/3 **not met**"),
+        ] {
+            let goal = LettersGoal::of(&words(recall, cuts, bits)).unwrap();
+            assert!(!goal.met());
+            assert!(goal.line().contains(failing), "{}", goal.line());
+        }
+        // Without ground truth there is nothing to judge.
+        let mut blind = words(0.96, 3.5, 9.0);
+        blind.rows[0].truth = None;
+        assert!(LettersGoal::of(&blind).is_none());
     }
 }

@@ -93,6 +93,22 @@ pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Ve
         .collect()
 }
 
+/// ProbS with `params` and `iterations` EM iterations, started from the task's true
+/// segmentation ([`snapped_truth`]): with 0 iterations, the objective of the truth.
+pub(crate) fn fit_from_truth(
+    task: &Task,
+    trajectories: &[probs::Trajectory],
+    cuts: &[segment_graph::Cuts],
+    params: &Params,
+    iterations: usize,
+) -> Result<probs::Fit, String> {
+    params
+        .clone()
+        .max_iterations(iterations)
+        .fit_from(trajectories, cuts, &snapped_truth(task, cuts))
+        .map_err(|e| format!("{}: from the truth: {e}", task.name))
+}
+
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
 /// fields take the defaults of [`Params`].
 pub(crate) fn params_from(spec: Option<&str>) -> Result<Params, String> {
@@ -183,13 +199,8 @@ pub fn run(
         if oracle {
             // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
             // objective for a library learned on them, before and after EM.
-            let snapped = snapped_truth(&task, &cuts);
             for iterations in [0, params.max_iterations] {
-                let fit = params
-                    .clone()
-                    .max_iterations(iterations)
-                    .fit_from(&trajectories, &cuts, &snapped)
-                    .map_err(|e| e.to_string())?;
+                let fit = fit_from_truth(&task, &trajectories, &cuts, params, iterations)?;
                 let kept = fit.probs.mean_cuts();
                 let log_p = fit.probs.log_likelihood();
                 println!(

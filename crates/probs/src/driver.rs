@@ -72,9 +72,14 @@ pub struct Iteration {
 /// How the EM run that was kept ended ([`Fit::ending`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
 pub enum Ending {
+    /// No EM iteration was asked for ([`Params::max_iterations`] = 0): the result is the
+    /// first library and its E-step.
+    NoIterations,
     /// The most probable segmentations and the library size stopped changing, and the
-    /// objective changed by less than [`Params::tolerance`]: a fixed point of EM.
+    /// objective changed by at most [`Params::tolerance`] relative to its size: a fixed point
+    /// of EM.
     Converged,
     /// An M-step at the current size would have lowered the objective, so the previous
     /// library was kept: not a fixed point of EM (the last history record says by how much).
@@ -546,7 +551,7 @@ impl Params {
             let (count, outcome) = match ending {
                 Ending::Stopped => (stage.len() - 1, "then stopped"),
                 Ending::IterationCap => (stage.len(), "the cap"),
-                Ending::Converged => (stage.len(), "converged"),
+                Ending::Converged | Ending::NoIterations => (stage.len(), "converged"),
             };
             stages.push(format!("β = {beta}: {count} iterations, {outcome}"));
         }
@@ -637,6 +642,9 @@ impl Params {
         history: &mut Vec<Iteration>,
         progress: &mut (dyn FnMut(&Iteration) + Send),
     ) -> Result<(Mixture, EStep, Ending)> {
+        if self.max_iterations == 0 {
+            return Ok((mixture, e, Ending::NoIterations));
+        }
         for _ in 0..self.max_iterations {
             let iteration = history.len();
             let started = Instant::now();

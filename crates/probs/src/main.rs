@@ -572,14 +572,14 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         );
         if !baseline_only {
             match fit.ending {
-                probs::Ending::Converged => {}
                 probs::Ending::Stopped => eprintln!(
                     "probs: EM stopped where its next M-step would lower the objective; the library is not a fixed point of EM (report.json, last iteration)"
                 ),
                 probs::Ending::IterationCap => eprintln!(
-                    "probs: EM did not converge in --max-iterations {}; raise it to continue",
+                    "probs: EM did not converge in --max-iter {}; raise it to continue",
                     params.max_iterations
                 ),
+                _ => {}
             }
         }
     }

@@ -80,7 +80,7 @@ pub struct Report {
     /// The restart round whose run was kept, if any.
     pub restart: Option<usize>,
     /// How the kept run's EM ended: `converged`, `stopped` (an M-step would have lowered the
-    /// objective) or `iteration-cap`.
+    /// objective), `iteration-cap`, or `no-iterations` (the EM-GMM baseline, `--max-iter 0`).
     pub ending: crate::Ending,
     /// The weight `c` of every segment log-likelihood (`log_likelihood` is `c`-weighted).
     pub likelihood_weight: f64,
@@ -147,7 +147,11 @@ impl Report {
                 .and_then(|v| v.as_str().map(str::to_string))
                 .unwrap_or_default(),
             restart: fit.restart,
-            ending: fit.ending,
+            ending: if baseline_only {
+                crate::Ending::NoIterations
+            } else {
+                fit.ending
+            },
             likelihood_weight: fit.likelihood_weight,
             segment_cost: fit.segment_cost,
             seconds: fit.seconds,

@@ -127,7 +127,10 @@ fn segment_writes_every_output() {
         .and_then(|n| n.as_str())
         .is_some_and(|n| n.contains("stopped:"));
     let ending = report["ending"].as_str().unwrap();
-    assert!(["converged", "stopped", "iteration-cap"].contains(&ending));
+    assert!(
+        ["converged", "stopped", "iteration-cap"].contains(&ending),
+        "{ending}"
+    );
     assert_eq!(ending == "stopped", stopped, "{report:#}");
     let library = probs::Library::load(&out.join("library.json")).unwrap();
     assert_eq!(library.len() as u64, k);
@@ -185,6 +188,7 @@ fn baseline_keeps_every_cut_and_directories_are_read_sorted() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
+    assert_eq!(report["ending"].as_str(), Some("no-iterations"));
     for (i, c) in task.candidates.iter().enumerate() {
         let name = data.join(format!("demo{i:02}.csv")).display().to_string();
         assert_eq!(
@@ -502,6 +506,26 @@ fn settings_file_is_read_and_flags_override_it() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(again.join("report.json")).unwrap()).unwrap();
     assert!(report["iterations"].as_array().unwrap().len() > 1);
+    // One iteration is too few to converge here: report.json and the CLI say so.
+    let capped = dir.path().join("capped");
+    let stderr = run_ok(
+        segment_command(&files, &capped)
+            .arg("--cuts")
+            .arg(&cuts)
+            .args(["--max-iter", "1"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(capped.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        report["ending"].as_str(),
+        Some("iteration-cap"),
+        "{report:#}"
+    );
+    assert!(
+        stderr.contains("did not converge in --max-iter 1"),
+        "{stderr}"
+    );
     // --likelihood-weight sets c; a bad value is named.
     let weighted = dir.path().join("weighted");
     run_ok(
@@ -568,9 +592,12 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
         stderr.contains(&format!("{added} cuts were not candidates")),
         "{stderr}"
     );
+    // Scoring without EM is not a run that failed to converge.
+    assert!(!stderr.contains("did not converge"), "{stderr}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["start"].as_str(), Some("given"));
+    assert_eq!(report["ending"].as_str(), Some("no-iterations"));
     let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();
     for (file, true_cuts) in files.iter().zip(&task.true_cuts) {
         let name = file.display().to_string();
