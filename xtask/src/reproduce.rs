@@ -1,6 +1,7 @@
 //! `cargo xtask reproduce-paper`: the paper's evaluation on the built-in tasks and on real data,
 //! written up as `REPORT.md` with SVG figures.
 
+use crate::sweep::Cell;
 use datasets::Task;
 use eval::bparhmm::BpArHmm;
 use eval::metrics;
@@ -8,6 +9,7 @@ use probs::sequencing::{Execution, SequenceVia, execute};
 use probs::{Fit, Params, Trajectory};
 use rand::SeedableRng;
 use segment_graph::Cuts;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -265,7 +267,7 @@ fn evaluate(
     params: &Params,
     sampler: &BpArHmm,
     out: &Path,
-) -> Result<(Section, Fit, Vec<Trajectory>), String> {
+) -> Result<(Section, Fit, Vec<Trajectory>, Option<Draw>), String> {
     let (trajectories, cuts) = prepare(task, heuristic, add_true_cuts)?;
     let recall = candidate_recall(task, &cuts);
     let started = Instant::now();
@@ -350,49 +352,52 @@ fn evaluate(
         fit.start,
         fit.history.len() - 1
     );
-    if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
+    let draw = if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
         // Is the gap to the truth in the search or in the model? Score the true segmentation
-        // (snapped to the candidates) under the same objective.
-        let truth = crate::score::fit_from_truth(task, &trajectories, &cuts, params, 0)?;
-        let (found, true_one) = (fit.probs.log_likelihood(), truth.probs.log_likelihood());
+        // (snapped to the candidates) under the same objective, and see where a stronger
+        // search ends.
+        let draw = Draw::new(
+            task,
+            &trajectories,
+            &cuts,
+            params,
+            crate::sweep::cell(task, &fit, seconds),
+        )?;
+        let (found, true_one) = (draw.defaults.log_likelihood, draw.truth.objective);
         let _ = write!(
             text,
             " Under ProbS's objective `Σ log p(τ|Θ)`, the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
-            truth.probs.library.len(),
+            draw.truth_primitives,
             if true_one > found {
                 "the objective prefers the truth, so the search missed it."
             } else {
                 "the objective prefers ProbS's answer, so a better search alone would not find the truth (with this way of sizing the library)."
             }
         );
-        // A stronger search: where does the objective's maximum lie?
-        let annealed = params
-            .clone()
-            .start(probs::Start::Annealed)
-            .fit(&trajectories, &cuts)
-            .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
-        let scores = boundary_scores(task, annealed.probs.segmentations.iter().map(|s| &s.cuts));
-        let kept = annealed.probs.mean_cuts();
-        let annealed_objective = annealed.probs.log_likelihood();
-        let stopped = annealed.ending == probs::Ending::Stopped;
+        let annealed = &draw.annealed;
+        let annealed_objective = annealed.log_likelihood;
         let _ = write!(
             text,
-            " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {kept:.1} cuts per demonstration and {} primitives{}.",
+            " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {:.1} cuts per demonstration and {} primitives{}.",
             match (annealed_objective > found, annealed_objective > true_one) {
                 (true, true) => "above both",
                 (true, false) => "above the defaults' answer, below the truth",
                 (false, true) => "below the defaults' answer, above the truth",
                 (false, false) => "below both",
             },
-            scores.f1,
-            annealed.probs.library.len(),
-            if stopped {
+            annealed.f1,
+            annealed.cuts,
+            annealed.primitives,
+            if draw.annealed_stopped {
                 "; that library is not a fixed point of EM (its next M-step would lower the objective, so EM stopped there)"
             } else {
                 ""
             }
         );
-    }
+        Some(draw)
+    } else {
+        None
+    };
     Ok((
         Section {
             title: task.name.clone(),
@@ -402,7 +407,81 @@ fn evaluate(
         },
         fit,
         trajectories,
+        draw,
     ))
+}
+
+/// The objective and boundary F1 of one fit's most probable segmentations.
+#[derive(Clone, Copy)]
+struct Scored {
+    objective: f64,
+    f1: f64,
+}
+
+impl Scored {
+    fn of(task: &Task, fit: &Fit) -> Self {
+        Self {
+            objective: fit.probs.log_likelihood(),
+            f1: boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts)).f1,
+        }
+    }
+}
+
+/// One draw of a task with ground truth under ProbS's objective: the true segmentation (no
+/// EM), EM started from it (made only for the seed table, [`Draw::ensure_from_truth`]), and the answers of the defaults and
+/// of the annealed start.
+struct Draw {
+    truth: Scored,
+    truth_primitives: usize,
+    from_truth: Option<Scored>,
+    defaults: Cell,
+    annealed: Cell,
+    annealed_stopped: bool,
+}
+
+impl Draw {
+    /// The truth's score and the annealed answer, beside the defaults' answer `defaults`.
+    fn new(
+        task: &Task,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        params: &Params,
+        defaults: Cell,
+    ) -> Result<Self, String> {
+        let truth = crate::score::fit_from_truth(task, trajectories, cuts, params, 0)?;
+        let started = Instant::now();
+        let annealed = params
+            .clone()
+            .start(probs::Start::Annealed)
+            .fit(trajectories, cuts)
+            .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
+        Ok(Self {
+            truth: Scored::of(task, &truth),
+            truth_primitives: truth.probs.library.len(),
+            from_truth: None,
+            defaults,
+            annealed: crate::sweep::cell(task, &annealed, started.elapsed().as_secs_f64()),
+            annealed_stopped: annealed.ending == probs::Ending::Stopped,
+        })
+    }
+
+    /// [`Draw::from_truth`], fitted if it is not yet.
+    fn ensure_from_truth(
+        &mut self,
+        task: &Task,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        params: &Params,
+    ) -> Result<Scored, String> {
+        if let Some(scored) = self.from_truth {
+            return Ok(scored);
+        }
+        let fit =
+            crate::score::fit_from_truth(task, trajectories, cuts, params, params.max_iterations)?;
+        let scored = Scored::of(task, &fit);
+        self.from_truth = Some(scored);
+        Ok(scored)
+    }
 }
 
 /// The issues' goals, one row each, from the sections: boundary F1 ≥ 0.95 and fewer bits than
@@ -769,14 +848,7 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 /// its draw. A second table puts the objective of the true segmentation beside both answers'
 /// on every draw: where an answer scores above the truth, the objective, not the search, is
 /// what keeps ProbS from the truth.
-fn seed_table(params: &Params) -> Result<String, String> {
-    let settings = [
-        ("defaults", params.clone()),
-        (
-            "start annealed",
-            params.clone().start(probs::Start::Annealed),
-        ),
-    ];
+fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<String, String> {
     let mut text = String::from(
         "## Built-in tasks over generator seeds\n\nBoundary F1 (cuts kept per demonstration, library size) with the task drawn from each generator seed; the sections above use seed 1.\n\n| task | settings |",
     );
@@ -790,58 +862,61 @@ fn seed_table(params: &Params) -> Result<String, String> {
         "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
     );
     for (generate, heuristic) in crate::score::BUILT_IN {
-        let drawn: Vec<Task> = SEEDS.iter().map(|&seed| generate(seed)).collect();
-        let prepared = drawn
-            .iter()
-            .map(|task| prepare(task, heuristic, false))
-            .collect::<Result<Vec<_>, String>>()?;
-        // cells[setting][seed]
-        let mut cells = Vec::with_capacity(settings.len());
-        for (name, settings) in &settings {
-            let _ = write!(text, "| {} | {name} |", drawn[0].name);
-            let mut row = Vec::with_capacity(SEEDS.len());
-            for (task, (trajectories, cuts)) in drawn.iter().zip(&prepared) {
-                let cell = crate::sweep::score(task, trajectories, cuts, settings)?;
+        let mut draws = Vec::with_capacity(SEEDS.len());
+        for seed in SEEDS {
+            let task = generate(seed);
+            let (trajectories, cuts) = prepare(&task, heuristic, false)?;
+            // Seed 1's draw is the one the sections made.
+            let mut draw = match seed_one.remove(&task.name) {
+                Some(draw) if seed == 1 => draw,
+                _ => {
+                    let defaults = crate::sweep::score(&task, &trajectories, &cuts, params)?;
+                    Draw::new(&task, &trajectories, &cuts, params, defaults)?
+                }
+            };
+            draw.ensure_from_truth(&task, &trajectories, &cuts, params)
+                .map_err(|e| format!("seed {seed}: {e}"))?;
+            draws.push((task.name, draw));
+        }
+        let name = &draws[0].0;
+        for (label, pick) in [
+            ("defaults", (|d: &Draw| &d.defaults) as fn(&Draw) -> &Cell),
+            ("start annealed", |d: &Draw| &d.annealed),
+        ] {
+            let _ = write!(text, "| {name} | {label} |");
+            for (_, draw) in &draws {
+                let cell = pick(draw);
                 let _ = write!(
                     text,
                     " {:.2} ({:.1}, {}) |",
                     cell.f1, cell.cuts, cell.primitives
                 );
-                row.push(cell);
             }
-            let mean = row.iter().map(|c| c.f1).sum::<f64>() / SEEDS.len() as f64;
+            let mean = draws.iter().map(|(_, d)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
             let _ = writeln!(text, " {mean:.2} |");
-            cells.push(row);
         }
-        for (i, (task, (trajectories, cuts))) in drawn.iter().zip(&prepared).enumerate() {
-            let from_truth = |iterations: usize| {
-                crate::score::fit_from_truth(task, trajectories, cuts, params, iterations)
-                    .map_err(|e| format!("seed {}: {e}", SEEDS[i]))
-            };
-            let truth_fit = from_truth(0)?;
-            let truth = truth_fit.probs.log_likelihood();
-            let truth_f1 =
-                boundary_scores(task, truth_fit.probs.segmentations.iter().map(|s| &s.cuts)).f1;
-            let after = from_truth(params.max_iterations)?;
-            let after_f1 =
-                boundary_scores(task, after.probs.segmentations.iter().map(|s| &s.cuts)).f1;
-            let (defaults, annealed) = (cells[0][i].log_likelihood, cells[1][i].log_likelihood);
-            let truth_best = truth.max(after.probs.log_likelihood());
-            let highest = if truth_best >= defaults.max(annealed) {
+        for (seed, (name, draw)) in SEEDS.iter().zip(&draws) {
+            let after = draw.from_truth.expect("fitted above");
+            let (defaults, annealed) = (&draw.defaults, &draw.annealed);
+            let truth_best = draw.truth.objective.max(after.objective);
+            let highest = if truth_best >= defaults.log_likelihood.max(annealed.log_likelihood) {
                 "from the truth"
-            } else if defaults >= annealed {
+            } else if defaults.log_likelihood >= annealed.log_likelihood {
                 "defaults"
             } else {
                 "annealed"
             };
             let _ = writeln!(
                 objectives,
-                "| {} | {} | {truth:.4e} ({truth_f1:.2}) | {:.4e} ({after_f1:.2}) | {defaults:.4e} ({:.2}) | {annealed:.4e} ({:.2}) | {highest} |",
-                task.name,
-                SEEDS[i],
-                after.probs.log_likelihood(),
-                cells[0][i].f1,
-                cells[1][i].f1
+                "| {name} | {seed} | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {highest} |",
+                draw.truth.objective,
+                draw.truth.f1,
+                after.objective,
+                after.f1,
+                defaults.log_likelihood,
+                defaults.f1,
+                annealed.log_likelihood,
+                annealed.f1
             );
         }
     }
@@ -873,6 +948,8 @@ pub fn run(
         BpArHmm::new().sweeps(300).chains(2)
     };
     let mut sections = Vec::new();
+    // Seed 1's draws of the built-in tasks, made by the sections, for the seed table.
+    let mut seed_one = BTreeMap::new();
     let mut writing_fit = None;
     let mut chair = None;
 
@@ -893,8 +970,15 @@ pub fn run(
     }
     for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
         eprintln!("xtask: {} ...", task.name);
-        let (section, fit, trajectories) =
+        let (section, fit, trajectories, draw) =
             evaluate(task, heuristic, *add_truth, &params, &sampler, out)?;
+        if let Some(draw) = draw
+            && crate::score::BUILT_IN
+                .iter()
+                .any(|&(g, _)| g(1).name == task.name)
+        {
+            seed_one.insert(task.name.clone(), draw);
+        }
         sections.push(section);
         if task.name == "writing" {
             writing_fit = Some((fit, trajectories));
@@ -929,7 +1013,7 @@ pub fn run(
             .to_string()
     } else {
         eprintln!("xtask: generator seeds ...");
-        seed_table(&params)?
+        seed_table(&params, &mut seed_one)?
     };
 
     let seconds = clock.elapsed().as_secs_f64();

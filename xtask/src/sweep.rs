@@ -46,6 +46,11 @@ pub(crate) fn score(
             );
         }
     }
+    Ok(cell(task, &fit, seconds))
+}
+
+/// The scores of a fit that took `seconds` against the task's true cuts.
+pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
     let boundary =
         crate::reproduce::boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts));
     let bits = |m: &probs::Model| {
@@ -54,7 +59,7 @@ pub(crate) fn score(
             .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
             .sum::<f64>()
     };
-    Ok(Cell {
+    Cell {
         f1: boundary.f1,
         precision: boundary.precision,
         recall: boundary.recall,
@@ -63,7 +68,7 @@ pub(crate) fn score(
         bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
         log_likelihood: fit.probs.log_likelihood(),
         seconds,
-    })
+    }
 }
 
 fn heat_map(
