@@ -353,6 +353,11 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
             false,
         ),
         (
+            "G-means split test from the best of 10 2-means",
+            defaults.clone().gmeans_split_starts(10),
+            true,
+        ),
+        (
             "G-means on mean shapes",
             defaults.clone().gmeans_on_shapes(true),
             false,

@@ -15,7 +15,8 @@ use crate::kmeans::{kmeans_plus_plus, lloyd, resolve_weights};
 /// centres (default 1: the mean; more are seeded by k-means++ from `seed`). Each round runs
 /// Lloyd on all points from the current centres, then tests every cluster in order: its
 /// principal component `v` with eigenvalue `λ` (sample covariance) gives the two children
-/// `c ± sqrt(2λ/π) v`, refined by 2-means on the cluster; the cluster's points are projected
+/// `c ± sqrt(2λ/π) v`, refined by 2-means on the cluster (optionally the best of that and
+/// [`GMeans::split_starts`] k-means++ starts); the cluster's points are projected
 /// onto the line joining the children, `x·(c₁−c₂)/‖c₁−c₂‖²`, and the Anderson–Darling
 /// statistic `A*²` of the projections is compared with `critical_value`. A cluster splits
 /// into the two children when `A*² > critical_value` (and `max_k` allows); otherwise it keeps
@@ -41,6 +42,7 @@ pub struct GMeans {
     seed: u64,
     max_iterations: usize,
     tolerance: f64,
+    split_starts: usize,
 }
 
 /// One Anderson–Darling split test.
@@ -75,7 +77,8 @@ impl Default for GMeans {
 
 impl GMeans {
     /// Critical value 1.8692 (α = 0.0001), minimum cluster size 8, no maximum `k`, start
-    /// from one centre, seed 0, Lloyd with at most 1000 iterations and tolerance 1e-10.
+    /// from one centre, seed 0, Lloyd with at most 1000 iterations and tolerance 1e-10, and
+    /// the split test's 2-means from the principal-component start only.
     pub fn new() -> Self {
         GMeans {
             critical_value: 1.8692,
@@ -85,6 +88,7 @@ impl GMeans {
             seed: 0,
             max_iterations: 1000,
             tolerance: 1e-10,
+            split_starts: 0,
         }
     }
     /// Split when `A*²` exceeds this (finite, > 0).
@@ -107,7 +111,8 @@ impl GMeans {
         self.initial_k = k;
         self
     }
-    /// Seed of the k-means++ seeding (used only when `initial_k > 1`).
+    /// Seed of the k-means++ seeding (of the initial centres when `initial_k > 1`, and of the
+    /// split test's extra starts, [`GMeans::split_starts`]).
     pub fn seed(mut self, seed: u64) -> Self {
         self.seed = seed;
         self
@@ -120,6 +125,17 @@ impl GMeans {
     /// Lloyd stops when no centre coordinate moves by this much.
     pub fn tolerance(mut self, tolerance: f64) -> Self {
         self.tolerance = tolerance;
+        self
+    }
+    /// The split test's 2-means also runs from this many k-means++ starts, and the partition
+    /// with the lowest weighted inertia `Σ w ‖x − c‖²` is tested (the principal-component start
+    /// wins ties). Lloyd from the principal-component start can end in a worse local optimum,
+    /// whose projections look Gaussian although a better split does not
+    /// (`tests/data/split_starts.py`). 0 (the default) is Hamerly & Elkan's procedure, which
+    /// the reference fixtures follow. The starts are seeded from [`GMeans::seed`], the round
+    /// and the cluster, so the result is deterministic.
+    pub fn split_starts(mut self, starts: usize) -> Self {
+        self.split_starts = starts;
         self
     }
 
@@ -213,7 +229,7 @@ impl GMeans {
                 let parent = &result.centers[j * dim..(j + 1) * dim];
                 let remaining = k - j - 1;
                 let test = if indices.len() >= min_size && count + 2 + remaining <= max_k {
-                    self.split_test(&points, &weights, indices, unweighted)
+                    self.split_test(&points, &weights, indices, unweighted, rounds)
                 } else {
                     None
                 };
@@ -259,6 +275,7 @@ impl GMeans {
         weights: &[f64],
         indices: &[usize],
         unweighted: bool,
+        round: usize,
     ) -> Option<(f64, Vec<f64>)> {
         let dim = points.dim;
         let cluster = points.select(indices);
@@ -309,13 +326,32 @@ impl GMeans {
         let mut initial = Vec::with_capacity(2 * dim);
         initial.extend((0..dim).map(|a| center[a] + sign * offset * vector[a]));
         initial.extend((0..dim).map(|a| center[a] - sign * offset * vector[a]));
-        let two_means = lloyd(
+        let mut two_means = lloyd(
             &cluster,
             &cluster_weights,
             initial,
             self.tolerance,
             self.max_iterations,
         );
+        if self.split_starts > 0 {
+            // One stream per (seed, round, cluster): the cluster is named by its first point.
+            let stream = (round as u64) << 32 ^ indices[0] as u64;
+            let mut rng =
+                StdRng::seed_from_u64(self.seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            for _ in 0..self.split_starts {
+                let start = kmeans_plus_plus(&cluster, &cluster_weights, 2, &mut rng);
+                let candidate = lloyd(
+                    &cluster,
+                    &cluster_weights,
+                    start,
+                    self.tolerance,
+                    self.max_iterations,
+                );
+                if candidate.inertia < two_means.inertia {
+                    two_means = candidate;
+                }
+            }
+        }
         // A child without weight would add an empty centre and the same cluster would be
         // tested again in the next round: no split.
         let first_weight: f64 = (0..cluster.n)

@@ -119,6 +119,48 @@ fn gmeans_blobs_overlap4_and_uniform400() {
     }
 }
 
+#[test]
+fn gmeans_split_starts_find_the_lower_inertia_split() {
+    // split_starts.py (scikit-learn's KMeans, scipy): Lloyd from the principal-component start
+    // ends at a split of 61 / 84 points, inertia 2500.566862, A*² 1.134616 (no split at
+    // 1.8692); the best of 20 k-means++ starts at 25 / 120, inertia 2263.723359, A*² 27.584103.
+    let points = read_matrix("split_starts.csv");
+    let hamerly = GMeans::new()
+        .max_k(Some(2))
+        .fit(points.as_ref(), None)
+        .unwrap();
+    assert_eq!(hamerly.trace.len(), 1);
+    assert!(
+        (hamerly.trace[0].a2_star - 1.134616).abs() < 1e-5,
+        "{:?}",
+        hamerly.trace
+    );
+    assert!(!hamerly.trace[0].split);
+    assert_eq!(hamerly.centers.nrows(), 1);
+    let best = GMeans::new()
+        .max_k(Some(2))
+        .split_starts(10)
+        .fit(points.as_ref(), None)
+        .unwrap();
+    assert!(
+        (best.trace[0].a2_star - 27.584103).abs() < 1e-5,
+        "{:?}",
+        best.trace
+    );
+    assert!(best.trace[0].split);
+    let mut sizes = [0usize; 2];
+    best.labels.iter().for_each(|&l| sizes[l] += 1);
+    sizes.sort_unstable();
+    assert_eq!(sizes, [25, 120]);
+    // Deterministic for a seed.
+    let again = GMeans::new()
+        .max_k(Some(2))
+        .split_starts(10)
+        .fit(points.as_ref(), None)
+        .unwrap();
+    assert_eq!(again.labels, best.labels);
+}
+
 fn wem_start() -> GaussianMixture {
     GaussianMixture::new(
         vec![0.5, 0.5],

@@ -1172,6 +1172,7 @@ impl Params {
         });
         let gmeans = GMeans::new()
             .critical_value(self.critical_value)
+            .split_starts(self.gmeans_split_starts)
             .min_cluster_size(self.min_cluster_size)
             .max_k(self.max_primitives)
             .seed(self.seed.wrapping_add(iteration as u64));

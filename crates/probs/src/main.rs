@@ -105,6 +105,10 @@ struct SegmentArgs {
     /// segments, (N_k Σ_k + n0 Σ̄)/(N_k + n0); 0 turns it off [default: 0].
     #[arg(long)]
     covariance_prior: Option<f64>,
+    /// Extra k-means++ starts of the 2-means in G-means' split test, the lowest-inertia split
+    /// tested; 0 is the paper's principal-component start alone [default: 0].
+    #[arg(long)]
+    gmeans_split_starts: Option<usize>,
     /// Basis functions per dimension [default: 8].
     #[arg(long)]
     basis: Option<usize>,
@@ -248,6 +252,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     }
     if let Some(v) = args.covariance_prior {
         params = params.covariance_prior(v);
+    }
+    if let Some(v) = args.gmeans_split_starts {
+        params = params.gmeans_split_starts(v);
     }
     if let Some(v) = args.basis {
         params = params.basis_count(v);

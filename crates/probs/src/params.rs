@@ -164,6 +164,10 @@ pub struct Params {
     pub regularization: f64,
     /// G-means critical value of `A*²` (1.8692 is α = 0.0001, as in the paper).
     pub critical_value: f64,
+    /// Extra k-means++ starts of the 2-means in G-means' split test; the lowest-inertia
+    /// partition is tested ([`mixture::GMeans::split_starts`]; beyond the paper). `0`, the
+    /// default, is Hamerly & Elkan's principal-component start alone, as in the paper.
+    pub gmeans_split_starts: usize,
     /// G-means does not split clusters smaller than this.
     pub min_cluster_size: usize,
     /// Optional upper bound on the number of primitives.
@@ -244,6 +248,7 @@ impl Default for Params {
             noise: 1e-3,
             regularization: 1e-3,
             critical_value: 1.8692,
+            gmeans_split_starts: 0,
             min_cluster_size: 4,
             max_primitives: None,
             tolerance: 1e-6,
@@ -301,6 +306,8 @@ setters! {
     regularization: f64,
     /// Sets [`Params::critical_value`].
     critical_value: f64,
+    /// Sets [`Params::gmeans_split_starts`].
+    gmeans_split_starts: usize,
     /// Sets [`Params::min_cluster_size`].
     min_cluster_size: usize,
     /// Sets [`Params::max_primitives`].

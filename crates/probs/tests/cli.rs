@@ -457,6 +457,10 @@ fn help_states_the_library_defaults() {
         ("max-iter", format!("{}", params.max_iterations)),
         ("tol", format!("{:e}", params.tolerance)),
         ("seed", format!("{}", params.seed)),
+        (
+            "gmeans-split-starts",
+            format!("{}", params.gmeans_split_starts),
+        ),
     ] {
         let section = help
             .split(&format!("--{flag} <"))
@@ -512,7 +516,7 @@ fn settings_file_is_read_and_flags_override_it() {
         segment_command(&files, &capped)
             .arg("--cuts")
             .arg(&cuts)
-            .args(["--max-iter", "1"]),
+            .args(["--max-iter", "1", "--gmeans-split-starts", "3"]),
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(capped.join("report.json")).unwrap())
@@ -522,6 +526,7 @@ fn settings_file_is_read_and_flags_override_it() {
         Some("iteration-cap"),
         "{report:#}"
     );
+    assert_eq!(report["params"]["gmeans_split_starts"].as_u64(), Some(3));
     assert!(
         stderr.contains("did not converge in --max-iter 1"),
         "{stderr}"
