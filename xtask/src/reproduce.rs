@@ -428,12 +428,10 @@ impl Scored {
 }
 
 /// One draw of a task with ground truth under ProbS's objective: the true segmentation (no
-/// EM), EM started from it (made only for the seed table, [`Draw::ensure_from_truth`]), and the answers of the defaults and
-/// of the annealed start.
+/// EM) and the answers of the defaults and of the annealed start.
 struct Draw {
     truth: Scored,
     truth_primitives: usize,
-    from_truth: Option<Scored>,
     defaults: Cell,
     annealed: Cell,
     annealed_stopped: bool,
@@ -458,29 +456,10 @@ impl Draw {
         Ok(Self {
             truth: Scored::of(task, &truth),
             truth_primitives: truth.probs.library.len(),
-            from_truth: None,
             defaults,
             annealed: crate::sweep::cell(task, &annealed, started.elapsed().as_secs_f64()),
             annealed_stopped: annealed.ending == probs::Ending::Stopped,
         })
-    }
-
-    /// [`Draw::from_truth`], fitted if it is not yet.
-    fn ensure_from_truth(
-        &mut self,
-        task: &Task,
-        trajectories: &[Trajectory],
-        cuts: &[Cuts],
-        params: &Params,
-    ) -> Result<Scored, String> {
-        if let Some(scored) = self.from_truth {
-            return Ok(scored);
-        }
-        let fit =
-            crate::score::fit_from_truth(task, trajectories, cuts, params, params.max_iterations)?;
-        let scored = Scored::of(task, &fit);
-        self.from_truth = Some(scored);
-        Ok(scored)
     }
 }
 
@@ -504,7 +483,7 @@ fn goals(sections: &[Section], full: bool) -> String {
         }
     );
     let not_run = "not run, or without the rows it needs";
-    for title in ["writing", "chair_assembly", "table_tennis"] {
+    for title in BUILT_IN_NAMES {
         let pair = by_title(title).and_then(|s| Some((row(s, "ProbS")?, row(s, "EM-GMM")?)));
         let Some((probs, baseline)) = pair else {
             let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
@@ -840,6 +819,9 @@ fn usage(
     Ok(text)
 }
 
+/// Names of the tasks [`crate::score::BUILT_IN`] makes (checked by `score --seeds`).
+const BUILT_IN_NAMES: [&str; 3] = ["writing", "chair_assembly", "table_tennis"];
+
 /// Generator seeds of the built-in tasks in [`seed_table`] (seed 1 is the one of the sections).
 const SEEDS: [u64; 3] = [1, 2, 3];
 
@@ -867,16 +849,29 @@ fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<
             let task = generate(seed);
             let (trajectories, cuts) = prepare(&task, heuristic, false)?;
             // Seed 1's draw is the one the sections made.
-            let mut draw = match seed_one.remove(&task.name) {
-                Some(draw) if seed == 1 => draw,
-                _ => {
-                    let defaults = crate::sweep::score(&task, &trajectories, &cuts, params)?;
+            let reused = if seed == 1 {
+                seed_one.remove(&task.name)
+            } else {
+                None
+            };
+            let draw = match reused {
+                Some(draw) => draw,
+                None => {
+                    let defaults = crate::sweep::score(&task, &trajectories, &cuts, params)
+                        .map_err(|e| format!("{} seed {seed}: {e}", task.name))?;
                     Draw::new(&task, &trajectories, &cuts, params, defaults)?
                 }
             };
-            draw.ensure_from_truth(&task, &trajectories, &cuts, params)
-                .map_err(|e| format!("seed {seed}: {e}"))?;
-            draws.push((task.name, draw));
+            let after = crate::score::fit_from_truth(
+                &task,
+                &trajectories,
+                &cuts,
+                params,
+                params.max_iterations,
+            )
+            .map_err(|e| format!("seed {seed}: {e}"))?;
+            let after = Scored::of(&task, &after);
+            draws.push((task.name, draw, after));
         }
         let name = &draws[0].0;
         for (label, pick) in [
@@ -884,7 +879,7 @@ fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<
             ("start annealed", |d: &Draw| &d.annealed),
         ] {
             let _ = write!(text, "| {name} | {label} |");
-            for (_, draw) in &draws {
+            for (_, draw, _) in &draws {
                 let cell = pick(draw);
                 let _ = write!(
                     text,
@@ -892,11 +887,10 @@ fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<
                     cell.f1, cell.cuts, cell.primitives
                 );
             }
-            let mean = draws.iter().map(|(_, d)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
+            let mean = draws.iter().map(|(_, d, _)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
             let _ = writeln!(text, " {mean:.2} |");
         }
-        for (seed, (name, draw)) in SEEDS.iter().zip(&draws) {
-            let after = draw.from_truth.expect("fitted above");
+        for (seed, (name, draw, after)) in SEEDS.iter().zip(&draws) {
             let (defaults, annealed) = (&draw.defaults, &draw.annealed);
             let truth_best = draw.truth.objective.max(after.objective);
             let highest = if truth_best >= defaults.log_likelihood.max(annealed.log_likelihood) {
@@ -972,10 +966,12 @@ pub fn run(
         eprintln!("xtask: {} ...", task.name);
         let (section, fit, trajectories, draw) =
             evaluate(task, heuristic, *add_truth, &params, &sampler, out)?;
+        // The seed table draws the built-in tasks as the sections do (seed 1, the heuristic's
+        // candidates alone, every demonstration), so it can reuse these.
         if let Some(draw) = draw
-            && crate::score::BUILT_IN
-                .iter()
-                .any(|&(g, _)| g(1).name == task.name)
+            && !quick
+            && !*add_truth
+            && BUILT_IN_NAMES.contains(&task.name.as_str())
         {
             seed_one.insert(task.name.clone(), draw);
         }

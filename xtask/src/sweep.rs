@@ -355,7 +355,7 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         (
             "G-means split test from the best of 10 2-means",
             defaults.clone().gmeans_split_starts(10),
-            true,
+            false,
         ),
         (
             "G-means on mean shapes",

@@ -335,7 +335,7 @@ impl GMeans {
         );
         if self.split_starts > 0 {
             // One stream per (seed, round, cluster): the cluster is named by its first point.
-            let stream = (round as u64) << 32 ^ indices[0] as u64;
+            let stream = ((round as u64) << 32) ^ indices[0] as u64;
             let mut rng =
                 StdRng::seed_from_u64(self.seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
             for _ in 0..self.split_starts {

@@ -152,13 +152,20 @@ fn gmeans_split_starts_find_the_lower_inertia_split() {
     best.labels.iter().for_each(|&l| sizes[l] += 1);
     sizes.sort_unstable();
     assert_eq!(sizes, [25, 120]);
-    // Deterministic for a seed.
-    let again = GMeans::new()
-        .max_k(Some(2))
-        .split_starts(10)
-        .fit(points.as_ref(), None)
-        .unwrap();
-    assert_eq!(again.labels, best.labels);
+    // Another seed draws other starts and finds the same best split; with sample weights
+    // (all 2) the same partition too.
+    for (seed, weights) in [(5, None), (0, Some(vec![2.0; points.nrows()]))] {
+        let again = GMeans::new()
+            .max_k(Some(2))
+            .split_starts(10)
+            .seed(seed)
+            .fit(points.as_ref(), weights.as_deref())
+            .unwrap();
+        assert!(again.trace[0].split);
+        let same = again.labels.iter().zip(&best.labels).all(|(a, b)| a == b)
+            || again.labels.iter().zip(&best.labels).all(|(a, b)| a != b);
+        assert!(same, "seed {seed}");
+    }
 }
 
 fn wem_start() -> GaussianMixture {
