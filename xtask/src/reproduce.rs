@@ -411,6 +411,18 @@ fn evaluate(
     ))
 }
 
+impl Section {
+    /// The row of `method` (`ProbS`, `EM-GMM`, `BP-AR-HMM`), if the section has one.
+    fn row(&self, method: &str) -> Option<&Row> {
+        self.rows.iter().find(|r| r.method == method)
+    }
+}
+
+/// How a goal is marked in the REPORT.
+fn mark(ok: bool) -> &'static str {
+    if ok { "met" } else { "**not met**" }
+}
+
 /// The objective and boundary F1 of one fit's most probable segmentations.
 #[derive(Clone, Copy)]
 struct Scored {
@@ -469,10 +481,6 @@ impl Draw {
 /// run, or lacks the rows it needs, gets a row that says so. `full` is false for `--quick` and
 /// `--only` runs, whose settings or task list differ.
 fn goals(sections: &[Section], full: bool) -> String {
-    let mark = |ok: bool| if ok { "met" } else { "**not met**" };
-    fn row<'a>(section: &'a Section, method: &str) -> Option<&'a Row> {
-        section.rows.iter().find(|r| r.method == method)
-    }
     let by_title = |title: &str| sections.iter().find(|s| s.title == title);
     let mut text = format!(
         "## Goals at a glance\n\nThe issues' goals, from the sections below{}.\n\n| goal | task | ProbS | reference | |\n|---|---|---|---|---|\n",
@@ -483,8 +491,8 @@ fn goals(sections: &[Section], full: bool) -> String {
         }
     );
     let not_run = "not run, or without the rows it needs";
-    for title in BUILT_IN_NAMES {
-        let pair = by_title(title).and_then(|s| Some((row(s, "ProbS")?, row(s, "EM-GMM")?)));
+    for (.., title) in crate::score::BUILT_IN {
+        let pair = by_title(title).and_then(|s| Some((s.row("ProbS")?, s.row("EM-GMM")?)));
         let Some((probs, baseline)) = pair else {
             let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
             let _ = writeln!(text, "| fewer bits than EM-GMM | {title} | | | {not_run} |");
@@ -533,7 +541,7 @@ fn goals(sections: &[Section], full: bool) -> String {
         }
     }
     let scores = |s: &Section, method: &str| {
-        row(s, method)
+        s.row(method)
             .and_then(|r| r.truth.as_ref())
             .map(|t| (t.f1, t.hamming))
     };
@@ -569,8 +577,7 @@ struct LettersGoal {
 impl LettersGoal {
     /// From the section's ProbS and EM-GMM rows; `None` without them or without ground truth.
     fn of(section: &Section) -> Option<Self> {
-        let find = |method: &str| section.rows.iter().find(|r| r.method == method);
-        let (probs, baseline) = (find("ProbS")?, find("EM-GMM")?);
+        let (probs, baseline) = (section.row("ProbS")?, section.row("EM-GMM")?);
         let (bits, baseline_bits) = (probs.bits_per_observation, baseline.bits_per_observation);
         Some(Self {
             recall: probs.truth.as_ref()?.recall,
@@ -603,7 +610,6 @@ impl LettersGoal {
 
     /// The line under the section, goal by goal.
     fn line(&self) -> String {
-        let mark = |ok: bool| if ok { "met" } else { "**not met**" };
         format!(
             "Goal on the real-letter words (defaults): recall {:.2} ≥ 0.95 {}; {:.1} cuts per word ≤ 4 {}; bits {:.1} = {:.2} × EM-GMM's {:.1} ≤ 1/3 {}.\n",
             self.recall,
@@ -819,9 +825,6 @@ fn usage(
     Ok(text)
 }
 
-/// Names of the tasks [`crate::score::BUILT_IN`] makes (checked by `score --seeds`).
-const BUILT_IN_NAMES: [&str; 3] = ["writing", "chair_assembly", "table_tennis"];
-
 /// Generator seeds of the built-in tasks in [`seed_table`] (seed 1 is the one of the sections).
 const SEEDS: [u64; 3] = [1, 2, 3];
 
@@ -843,7 +846,7 @@ fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<
     let mut objectives = String::from(
         "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
     );
-    for (generate, heuristic) in crate::score::BUILT_IN {
+    for (generate, heuristic, _) in crate::score::BUILT_IN {
         let mut draws = Vec::with_capacity(SEEDS.len());
         for seed in SEEDS {
             let task = generate(seed);
@@ -971,7 +974,9 @@ pub fn run(
         if let Some(draw) = draw
             && !quick
             && !*add_truth
-            && BUILT_IN_NAMES.contains(&task.name.as_str())
+            && crate::score::BUILT_IN
+                .iter()
+                .any(|&(.., name)| name == task.name)
         {
             seed_one.insert(task.name.clone(), draw);
         }

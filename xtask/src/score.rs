@@ -21,12 +21,20 @@ pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, b
 /// A seeded generator of a built-in task.
 pub(crate) type Generator = fn(u64) -> Task;
 
-/// The built-in tasks, in the order of [`tasks`]: generator and heuristic. The evaluation uses
-/// seed 1.
-pub(crate) const BUILT_IN: [(Generator, &str); 3] = [
-    (datasets::writing, "curvature"),
-    (datasets::chair_assembly, "velocity-extrema"),
-    (datasets::table_tennis_swings, "low-velocity"),
+/// The built-in tasks, in the order of [`tasks`]: generator, heuristic and the name of the
+/// task the generator makes. The evaluation uses seed 1.
+pub(crate) const BUILT_IN: [(Generator, &str, &str); 3] = [
+    (datasets::writing, "curvature", "writing"),
+    (
+        datasets::chair_assembly,
+        "velocity-extrema",
+        "chair_assembly",
+    ),
+    (
+        datasets::table_tennis_swings,
+        "low-velocity",
+        "table_tennis",
+    ),
 ];
 
 /// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
@@ -37,7 +45,7 @@ pub(crate) fn tasks(
 ) -> (Vec<(Task, &'static str, bool)>, Vec<String>) {
     let mut tasks: Vec<(Task, &'static str, bool)> = BUILT_IN
         .iter()
-        .map(|&(generate, heuristic)| (generate(1), heuristic, false))
+        .map(|&(generate, heuristic, _)| (generate(1), heuristic, false))
         .collect();
     let mut missing = Vec::new();
     let Some(dir) = data_dir else {
@@ -172,13 +180,13 @@ pub fn run(
         );
         // The same task drawn from the other generator seeds.
         let mut scores = vec![f1];
-        if let Some(&(generate, _)) = BUILT_IN.get(index) {
+        if let Some(&(generate, _, name)) = BUILT_IN.get(index) {
             for seed in 2..=seeds {
                 let drawn = generate(seed);
-                if drawn.name != task.name {
+                if drawn.name != name || task.name != name {
                     return Err(format!(
-                        "xtask: the built-in generator {index} makes {}, not {}",
-                        drawn.name, task.name
+                        "xtask: the built-in generator {index} makes {} and {}, not {name}",
+                        task.name, drawn.name
                     ));
                 }
                 let (trajectories, cuts) = prepare(&drawn, heuristic, add_truth)?;
@@ -223,4 +231,16 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn built_in_generators_make_the_tasks_they_are_named_for() {
+        for (generate, _, name) in BUILT_IN {
+            assert_eq!(generate(1).name, name);
+        }
+    }
 }

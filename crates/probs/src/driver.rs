@@ -67,6 +67,10 @@ pub struct Iteration {
     pub seconds: f64,
     /// Why the library size changed, or why the run stopped here.
     pub note: Option<String>,
+    /// `β` of a tempered iteration of [`Start::Annealed`], which only the progress callback
+    /// sees ([`Params::fit_with_progress`]); `None` for every record of [`Fit::history`].
+    #[serde(default)]
+    pub tempered: Option<f64>,
 }
 
 /// How the EM run that was kept ended ([`Fit::ending`]).
@@ -240,7 +244,8 @@ impl Params {
     }
 
     /// [`Params::fit`] calling `progress` after every iteration (with [`Start::Annealed`], also
-    /// after every tempered one: its note starts with `annealing at β`, its `iteration` counts
+    /// after every tempered one: its [`Iteration::tempered`] is its `β`, its note starts with
+    /// `annealing at β`, its `iteration` counts
     /// from 0 at every `β` and its `log_likelihood` is the tempered objective `log Z_β`; those
     /// are not in [`Fit::history`]).
     ///
@@ -387,6 +392,7 @@ impl Params {
             active_cuts: all_cuts.iter().map(|s| s.len() - 1).collect(),
             seconds: started.elapsed().as_secs_f64(),
             note: Some("EM-GMM baseline: all candidate cuts active".into()),
+            tempered: None,
         };
         progress(&baseline_record);
         let baseline_assignment = EStep {
@@ -542,6 +548,7 @@ impl Params {
                     Some(note) => format!("annealing at β = {beta}: {note}"),
                     None => format!("annealing at β = {beta}"),
                 });
+                record.tempered = Some(beta);
                 progress(&record);
             };
             let ending;
@@ -654,7 +661,6 @@ impl Params {
                 self.m_step(context, &e.alpha, &e.map, Some(&mixture), false, iteration)?;
             let mut next_e = self.tempered_e_step(context, &next_mixture, beta)?;
             let mut note = None;
-            // The tempered objective is `log Z_β − β · cost`.
             let current = mixture.promps.len();
             let dropped_note = |m: &Mixture| {
                 if m.dropped > 0 {
@@ -736,6 +742,7 @@ impl Params {
                         note.map(|n| format!("{n}; ")).unwrap_or_default(),
                         previous - objective
                     )),
+                    tempered: None,
                 };
                 progress(&record);
                 history.push(record);
@@ -750,6 +757,7 @@ impl Params {
                 active_cuts: next_e.active_cuts(),
                 seconds: started.elapsed().as_secs_f64(),
                 note,
+                tempered: None,
             };
             progress(&record);
             history.push(record);
@@ -1457,6 +1465,7 @@ fn start_record(e: &EStep, mixture: &Mixture, started: Instant, note: String) ->
         active_cuts: e.active_cuts(),
         seconds: started.elapsed().as_secs_f64(),
         note: Some(note),
+        tempered: None,
     }
 }
 

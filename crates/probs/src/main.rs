@@ -522,14 +522,9 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         let cuts = it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64;
         // The tempered iterations of `--start annealed` count from 0 at every β and carry the
         // tempered objective: shown as such, without moving the bar.
-        if let Some(note) = it
-            .note
-            .as_deref()
-            .filter(|n| n.starts_with("annealing at β"))
-        {
-            let stage = note.split(':').next().unwrap_or(note);
+        if let Some(beta) = it.tempered {
             bar.set_message(format!(
-                "{stage}: {} primitives, {cuts:.1} cuts/trajectory, tempered log p = {:.4e}",
+                "annealing at β = {beta}: {} primitives, {cuts:.1} cuts/trajectory, tempered log p = {:.4e}",
                 it.primitives, it.log_likelihood
             ));
             return;

@@ -398,6 +398,12 @@ fn annealing_does_not_depend_on_threads_and_needs_iterations() {
         .start(Start::Annealed)
         .seed(4)
         .fit_with_progress(&task.trajectories, &cuts, &mut |i| {
+            // The field and the note say the same.
+            let marked = i
+                .note
+                .as_deref()
+                .is_some_and(|n| n.starts_with("annealing at β"));
+            assert_eq!(i.tempered.is_some(), marked, "{i:?}");
             seen.push(i.note.clone())
         })
         .unwrap();
@@ -407,6 +413,7 @@ fn annealing_does_not_depend_on_threads_and_needs_iterations() {
     };
     assert!(seen.iter().any(tempered));
     assert!(!fit.history.iter().any(|i| tempered(&i.note)));
+    assert!(fit.history.iter().all(|i| i.tempered.is_none()));
     assert_eq!(
         seen.iter().filter(|n| !tempered(n)).count(),
         fit.history.len()
