@@ -66,9 +66,9 @@ enum Task {
         /// A small grid on a few demonstrations.
         #[arg(long)]
         quick: bool,
-        /// Which segments G-means runs on: most-probable (default) or weighted.
-        #[arg(long, default_value = "most-probable")]
-        gmeans_on: String,
+        /// Which segments G-means runs on.
+        #[arg(long, value_enum, default_value = "most-probable")]
+        gmeans_on: probs::GMeansOn,
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
@@ -100,10 +100,7 @@ fn main() -> ExitCode {
             data_dir,
             out,
             gmeans_on,
-        } => match gmeans_on.parse() {
-            Ok(on) => sweep::run(quick, data_dir, &out, on),
-            Err(e) => Err(format!("--gmeans-on: {e}")),
-        },
+        } => sweep::run(quick, data_dir, &out, gmeans_on),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

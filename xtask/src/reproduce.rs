@@ -870,7 +870,7 @@ fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<
                 &trajectories,
                 &cuts,
                 params,
-                params.max_iterations,
+                params.em.max_iterations,
             )
             .map_err(|e| format!("seed {seed}: {e}"))?;
             let after = Scored::of(&task, &after);

@@ -207,7 +207,7 @@ pub fn run(
         if oracle {
             // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
             // objective for a library learned on them, before and after EM.
-            for iterations in [0, params.max_iterations] {
+            for iterations in [0, params.em.max_iterations] {
                 let fit = fit_from_truth(&task, &trajectories, &cuts, params, iterations)?;
                 let kept = fit.probs.mean_cuts();
                 let log_p = fit.probs.log_likelihood();

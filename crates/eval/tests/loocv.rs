@@ -11,7 +11,8 @@ fn variance(values: &[f64]) -> f64 {
 
 /// With one segment per trajectory, the library learned without `τ` is a single ProMP whose
 /// mean is the other trajectory's projection and whose covariance is the regularisation `r·I`;
-/// the held-out score is then a sum of 1-D Gaussian log-densities that we write out by hand.
+/// the held-out score is then a sum of 1-D Gaussian log-densities that we write out by hand,
+/// weighted by the likelihood weight `c = min(1, B/n̄)` the library was trained with.
 #[test]
 fn two_single_segment_trajectories_by_hand() {
     let n = 30;
@@ -26,17 +27,17 @@ fn two_single_segment_trajectories_by_hand() {
     let params = Params::default().translation_invariant(false);
     let result = eval::loocv::loocv(&params, &trajectories, &[vec![], vec![]]).unwrap();
 
-    let basis = promp::RbfBasis::new(params.basis_count, params.basis_width).unwrap();
-    let projector = promp::Projector::new(basis.clone(), params.ridge).unwrap();
+    let basis = promp::RbfBasis::new(params.basis.count, params.basis.width).unwrap();
+    let projector = promp::Projector::new(basis.clone(), params.basis.ridge).unwrap();
     for held in 0..2 {
         let other = &trajectories[1 - held];
         let other_values: Vec<f64> = (0..n).map(|t| other.data[(t, 0)]).collect();
         let var = variance(&other_values);
-        let r = params.regularization * var;
-        let noise = params.noise * var;
+        let r = params.mixture.regularization * var;
+        let noise = params.likelihood.noise * var;
         let w = projector.project(other.data.as_ref()).unwrap();
         let mut expected = 0.0;
-        let mut phi = vec![0.0; params.basis_count];
+        let mut phi = vec![0.0; params.basis.count];
         for t in 0..n {
             promp::Basis::eval(&basis, t as f64 / (n - 1) as f64, &mut phi);
             let mean: f64 = phi.iter().zip(&w).map(|(p, w)| p * w).sum();
@@ -45,6 +46,8 @@ fn two_single_segment_trajectories_by_hand() {
             expected += -0.5
                 * ((2.0 * std::f64::consts::PI * step_var).ln() + (x - mean).powi(2) / step_var);
         }
+        // One training segment of n rows: n̄ = n.
+        expected *= (params.basis.count as f64 / n as f64).min(1.0);
         let got = result.per_trajectory[held];
         assert!(
             (got - expected).abs() <= 1e-6 * expected.abs().max(1.0),

@@ -39,19 +39,23 @@
 //! ```
 
 pub mod data;
-pub mod driver;
+mod em;
 pub mod error;
 pub mod io;
 pub mod library;
 pub mod orientation;
 pub mod output;
 pub mod params;
+#[cfg(feature = "plots")]
 pub mod plots;
+pub mod results;
+pub mod scorer;
 pub mod sequencing;
 
 pub use data::{Trajectory, expand_inputs, read_trajectory};
-pub use driver::{AssignedSegment, Ending, Fit, Iteration, Model, TrajectorySegmentation};
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
 pub use output::{Report, encoding_bits, segmentation_csv};
 pub use params::{ANNEALING_SCHEDULE, GMeansOn, Likelihood, Params, Start};
+pub use results::{AssignedSegment, Ending, Event, Fit, Iteration, Model, TrajectorySegmentation};
+pub use scorer::SegmentScorer;

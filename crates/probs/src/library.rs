@@ -3,14 +3,16 @@
 
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
+use crate::scorer::{Likelihood, Projected, SegmentScorer, log_sum_exp};
 use crate::sequencing::Transitions;
-use promp::{Promp, RbfBasis};
+use promp::{Projector, Promp, RbfBasis};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Version of the library file format written by this crate. Files of another version are
-/// refused with a message that names both versions.
-pub const FORMAT_VERSION: u32 = 1;
+/// refused with a message that names both versions. Version 2 stores the segment scorer
+/// ([`Library::scorer`]), which version 1 lacked.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// How the data were transformed before learning: `x' = (x − offset) / scale` per dimension.
 /// Primitives live in the transformed space; [`Preprocessing::restore`] maps back.
@@ -20,8 +22,6 @@ pub struct Preprocessing {
     pub offset: Vec<f64>,
     /// Per-dimension scale (positive).
     pub scale: Vec<f64>,
-    /// Whether each segment was expressed relative to its first sample.
-    pub translation_invariant: bool,
 }
 
 impl Preprocessing {
@@ -30,7 +30,6 @@ impl Preprocessing {
         Self {
             offset: vec![0.0; dims],
             scale: vec![1.0; dims],
-            translation_invariant: false,
         }
     }
 
@@ -115,6 +114,9 @@ pub struct Library {
     pub basis: RbfBasis,
     /// Ridge `ε` of the projection (Eq. 1).
     pub ridge: f64,
+    /// How a segment is scored under the primitives: the likelihood the library was trained
+    /// with, its weight `c`, and which rows count.
+    pub scorer: SegmentScorer,
     /// The primitives.
     pub primitives: Vec<Primitive>,
     /// Transitions between primitives in the most probable segmentations of the training data.
@@ -183,6 +185,30 @@ impl Library {
         if !(self.dt.is_finite() && self.dt > 0.0) {
             return fail(format!("sampling interval {} is not positive", self.dt));
         }
+        if !(self.ridge.is_finite() && self.ridge >= 0.0) {
+            return fail(format!("projection ridge {} is negative", self.ridge));
+        }
+        let scorer = &self.scorer;
+        if !(scorer.weight.is_finite() && scorer.weight > 0.0) {
+            return fail(format!(
+                "scorer weight c = {} is not positive",
+                scorer.weight
+            ));
+        }
+        let split = scorer.likelihood == Likelihood::Split;
+        let expected = if split { dims } else { 0 };
+        if scorer.residual_noise.len() != expected
+            || scorer
+                .residual_noise
+                .iter()
+                .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return fail(format!(
+                "scorer has {} residual noise values (positive, finite), the {:?} likelihood needs {expected}",
+                scorer.residual_noise.len(),
+                scorer.likelihood
+            ));
+        }
         let mut total = 0.0;
         for (k, primitive) in self.primitives.iter().enumerate() {
             if !(primitive.weight.is_finite() && primitive.weight >= 0.0) {
@@ -239,9 +265,10 @@ impl Library {
         Ok(())
     }
 
-    /// `log p(s | Θ) = logsumexp_k(log λ_k + Σ_t log p(s_t | θ_k))` (Eq. 4) of the rows
-    /// `start ..= end` of a trajectory in data units, scoring the rows exactly as ProbS does
-    /// (`last` marks the trajectory's final segment, whose end row is its own).
+    /// `log p(s | Θ) = logsumexp_k(log λ_k + c · log p(s | θ_k))` (Eq. 4) of the rows
+    /// `start ..= end` of a trajectory in data units, scored by the library's
+    /// [`SegmentScorer`] exactly as in training (`last` marks the trajectory's final segment,
+    /// whose end row is its own).
     ///
     /// # Errors
     /// [`Error::Trajectory`] for a wrong number of columns or rows out of range, and
@@ -276,30 +303,48 @@ impl Library {
             pre.apply(d, data[(start + i, d)])
         });
         let n = scaled.nrows();
-        let range = crate::driver::scored_rows(n, last, pre.translation_invariant);
-        let terms = crate::driver::with_segment_shape(
-            scaled.as_ref(),
-            0,
-            n - 1,
-            pre.translation_invariant,
-            |shape| {
-                self.primitives
-                    .iter()
-                    .enumerate()
-                    .map(|(k, primitive)| {
-                        let ll = primitive
-                            .promp
-                            .log_likelihood(shape, range.clone())
-                            .map_err(|source| Error::Promp {
-                                context: format!("primitive {k}"),
-                                source: Box::new(source),
-                            })?;
-                        Ok(primitive.weight.ln() + ll)
-                    })
-                    .collect::<Result<Vec<f64>>>()
-            },
-        )?;
-        Ok(crate::driver::log_sum_exp(&terms))
+        let scorer = &self.scorer;
+        let range = scorer.scored_rows(n, last);
+        let promps: Vec<&Promp> = self.primitives.iter().map(|p| &p.promp).collect();
+        let log_weights: Vec<f64> = self.primitives.iter().map(|p| p.weight.ln()).collect();
+        let mut at_length = scorer.at_length(promps, &self.basis, n)?;
+        let mut terms = vec![0.0; self.len()];
+        scorer.with_shape(scaled.as_ref(), 0, n - 1, |shape| {
+            let projection = if scorer.likelihood == Likelihood::Split {
+                let projector =
+                    Projector::new(self.basis.clone(), self.ridge).map_err(|source| {
+                        Error::Promp {
+                            context: "projection".into(),
+                            source: Box::new(source),
+                        }
+                    })?;
+                let weights = projector.project(shape).map_err(|source| Error::Promp {
+                    context: "projection".into(),
+                    source: Box::new(source),
+                })?;
+                let squared = SegmentScorer::squared_residuals(
+                    at_length.features(),
+                    shape,
+                    &weights,
+                    range.clone(),
+                );
+                let density = scorer.residual_log_density(&squared, range.len());
+                Some((weights, density))
+            } else {
+                None
+            };
+            at_length.score(
+                shape,
+                range.clone(),
+                projection.as_ref().map(|(weights, density)| Projected {
+                    weights,
+                    residual_log_density: *density,
+                }),
+                &log_weights,
+                &mut terms,
+            )
+        })?;
+        Ok(log_sum_exp(&terms))
     }
 
     /// Serialises to pretty JSON.

@@ -2,7 +2,7 @@
 //! `probs inspect` summarises a library file.
 
 use clap::{Args, Parser, Subcommand};
-use probs::{Error, Library, Params, Report, Start, Trajectory};
+use probs::{Error, Library, Likelihood, Params, Report, Start, Trajectory};
 use segment_graph::Cuts;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -69,8 +69,9 @@ struct SegmentArgs {
     /// segmentation (a ground truth, say) under ProbS's objective.
     #[arg(long)]
     initial_cuts: Option<PathBuf>,
-    /// Settings as a JSON file (fields of probs::Params, e.g. {"learn_noise": true}; missing
-    /// fields take their defaults); the options below override it.
+    /// Settings as a JSON file: the groups of probs::Params, e.g. {"prior": {"strength": 2},
+    /// "search": {"start": "annealed"}}; missing fields take their defaults, unknown keys are
+    /// refused. The options below override it.
     #[arg(long)]
     params: Option<PathBuf>,
     /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: automatic,
@@ -89,8 +90,8 @@ struct SegmentArgs {
     /// by the segment's samples) or split (per-step on what the basis represents, the rest
     /// under one residual noise; for movements separated by pauses, with --prior-strength 2)
     /// [default: per-step].
-    #[arg(long)]
-    likelihood: Option<String>,
+    #[arg(long, value_enum)]
+    likelihood: Option<Likelihood>,
     /// Weight c of every segment log-likelihood: `auto` calibrates the per-step likelihood to
     /// its effective sample size, c = min(1, B/n̄) (1 for the joint likelihood); 1 is the
     /// paper [default: auto].
@@ -139,17 +140,17 @@ struct SegmentArgs {
     /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, best (those
     /// three, keeping the highest objective), or annealed (deterministic annealing from
     /// all-cuts: slower, often a higher objective) [default: best].
-    #[arg(long)]
-    start: Option<String>,
+    #[arg(long, value_enum)]
+    start: Option<Start>,
     /// Seed of all random choices [default: 0].
     #[arg(long)]
     seed: Option<u64>,
     /// Worker threads (results do not depend on it).
     #[arg(long)]
     threads: Option<usize>,
-    /// Stop after iteration 0 and report the baseline (only `em-gmm`).
+    /// Stop after iteration 0 and report the EM-GMM baseline (all candidate cuts active).
     #[arg(long)]
-    baseline: Option<String>,
+    baseline: bool,
     /// No progress bar, no summary.
     #[arg(long)]
     quiet: bool,
@@ -222,80 +223,53 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .map_err(|e| format!("--params {}: {e}", path.display()))?;
-            serde_json::from_str::<Params>(&text)
-                .map_err(|e| format!("--params {}: {e}", path.display()))?
+            Params::from_json(&text, &format!("--params {}", path.display()))
+                .map_err(|e| e.to_string())?
         }
         None => Params::default(),
     };
-    if let Some(v) = args.p_cut {
-        params = params.p_cut(Some(v));
+    /// The option's value, when given, replaces the setting.
+    fn set<T: Clone>(setting: &mut T, option: Option<T>) {
+        if let Some(value) = option {
+            *setting = value;
+        }
     }
-    if let Some(v) = args.prior_strength {
-        params = params.prior_strength(v);
-    }
-    if let Some(v) = args.basis_width {
-        params = params.basis_width(v);
-    }
-    if let Some(likelihood) = &args.likelihood {
-        params = params.likelihood(parse_flag("--likelihood", likelihood)?);
-    }
+    set(&mut params.prior.p_cut, args.p_cut.map(Some));
+    set(&mut params.prior.strength, args.prior_strength);
+    set(&mut params.basis.count, args.basis);
+    set(&mut params.basis.width, args.basis_width);
+    set(&mut params.likelihood.kind, args.likelihood);
+    set(&mut params.likelihood.noise, args.noise);
+    set(
+        &mut params.data.translation_invariant,
+        args.translation_invariant,
+    );
+    set(&mut params.data.scale, args.scale.then_some(true));
+    set(&mut params.mixture.regularization, args.regularization);
+    set(&mut params.em.max_iterations, args.max_iter);
+    set(&mut params.em.tolerance, args.tol);
+    set(&mut params.search.start, args.start);
+    set(&mut params.search.max_span, args.max_span.map(Some));
+    set(&mut params.search.restarts, args.restarts);
+    set(
+        &mut params.extensions.covariance_prior,
+        args.covariance_prior,
+    );
+    set(
+        &mut params.extensions.gmeans_split_starts,
+        args.gmeans_split_starts,
+    );
+    set(&mut params.seed, args.seed);
+    set(&mut params.threads, args.threads.map(Some));
     if let Some(weight) = &args.likelihood_weight {
-        params = params.likelihood_weight(match weight.as_str() {
+        params.likelihood.weight = match weight.as_str() {
             "auto" => None,
             value => Some(value.parse::<f64>().map_err(|_| {
                 format!("--likelihood-weight {value}: expected `auto` or a positive number")
             })?),
-        });
+        };
     }
-    if let Some(v) = args.restarts {
-        params = params.restarts(v);
-    }
-    if let Some(v) = args.covariance_prior {
-        params = params.covariance_prior(v);
-    }
-    if let Some(v) = args.gmeans_split_starts {
-        params = params.gmeans_split_starts(v);
-    }
-    if let Some(v) = args.basis {
-        params = params.basis_count(v);
-    }
-    if let Some(v) = args.regularization {
-        params = params.regularization(v);
-    }
-    if let Some(v) = args.noise {
-        params = params.noise(v);
-    }
-    if let Some(v) = args.max_iter {
-        params = params.max_iterations(v);
-    }
-    if let Some(v) = args.tol {
-        params = params.tolerance(v);
-    }
-    if let Some(v) = args.seed {
-        params = params.seed(v);
-    }
-    if let Some(start) = &args.start {
-        params = params.start(parse_flag("--start", start)?);
-    }
-    let translation_invariant = args
-        .translation_invariant
-        .unwrap_or(params.translation_invariant);
-    let scale = args.scale || params.scale;
-    let threads = args.threads.or(params.threads);
-    let max_span = args.max_span.or(params.max_span);
-    params = params
-        .threads(threads)
-        .max_span(max_span)
-        .translation_invariant(translation_invariant)
-        .scale(scale);
-    if let Some(baseline) = &args.baseline
-        && baseline != "em-gmm"
-    {
-        return Err(format!(
-            "--baseline {baseline}: the only baseline is em-gmm"
-        ));
-    }
-    if args.baseline.is_some() {
+    if args.baseline {
         if args.initial_cuts.is_some() {
             return Err("--baseline and --initial-cuts: choose one".into());
         }
@@ -305,30 +279,23 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     Ok(params)
 }
 
-/// The value of option `flag`, or an error naming it.
-fn parse_flag<T: std::str::FromStr>(flag: &str, value: &str) -> Result<T, String>
-where
-    T::Err: std::fmt::Display,
-{
-    value.parse().map_err(|e| format!("{flag}: {e}"))
-}
-
 /// Names the command-line option of a settings error.
 fn option_message(error: &Error) -> String {
     match error {
         Error::Config { name, message } => {
             let flag = match *name {
-                "p_cut" => "--p-cut",
-                "basis_count" => "--basis",
-                "max_iterations" => "--max-iter",
-                "tolerance" => "--tol",
+                "prior.p_cut" => "--p-cut",
+                "prior.strength" => "--prior-strength",
+                "basis.count" => "--basis",
+                "basis.width" => "--basis-width",
+                "likelihood.noise" => "--noise",
+                "likelihood.weight" => "--likelihood-weight",
+                "mixture.regularization" => "--regularization",
+                "em.max_iterations" => "--max-iter",
+                "em.tolerance" => "--tol",
+                "search.restarts" => "--restarts",
+                "extensions.covariance_prior" => "--covariance-prior",
                 "threads" => "--threads",
-                "regularization" => "--regularization",
-                "noise" => "--noise",
-                "prior_strength" => "--prior-strength",
-                "basis_width" => "--basis-width",
-                "likelihood_weight" => "--likelihood-weight",
-                "covariance_prior" => "--covariance-prior",
                 _ => name,
             };
             format!("{flag}: {message}")
@@ -509,7 +476,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
-        let bar = indicatif::ProgressBar::new(params.max_iterations as u64 + 1);
+        let bar = indicatif::ProgressBar::new(params.em.max_iterations as u64 + 1);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
                 "{spinner} EM iteration {pos}/{len} [{elapsed}] {msg}",
@@ -543,7 +510,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
-    let baseline_only = args.baseline.is_some();
+    let baseline_only = args.baseline;
     write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;
     if !args.quiet {
         let model = if baseline_only {
@@ -579,7 +546,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
                 ),
                 probs::Ending::IterationCap => eprintln!(
                     "probs: EM did not converge in --max-iter {}; raise it to continue",
-                    params.max_iterations
+                    params.em.max_iterations
                 ),
                 _ => {}
             }
@@ -663,7 +630,7 @@ fn inspect(path: &Path) -> Result<(), String> {
         library.basis.width(),
         library.dt
     );
-    if library.preprocessing.translation_invariant {
+    if library.scorer.translation_invariant {
         println!("  segments are relative to their first sample (translation invariant)");
     }
     println!(

@@ -1,6 +1,6 @@
 //! The files `probs segment` writes: `segmentation.csv` and `report.json`.
 
-use crate::driver::{Fit, Model};
+use crate::results::{Fit, Model};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -53,7 +53,10 @@ pub struct ReportIteration {
     pub active_cuts: BTreeMap<String, usize>,
     /// Seconds.
     pub seconds: f64,
-    /// Why the size changed or the run stopped.
+    /// What changed the library size or stopped the run (typed).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub events: Vec<crate::results::Event>,
+    /// The iteration in words.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub note: Option<String>,
 }
@@ -135,6 +138,7 @@ impl Report {
                         .zip(it.active_cuts.iter().copied())
                         .collect(),
                     seconds: it.seconds,
+                    events: it.events.clone(),
                     note: it.note.clone(),
                 })
                 .collect(),

@@ -1,14 +1,22 @@
-//! The settings of a ProbS run ([`Params`]), a checked builder with documented defaults.
+//! The settings of a ProbS run ([`Params`]): one group per part of the model and the search,
+//! a checked builder with documented defaults.
+//!
+//! Scales are relative to the data so that the defaults do not depend on its units: the
+//! observation noise `Σ_y` is a fraction of each dimension's variance, the covariance
+//! regularisation a fraction of the mean per-dimension variance (after the optional scaling),
+//! and the cut prior a cost per segment counted in weights. The reasons behind each default
+//! are in `docs/experiments.md`.
 
 use crate::error::{Error, Result};
+pub use crate::scorer::Likelihood;
 use serde::{Deserialize, Serialize};
 
-/// Which library the first E-step of ProbS starts from.
+/// Which library ProbS's EM starts from.
 ///
 /// Iteration 0 is always the EM-GMM baseline (all candidate cuts active); this setting only
-/// chooses where ProbS's own EM continues from (`algorithm-notes.md`, "Initialisation decides
-/// the fixed point").
+/// chooses where ProbS's own EM continues from (`docs/conventions.md`, "Starts").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 #[non_exhaustive]
 pub enum Start {
@@ -25,39 +33,18 @@ pub enum Start {
     /// Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: for each `β` of
     /// [`ANNEALING_SCHEDULE`] in turn, EM runs (until it converges, stops or reaches
     /// `max_iterations`) with the posterior over segmentations tempered, `p_β(S|τ) ∝
-    /// p(S|τ)^β = Π_{s∈S} (p(s|Θ) p(c_s))^β` (Eq. 10 with every factor raised to `β`, `p(s|Θ)`
-    /// including the likelihood weight `c`), then untempered (`β = 1`). A flatter posterior
-    /// spreads the weights `α` of the weighted EM-GMM over many segmentations before it
-    /// commits to one (G-means still sizes the library from the most probable segmentation,
-    /// which does not depend on `β`), so it can escape fixed points that the three other
-    /// starts share. Beyond the paper; not part of `Best`; with `max_iterations = 0`, all-cuts.
+    /// p(S|τ)^β = Π_{s∈S} (p(s|Θ) p(c_s))^β` (Eq. 10 with every factor raised to `β`), then
+    /// untempered (`β = 1`). A flatter posterior spreads the weights `α` of the weighted EM-GMM
+    /// over many segmentations before it commits to one, so it can escape fixed points that
+    /// the other starts share. Beyond the paper; not part of `Best`; with `max_iterations = 0`,
+    /// all-cuts.
     Annealed,
-    /// Run the three starts and keep the run with the higher final objective (with
-    /// `max_iterations = 0`, only all-cuts).
+    /// Run all-cuts, all-segments and random-segmentation and keep the run with the highest
+    /// final objective (with `max_iterations = 0`, only all-cuts).
     Best,
-    /// A segmentation given to [`Params::fit_from`](crate::Params::fit_from) (reported only;
-    /// not a setting).
+    /// A segmentation given to [`Params::fit_from`] (reported only; not a setting).
+    #[cfg_attr(feature = "cli", value(skip))]
     Given,
-}
-
-impl std::str::FromStr for Start {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "all-cuts" => Ok(Self::AllCuts),
-            "all-segments" => Ok(Self::AllSegments),
-            "random-segmentation" => Ok(Self::RandomSegmentation),
-            "annealed" => Ok(Self::Annealed),
-            "best" => Ok(Self::Best),
-            _ => Err(Error::config(
-                "start",
-                format!(
-                    "`{s}`: expected all-cuts, all-segments, random-segmentation, annealed or best"
-                ),
-            )),
-        }
-    }
 }
 
 /// The tempering exponents `β < 1` of [`Start::Annealed`], in the order they are run; EM runs
@@ -65,223 +52,274 @@ impl std::str::FromStr for Start {
 /// finally at `β = 1`.
 pub const ANNEALING_SCHEDULE: [f64; 4] = [0.01, 0.03, 0.1, 0.3];
 
-/// Which segments G-means runs on in the M-step to choose the library size `K`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-#[non_exhaustive]
-pub enum GMeansOn {
-    /// The projections of the current most probable segmentation (`algorithm-notes.md`).
-    MostProbable,
-    /// All projections weighted by their `α` (weights enter the split test through the
-    /// effective sample size).
-    Weighted,
-}
-
-impl std::str::FromStr for GMeansOn {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "most-probable" => Ok(Self::MostProbable),
-            "weighted" => Ok(Self::Weighted),
-            _ => Err(Error::config(
-                "gmeans_on",
-                format!("`{s}`: expected most-probable or weighted"),
-            )),
-        }
-    }
-}
-
-/// How a segment is scored under a primitive in the E-step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-#[non_exhaustive]
-pub enum Likelihood {
-    /// The paper: `p(s|θ) = Π_t N(s_t | φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`, time steps independent.
-    PerStep,
-    /// The exact marginal `N(s | Φ μ, Φ Σ Φᵀ + Σ_y ⊗ I)` with the weights shared across the
-    /// segment's time steps ([`promp::JointMarginal`]). Its determinant already charges each
-    /// segment for its weights, so use it with a weaker prior (`prior_strength = 0` or a
-    /// larger `p_cut`) than the per-step default.
-    Joint,
-    /// The per-step likelihood of the part of the segment its basis represents, and the rest
-    /// scored under one noise for every primitive (beyond the paper): with `ŵ` the segment's
-    /// projection (Eq. 19) and `r_t = s_t − φ_tᵀ ŵ`, `log p(s|θ) = Σ_t log N(φ_tᵀ ŵ | φ_tᵀ μ,
-    /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)`, where `σ_r²` per dimension is the mean
-    /// squared residual of the segments between consecutive candidate cuts (at least `Σ_y`).
-    /// A broad primitive then cannot excuse what the basis misses, and a merged segment pays
-    /// for its residual. It suits movements separated by pauses (chair assembly: mean F1 over
-    /// generator seeds 0.94 with `prior_strength = 2`, against 0.61) but not writing or table
-    /// tennis (REPORT, sensitivity).
-    Split,
-}
-
-impl std::str::FromStr for Likelihood {
-    type Err = Error;
-
-    fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "per-step" => Ok(Self::PerStep),
-            "joint" => Ok(Self::Joint),
-            "split" => Ok(Self::Split),
-            _ => Err(Error::config(
-                "likelihood",
-                format!("`{s}`: expected per-step, joint or split"),
-            )),
-        }
-    }
-}
-
-/// Settings of ProbS (Algorithm 1) with documented defaults; build with the setters, checked by
-/// [`Params::validate`] (called by [`Params::fit`](crate::Params::fit)).
-///
-/// Scales are relative to the data so that the defaults do not depend on its units: the
-/// observation noise `Σ_y` is a fraction of each dimension's variance, the covariance
-/// regularisation a fraction of the mean per-dimension variance (after the optional scaling).
+/// The cut prior `p(c_s)` (Eq. 8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
-pub struct Params {
-    /// `p_c` of the cut prior (Eq. 8), `0 < p_c < 1`: how probable a candidate cut is a true
-    /// one. `None` (the default): derived from [`Params::prior_strength`].
+#[serde(default, deny_unknown_fields)]
+pub struct PriorSettings {
+    /// `p_c`, `0 < p_c < 1`: how probable a candidate cut is a true one. `None` (the default):
+    /// derived from [`PriorSettings::strength`].
     pub p_cut: Option<f64>,
     /// With `p_cut = None`, every segment of a segmentation costs
     /// `ln((1 − p_c)/p_c) = κ · (D·B/2) · ln n̄` nats, `κ` this strength, `D·B` the number of
-    /// weights of a segment (`D` data columns, `B` basis functions) and `n̄` the mean length of
-    /// the segments between consecutive candidate cuts: the BIC /
-    /// description-length cost of the weights a new segment brings (κ = 1). It does not depend
-    /// on the data's units, and only logarithmically on the sampling rate.
-    pub prior_strength: f64,
+    /// weights of a segment and `n̄` the mean length of the segments between consecutive
+    /// candidate cuts: the BIC / description-length cost of the weights a new segment brings
+    /// (κ = 1). It does not depend on the data's units, and only logarithmically on the
+    /// sampling rate.
+    pub strength: f64,
+}
+
+impl Default for PriorSettings {
+    fn default() -> Self {
+        Self {
+            p_cut: None,
+            strength: 1.0,
+        }
+    }
+}
+
+/// The basis of every primitive and the projection of segments onto it (Eq. 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BasisSettings {
     /// Basis functions per dimension `B`.
-    pub basis_count: usize,
+    pub count: usize,
     /// Width of each RBF relative to the spacing of the centres.
-    pub basis_width: f64,
+    pub width: f64,
     /// Ridge `ε` of the projection (Eq. 1).
     pub ridge: f64,
+}
+
+impl Default for BasisSettings {
+    fn default() -> Self {
+        Self {
+            count: 8,
+            width: 0.5,
+            ridge: 1e-6,
+        }
+    }
+}
+
+/// How a segment is scored under a primitive ([`SegmentScorer`](crate::SegmentScorer)).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LikelihoodSettings {
+    /// The likelihood of a segment under one primitive.
+    pub kind: Likelihood,
+    /// The weight `c` of every segment's log-likelihood in the E-step and the objective,
+    /// `c · log p(s|θ_k)` (the paper has `c = 1`). The per-step likelihood treats the `n`
+    /// samples of a segment as independent, although a ProMP segment carries only `B` values
+    /// per dimension: its log-likelihood, and what a cut gains in it, grows with the sampling
+    /// rate and outweighs any prior. `None` (the default) calibrates the composite likelihood
+    /// to its effective sample size, `c = min(1, B/n̄)` (`n̄` the mean length of the segments
+    /// between consecutive candidate cuts), for the per-step and split likelihoods, and
+    /// `c = 1` for the joint one, which already counts the weights once.
+    pub weight: Option<f64>,
     /// Observation noise `Σ_y` of each dimension as a fraction of that dimension's variance.
     pub noise: f64,
-    /// Covariance regularisation `r·I` added to every `Σ_k`, as a fraction of the mean
-    /// per-dimension variance of the data.
-    pub regularization: f64,
-    /// G-means critical value of `A*²` (1.8692 is α = 0.0001, as in the paper).
-    pub critical_value: f64,
-    /// Extra k-means++ starts of the 2-means in G-means' split test; the lowest-inertia
-    /// partition is tested ([`mixture::GMeans::split_starts`]; beyond the paper). `0`, the
-    /// default, is Hamerly & Elkan's principal-component start alone, as in the paper.
-    pub gmeans_split_starts: usize,
-    /// G-means does not split clusters smaller than this.
-    pub min_cluster_size: usize,
-    /// Optional upper bound on the number of primitives.
-    pub max_primitives: Option<usize>,
-    /// Stop when `Σ_τ log p(τ|Θ)` changes by less than this fraction between iterations.
-    pub tolerance: f64,
-    /// Maximum number of ProbS iterations after iteration 0.
-    pub max_iterations: usize,
-    /// Tolerance of the weighted EM-GMM inside each M-step (mean log-likelihood).
-    pub em_tolerance: f64,
-    /// Iteration cap of the weighted EM-GMM inside each M-step.
-    pub em_max_iterations: usize,
-    /// Seed of every random choice (G-means, k-means++).
-    pub seed: u64,
-    /// Worker threads (`None`: as many as cores). Results do not depend on it.
-    pub threads: Option<usize>,
-    /// A segment may skip at most this many candidate cuts (`None`: any number, as in the paper).
-    pub max_span: Option<usize>,
+}
+
+impl Default for LikelihoodSettings {
+    fn default() -> Self {
+        Self {
+            kind: Likelihood::PerStep,
+            weight: None,
+            noise: 1e-3,
+        }
+    }
+}
+
+/// How the data are transformed before learning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DataSettings {
     /// Express each segment relative to its first sample (beyond the paper).
     pub translation_invariant: bool,
     /// Centre and scale every dimension to unit variance before learning (beyond the paper).
     pub scale: bool,
+}
+
+impl Default for DataSettings {
+    fn default() -> Self {
+        Self {
+            translation_invariant: true,
+            scale: false,
+        }
+    }
+}
+
+/// The M-step's mixture: G-means for the library size and the weighted EM-GMM (Eqs. 19–22).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MixtureSettings {
+    /// G-means critical value of `A*²` (1.8692 is α = 0.0001, as in the paper).
+    pub critical_value: f64,
+    /// G-means does not split clusters smaller than this.
+    pub min_cluster_size: usize,
+    /// Optional upper bound on the number of primitives.
+    pub max_primitives: Option<usize>,
+    /// Covariance regularisation `r·I` added to every `Σ_k`, as a fraction of the mean
+    /// per-dimension variance of the data.
+    pub regularization: f64,
+    /// Tolerance of the weighted EM-GMM inside each M-step (mean log-likelihood).
+    pub em_tolerance: f64,
+    /// Iteration cap of the weighted EM-GMM inside each M-step.
+    pub em_max_iterations: usize,
+}
+
+impl Default for MixtureSettings {
+    fn default() -> Self {
+        Self {
+            critical_value: 1.8692,
+            min_cluster_size: 4,
+            max_primitives: None,
+            regularization: 1e-3,
+            em_tolerance: 1e-6,
+            em_max_iterations: 200,
+        }
+    }
+}
+
+/// ProbS's EM loop (Algorithm 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EmSettings {
+    /// Stop when `Σ_τ log p(τ|Θ)` changes by less than this fraction between iterations (and
+    /// the most probable segmentations and the library size stay the same).
+    pub tolerance: f64,
+    /// Maximum number of ProbS iterations after iteration 0.
+    pub max_iterations: usize,
+}
+
+impl Default for EmSettings {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-6,
+            max_iterations: 30,
+        }
+    }
+}
+
+/// Where EM starts, how far it searches, and which segments exist.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SearchSettings {
     /// Where ProbS's EM starts.
     pub start: Start,
-    /// Which segments G-means runs on.
-    pub gmeans_on: GMeansOn,
-    /// Learn each primitive's observation noise `Σ_y` in the M-step from the projection
-    /// residuals (beyond the paper; [`Params::noise`] is then not used).
-    pub learn_noise: bool,
-    /// How a segment is scored under a primitive.
-    pub likelihood: Likelihood,
-    /// The weight `c` of every segment's log-likelihood in the E-step and the objective,
-    /// `c · log p(s|θ_k)` (beyond the paper, which has `c = 1`). The per-step likelihood
-    /// (Eq. 20) treats the `n` samples of a segment as independent, although a ProMP segment
-    /// carries only `B` values per dimension: its log-likelihood, and what a cut gains in it,
-    /// grows with the sampling rate, and outweighs any prior. `None` (the default)
-    /// calibrates the composite likelihood to its effective sample size,
-    /// `c = min(1, B/n̄)` (`n̄` the mean length of the segments between consecutive candidate
-    /// cuts), for the per-step likelihood, and `c = 1` for the joint one, which already
-    /// counts the weights once. One constant for all segments: a segment spanning `k` candidate
-    /// intervals still counts about `k·B` effective samples, and denser candidates raise `c`
-    /// and lower the cut cost (both depend on `n̄`), so it is a heuristic calibration, not an
-    /// exact one. [`Params::library_penalty`]'s BIC cost is not weighted, so with `c ≪ 1` it
-    /// weighs relatively more.
-    pub likelihood_weight: Option<f64>,
-    /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
-    /// their raw weights (beyond the paper).
-    pub gmeans_on_shapes: bool,
-    /// Judge a change of the library size, and the choice between starts, by the objective
-    /// minus the BIC cost of the library's parameters (beyond the paper).
-    pub library_penalty: bool,
-    /// Pseudo-segments `n₀` of a prior on every primitive's weight covariance (beyond the
-    /// paper; 0, the default, turns it off): after the weighted EM-GMM, each `Σ_k` becomes
-    /// `(N_k Σ_k + n₀ Σ̄) / (N_k + n₀)`, the MAP estimate under an inverse-Wishart prior centred
-    /// on the `α`-weighted covariance `Σ̄` of all segments' weights (`N_k` the primitive's
-    /// weighted segment count). A primitive learned from a few segments in many dimensions is
-    /// otherwise so narrow that its per-step likelihood loses to one broad primitive.
-    pub covariance_prior: f64,
+    /// A segment may skip at most this many candidate cuts (`None`: any number, as in the
+    /// paper).
+    pub max_span: Option<usize>,
     /// Perturbation restarts after the starts have converged (beyond the paper; iterated
     /// local search): each flips every candidate cut of the best run's most probable
-    /// segmentation with probability [`Params::restart_flip`] (seeded by [`Params::seed`]),
-    /// runs EM from that segmentation, and replaces the best run when its final objective is
-    /// higher ([`Fit::restart`](crate::Fit::restart) says which). `0` turns them off; they are
-    /// not run by [`Params::fit_from`], which starts from its given segmentation.
+    /// segmentation with probability [`SearchSettings::restart_flip`], runs EM from that
+    /// segmentation, and replaces the best run when its final objective is higher
+    /// ([`Fit::restart`](crate::Fit::restart) says which). `0` turns them off; they are not run
+    /// by [`Params::fit_from`], which starts from its given segmentation.
     pub restarts: usize,
     /// Probability with which a restart flips each candidate cut, `0 < q ≤ 1`.
     pub restart_flip: f64,
 }
 
-impl Default for Params {
+impl Default for SearchSettings {
     fn default() -> Self {
         Self {
-            p_cut: None,
-            prior_strength: 1.0,
-            basis_count: 8,
-            basis_width: 0.5,
-            ridge: 1e-6,
-            noise: 1e-3,
-            regularization: 1e-3,
-            critical_value: 1.8692,
-            gmeans_split_starts: 0,
-            min_cluster_size: 4,
-            max_primitives: None,
-            tolerance: 1e-6,
-            max_iterations: 30,
-            em_tolerance: 1e-6,
-            em_max_iterations: 200,
-            seed: 0,
-            threads: None,
-            max_span: None,
-            translation_invariant: true,
-            scale: false,
             start: Start::Best,
-            gmeans_on: GMeansOn::MostProbable,
-            learn_noise: false,
-            likelihood: Likelihood::PerStep,
-            likelihood_weight: None,
-            gmeans_on_shapes: false,
-            library_penalty: false,
-            covariance_prior: 0.0,
+            max_span: None,
             restarts: 0,
             restart_flip: 0.25,
         }
     }
 }
 
+/// Which segments G-means runs on in the M-step to choose the library size `K`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum GMeansOn {
+    /// The projections of the current most probable segmentation.
+    MostProbable,
+    /// All projections weighted by their `α` (weights enter the split test through the
+    /// effective sample size).
+    Weighted,
+}
+
+/// Options beyond the paper that are off by default: each helps on some data and hurts on
+/// other (`docs/experiments.md` has the evidence).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Extensions {
+    /// Learn each primitive's observation noise `Σ_y` in the M-step from the projection
+    /// residuals ([`LikelihoodSettings::noise`] is then not used).
+    pub learn_noise: bool,
+    /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
+    /// their raw weights.
+    pub gmeans_on_shapes: bool,
+    /// Judge a change of the library size, and the choice between starts, by the objective
+    /// minus the BIC cost of the library's parameters.
+    pub library_penalty: bool,
+    /// Which segments G-means runs on.
+    pub gmeans_on: GMeansOn,
+    /// Pseudo-segments `n₀` of a prior on every primitive's weight covariance (0 turns it
+    /// off): after the weighted EM-GMM, each `Σ_k` becomes `(N_k Σ_k + n₀ Σ̄) / (N_k + n₀)`,
+    /// the MAP estimate under an inverse-Wishart prior centred on the `α`-weighted covariance
+    /// `Σ̄` of all segments' weights (`N_k` the primitive's weighted segment count).
+    pub covariance_prior: f64,
+    /// Extra k-means++ starts of the 2-means in G-means' split test; the lowest-inertia
+    /// partition is tested ([`mixture::GMeans::split_starts`]). `0` is Hamerly & Elkan's
+    /// principal-component start alone, as in the paper.
+    pub gmeans_split_starts: usize,
+}
+
+impl Default for Extensions {
+    fn default() -> Self {
+        Self {
+            learn_noise: false,
+            gmeans_on_shapes: false,
+            library_penalty: false,
+            gmeans_on: GMeansOn::MostProbable,
+            covariance_prior: 0.0,
+            gmeans_split_starts: 0,
+        }
+    }
+}
+
+/// Settings of ProbS (Algorithm 1) with documented defaults, grouped by what they change;
+/// build with the setters, checked by [`Params::validate`] (called by [`Params::fit`]).
+/// As JSON (`probs segment --params`), every group is an object and every field optional:
+/// `{"prior": {"strength": 2}, "search": {"start": "annealed"}}`; unknown keys are refused.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    /// The cut prior (Eq. 8).
+    pub prior: PriorSettings,
+    /// The basis and the projection (Eq. 1).
+    pub basis: BasisSettings,
+    /// How a segment is scored under a primitive.
+    pub likelihood: LikelihoodSettings,
+    /// The data's preprocessing.
+    pub data: DataSettings,
+    /// G-means and the weighted EM-GMM of the M-step.
+    pub mixture: MixtureSettings,
+    /// The EM loop.
+    pub em: EmSettings,
+    /// The starts and the search.
+    pub search: SearchSettings,
+    /// Options beyond the paper, off by default.
+    pub extensions: Extensions,
+    /// Seed of every random choice (G-means, k-means++, restarts).
+    pub seed: u64,
+    /// Worker threads (`None`: as many as cores). Results do not depend on it.
+    pub threads: Option<usize>,
+}
+
 macro_rules! setters {
-    ($($(#[$doc:meta])* $name:ident: $ty:ty),* $(,)?) => {
+    ($($(#[$doc:meta])* $name:ident: $ty:ty => $($path:ident).+),* $(,)?) => {
         impl Params {
             $(
                 $(#[$doc])*
                 #[must_use]
                 pub fn $name(mut self, value: $ty) -> Self {
-                    self.$name = value;
+                    self.$($path).+ = value;
                     self
                 }
             )*
@@ -290,93 +328,103 @@ macro_rules! setters {
 }
 
 setters! {
-    /// Sets [`Params::p_cut`].
-    p_cut: Option<f64>,
-    /// Sets [`Params::prior_strength`].
-    prior_strength: f64,
-    /// Sets [`Params::basis_count`].
-    basis_count: usize,
-    /// Sets [`Params::basis_width`].
-    basis_width: f64,
-    /// Sets [`Params::ridge`].
-    ridge: f64,
-    /// Sets [`Params::noise`].
-    noise: f64,
-    /// Sets [`Params::regularization`].
-    regularization: f64,
-    /// Sets [`Params::critical_value`].
-    critical_value: f64,
-    /// Sets [`Params::gmeans_split_starts`].
-    gmeans_split_starts: usize,
-    /// Sets [`Params::min_cluster_size`].
-    min_cluster_size: usize,
-    /// Sets [`Params::max_primitives`].
-    max_primitives: Option<usize>,
-    /// Sets [`Params::tolerance`].
-    tolerance: f64,
-    /// Sets [`Params::max_iterations`].
-    max_iterations: usize,
-    /// Sets [`Params::em_tolerance`].
-    em_tolerance: f64,
-    /// Sets [`Params::em_max_iterations`].
-    em_max_iterations: usize,
+    /// Sets [`PriorSettings::p_cut`].
+    p_cut: Option<f64> => prior.p_cut,
+    /// Sets [`PriorSettings::strength`].
+    prior_strength: f64 => prior.strength,
+    /// Sets [`BasisSettings::count`].
+    basis_count: usize => basis.count,
+    /// Sets [`BasisSettings::width`].
+    basis_width: f64 => basis.width,
+    /// Sets [`BasisSettings::ridge`].
+    ridge: f64 => basis.ridge,
+    /// Sets [`LikelihoodSettings::kind`].
+    likelihood: Likelihood => likelihood.kind,
+    /// Sets [`LikelihoodSettings::weight`].
+    likelihood_weight: Option<f64> => likelihood.weight,
+    /// Sets [`LikelihoodSettings::noise`].
+    noise: f64 => likelihood.noise,
+    /// Sets [`DataSettings::translation_invariant`].
+    translation_invariant: bool => data.translation_invariant,
+    /// Sets [`DataSettings::scale`].
+    scale: bool => data.scale,
+    /// Sets [`MixtureSettings::critical_value`].
+    critical_value: f64 => mixture.critical_value,
+    /// Sets [`MixtureSettings::min_cluster_size`].
+    min_cluster_size: usize => mixture.min_cluster_size,
+    /// Sets [`MixtureSettings::max_primitives`].
+    max_primitives: Option<usize> => mixture.max_primitives,
+    /// Sets [`MixtureSettings::regularization`].
+    regularization: f64 => mixture.regularization,
+    /// Sets [`MixtureSettings::em_tolerance`].
+    em_tolerance: f64 => mixture.em_tolerance,
+    /// Sets [`MixtureSettings::em_max_iterations`].
+    em_max_iterations: usize => mixture.em_max_iterations,
+    /// Sets [`EmSettings::tolerance`].
+    tolerance: f64 => em.tolerance,
+    /// Sets [`EmSettings::max_iterations`].
+    max_iterations: usize => em.max_iterations,
+    /// Sets [`SearchSettings::start`].
+    start: Start => search.start,
+    /// Sets [`SearchSettings::max_span`].
+    max_span: Option<usize> => search.max_span,
+    /// Sets [`SearchSettings::restarts`].
+    restarts: usize => search.restarts,
+    /// Sets [`SearchSettings::restart_flip`].
+    restart_flip: f64 => search.restart_flip,
+    /// Sets [`Extensions::learn_noise`].
+    learn_noise: bool => extensions.learn_noise,
+    /// Sets [`Extensions::gmeans_on_shapes`].
+    gmeans_on_shapes: bool => extensions.gmeans_on_shapes,
+    /// Sets [`Extensions::library_penalty`].
+    library_penalty: bool => extensions.library_penalty,
+    /// Sets [`Extensions::gmeans_on`].
+    gmeans_on: GMeansOn => extensions.gmeans_on,
+    /// Sets [`Extensions::covariance_prior`].
+    covariance_prior: f64 => extensions.covariance_prior,
+    /// Sets [`Extensions::gmeans_split_starts`].
+    gmeans_split_starts: usize => extensions.gmeans_split_starts,
     /// Sets [`Params::seed`].
-    seed: u64,
+    seed: u64 => seed,
     /// Sets [`Params::threads`].
-    threads: Option<usize>,
-    /// Sets [`Params::max_span`].
-    max_span: Option<usize>,
-    /// Sets [`Params::translation_invariant`].
-    translation_invariant: bool,
-    /// Sets [`Params::scale`].
-    scale: bool,
-    /// Sets [`Params::start`].
-    start: Start,
-    /// Sets [`Params::gmeans_on`].
-    gmeans_on: GMeansOn,
-    /// Sets [`Params::learn_noise`].
-    learn_noise: bool,
-    /// Sets [`Params::likelihood`].
-    likelihood: Likelihood,
-    /// Sets [`Params::gmeans_on_shapes`].
-    gmeans_on_shapes: bool,
-    /// Sets [`Params::library_penalty`].
-    library_penalty: bool,
-    /// Sets [`Params::likelihood_weight`].
-    likelihood_weight: Option<f64>,
-    /// Sets [`Params::covariance_prior`].
-    covariance_prior: f64,
-    /// Sets [`Params::restarts`].
-    restarts: usize,
-    /// Sets [`Params::restart_flip`].
-    restart_flip: f64,
+    threads: Option<usize> => threads,
 }
 
 impl Params {
-    /// The cost per segment a run uses, `ln((1 − p_c)/p_c)` nats: from [`Params::p_cut`], or
-    /// `κ · (D·B/2) · ln n̄` (see [`Params::prior_strength`]) with `D` data columns, `B`
-    /// basis functions and `n̄` the mean length of the segments between consecutive candidate
-    /// cuts (at least 1). The E-step uses the cost directly, so no `p_c` underflows.
+    /// Settings from JSON (`{"prior": {"strength": 2}}`; missing fields take their defaults).
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming the unknown key or the bad value (`source` names where the
+    /// text came from in the message).
+    pub fn from_json(text: &str, source: &str) -> Result<Self> {
+        serde_json::from_str(text).map_err(|e| Error::config("params", format!("{source}: {e}")))
+    }
+
+    /// The cost per segment a run uses, `ln((1 − p_c)/p_c)` nats (Eq. 8's log-odds): from
+    /// [`PriorSettings::p_cut`], or `κ · (D·B/2) · ln n̄` (see [`PriorSettings::strength`]) with
+    /// `D` data columns, `B` basis functions and `n̄` the mean length of the segments between
+    /// consecutive candidate cuts (at least 1). The E-step uses the cost directly, so no `p_c`
+    /// underflows.
     pub fn segment_cost(&self, dims: usize, mean_segment_length: f64) -> f64 {
-        match self.p_cut {
+        match self.prior.p_cut {
             Some(p) => ((1.0 - p) / p).ln(),
             None => {
-                self.prior_strength
+                self.prior.strength
                     * 0.5
-                    * (dims * self.basis_count) as f64
+                    * (dims * self.basis.count) as f64
                     * mean_segment_length.max(1.0).ln()
             }
         }
     }
 
-    /// The weight `c` of [`Params::likelihood_weight`] for segments of mean length
-    /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)` for the per-step
-    /// likelihood and 1 for the joint one.
+    /// The weight `c` of [`LikelihoodSettings::weight`] for segments of mean length
+    /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)` for the per-step and
+    /// split likelihoods and 1 for the joint one.
     pub fn effective_likelihood_weight(&self, mean_segment_length: f64) -> f64 {
-        match (self.likelihood_weight, self.likelihood) {
+        match (self.likelihood.weight, self.likelihood.kind) {
             (Some(c), _) => c,
             (None, Likelihood::PerStep | Likelihood::Split) => {
-                (self.basis_count as f64 / mean_segment_length.max(1.0)).min(1.0)
+                (self.basis.count as f64 / mean_segment_length.max(1.0)).min(1.0)
             }
             (None, _) => 1.0,
         }
@@ -385,14 +433,15 @@ impl Params {
     /// The `p_c = 1/(1 + e^cost)` of [`Params::segment_cost`], for reporting (it underflows
     /// to 0 for costs above about 745 nats; the E-step does not use it).
     pub fn effective_p_cut(&self, dims: usize, mean_segment_length: f64) -> f64 {
-        self.p_cut
+        self.prior
+            .p_cut
             .unwrap_or_else(|| 1.0 / (1.0 + self.segment_cost(dims, mean_segment_length).exp()))
     }
 
     /// Checks every setting.
     ///
     /// # Errors
-    /// [`Error::Config`] naming the first setting out of range.
+    /// [`Error::Config`] naming the first setting out of range (as `group.field`).
     pub fn validate(&self) -> Result<()> {
         let positive = |name: &'static str, value: f64| {
             if value.is_finite() && value > 0.0 {
@@ -414,62 +463,65 @@ impl Params {
                 ))
             }
         };
-        if let Some(p) = self.p_cut
+        if let Some(p) = self.prior.p_cut
             && !(p > 0.0 && p < 1.0)
         {
             return Err(Error::config(
-                "p_cut",
+                "prior.p_cut",
                 format!("{p}: must lie strictly between 0 and 1"),
             ));
         }
-        non_negative("prior_strength", self.prior_strength)?;
-        if self.basis_count == 0 {
+        non_negative("prior.strength", self.prior.strength)?;
+        if self.basis.count == 0 {
             return Err(Error::config(
-                "basis_count",
+                "basis.count",
                 "0: need at least one basis function",
             ));
         }
-        positive("basis_width", self.basis_width)?;
-        non_negative("ridge", self.ridge)?;
-        positive("noise", self.noise)?;
-        positive("regularization", self.regularization)?;
-        positive("critical_value", self.critical_value)?;
-        positive("tolerance", self.tolerance)?;
-        positive("em_tolerance", self.em_tolerance)?;
-        if self.em_max_iterations == 0 {
+        positive("basis.width", self.basis.width)?;
+        non_negative("basis.ridge", self.basis.ridge)?;
+        positive("likelihood.noise", self.likelihood.noise)?;
+        if let Some(c) = self.likelihood.weight {
+            positive("likelihood.weight", c)?;
+        }
+        positive("mixture.regularization", self.mixture.regularization)?;
+        positive("mixture.critical_value", self.mixture.critical_value)?;
+        positive("mixture.em_tolerance", self.mixture.em_tolerance)?;
+        if self.mixture.em_max_iterations == 0 {
             return Err(Error::config(
-                "em_max_iterations",
+                "mixture.em_max_iterations",
                 "0: need at least one iteration",
             ));
         }
-        if self.min_cluster_size < 2 {
+        if self.mixture.min_cluster_size < 2 {
             return Err(Error::config(
-                "min_cluster_size",
-                format!("{}: must be at least 2", self.min_cluster_size),
+                "mixture.min_cluster_size",
+                format!("{}: must be at least 2", self.mixture.min_cluster_size),
             ));
         }
-        if self.max_primitives == Some(0) {
+        if self.mixture.max_primitives == Some(0) {
             return Err(Error::config(
-                "max_primitives",
+                "mixture.max_primitives",
                 "0: need at least one primitive",
             ));
         }
-        if self.start == Start::Given {
+        positive("em.tolerance", self.em.tolerance)?;
+        if self.search.start == Start::Given {
             return Err(Error::config(
-                "start",
+                "search.start",
                 "given: only Params::fit_from starts from a given segmentation",
             ));
         }
-        if let Some(c) = self.likelihood_weight {
-            positive("likelihood_weight", c)?;
-        }
-        non_negative("covariance_prior", self.covariance_prior)?;
-        if !(self.restart_flip > 0.0 && self.restart_flip <= 1.0) {
+        if !(self.search.restart_flip > 0.0 && self.search.restart_flip <= 1.0) {
             return Err(Error::config(
-                "restart_flip",
-                format!("{}: must lie in (0, 1]", self.restart_flip),
+                "search.restart_flip",
+                format!("{}: must lie in (0, 1]", self.search.restart_flip),
             ));
         }
+        non_negative(
+            "extensions.covariance_prior",
+            self.extensions.covariance_prior,
+        )?;
         if self.threads == Some(0) {
             return Err(Error::config("threads", "0: need at least one thread"));
         }
@@ -489,8 +541,20 @@ mod tests {
         let back: Params = serde_json::from_str(&json).unwrap();
         assert_eq!(back, params);
         // Missing fields take their defaults.
-        let partial: Params = serde_json::from_str(r#"{"p_cut": 0.25}"#).unwrap();
+        let partial = Params::from_json(r#"{"prior": {"p_cut": 0.25}}"#, "test").unwrap();
         assert_eq!(partial, Params::default().p_cut(Some(0.25)));
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_by_name() {
+        for (text, key) in [
+            (r#"{"no_such_key": 1}"#, "no_such_key"),
+            (r#"{"prior": {"strenght": 2}}"#, "strenght"),
+            (r#"{"p_cut": 0.1}"#, "p_cut"),
+        ] {
+            let message = Params::from_json(text, "inline").unwrap_err().to_string();
+            assert!(message.contains(key), "{text}: {message}");
+        }
     }
 
     #[test]
@@ -536,49 +600,42 @@ mod tests {
     }
 
     #[test]
-    fn starts_parse_from_their_names() {
-        for start in [
-            Start::AllCuts,
-            Start::AllSegments,
-            Start::RandomSegmentation,
-            Start::Annealed,
-            Start::Best,
-        ] {
-            let name = serde_json::to_value(start).unwrap();
-            let parsed: Start = name.as_str().unwrap().parse().unwrap();
-            assert_eq!(parsed, start);
-        }
-        assert!("given".parse::<Start>().is_err());
-    }
-
-    #[test]
     fn bad_settings_are_named() {
         let cases = [
-            (Params::default().p_cut(Some(1.0)), "p_cut"),
-            (Params::default().p_cut(Some(f64::NAN)), "p_cut"),
-            (Params::default().prior_strength(-1.0), "prior_strength"),
-            (Params::default().start(Start::Given), "start"),
-            (Params::default().basis_count(0), "basis_count"),
-            (Params::default().noise(-1.0), "noise"),
-            (Params::default().regularization(0.0), "regularization"),
+            (Params::default().p_cut(Some(1.0)), "prior.p_cut"),
+            (Params::default().p_cut(Some(f64::NAN)), "prior.p_cut"),
+            (Params::default().prior_strength(-1.0), "prior.strength"),
+            (Params::default().start(Start::Given), "search.start"),
+            (Params::default().basis_count(0), "basis.count"),
+            (Params::default().noise(-1.0), "likelihood.noise"),
+            (
+                Params::default().regularization(0.0),
+                "mixture.regularization",
+            ),
             (Params::default().threads(Some(0)), "threads"),
-            (Params::default().ridge(f64::INFINITY), "ridge"),
+            (Params::default().ridge(f64::INFINITY), "basis.ridge"),
             (
                 Params::default().likelihood_weight(Some(0.0)),
-                "likelihood_weight",
+                "likelihood.weight",
             ),
             (
                 Params::default().likelihood_weight(Some(f64::NAN)),
-                "likelihood_weight",
+                "likelihood.weight",
             ),
-            (Params::default().restart_flip(0.0), "restart_flip"),
-            (Params::default().covariance_prior(-1.0), "covariance_prior"),
+            (Params::default().restart_flip(0.0), "search.restart_flip"),
+            (
+                Params::default().covariance_prior(-1.0),
+                "extensions.covariance_prior",
+            ),
             (
                 Params::default().covariance_prior(f64::NAN),
-                "covariance_prior",
+                "extensions.covariance_prior",
             ),
-            (Params::default().restart_flip(f64::NAN), "restart_flip"),
-            (Params::default().restart_flip(1.5), "restart_flip"),
+            (
+                Params::default().restart_flip(f64::NAN),
+                "search.restart_flip",
+            ),
+            (Params::default().restart_flip(1.5), "search.restart_flip"),
         ];
         for (params, name) in cases {
             match params.validate() {

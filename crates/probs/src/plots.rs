@@ -3,7 +3,7 @@
 //! active cuts and library size per iteration (Fig. 7a).
 
 use crate::data::Trajectory;
-use crate::driver::{Iteration, Model};
+use crate::results::{Iteration, Model};
 use plotters::prelude::*;
 
 /// At most this many dimensions are drawn per figure (the first ones).
@@ -72,7 +72,7 @@ fn draw_trajectory(
     root: &DrawingArea<SVGBackend<'_>, plotters::coord::Shift>,
     trajectory: &Trajectory,
     candidates: &[usize],
-    segmentation: &crate::driver::TrajectorySegmentation,
+    segmentation: &crate::results::TrajectorySegmentation,
     dims: usize,
     planar: bool,
     panels: usize,
@@ -212,7 +212,7 @@ fn draw_primitives(
             for s in segmentation.segments.iter().filter(|s| s.primitive == k) {
                 let n = s.end - s.start;
                 for d in 0..dims {
-                    let origin = if pre.translation_invariant {
+                    let origin = if library.scorer.translation_invariant {
                         trajectories[t].data[(s.start, d)] - pre.offset[d]
                     } else {
                         0.0

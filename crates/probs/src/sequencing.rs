@@ -3,9 +3,9 @@
 //! (paper: "Writing Using the Learned Movement Primitive Library", "Chair Assembly using the
 //! Learned Movement Primitives").
 
-use crate::driver::TrajectorySegmentation;
 use crate::error::{Error, Result};
 use crate::library::Library;
+use crate::results::TrajectorySegmentation;
 use faer::Mat;
 use promp::{Basis, Promp, ViaPoint, feature_matrix};
 use rand::{Rng, RngExt};
@@ -510,7 +510,7 @@ pub fn execute_at<R: Rng + ?Sized>(
         })
         .collect();
     let pre = &library.preprocessing;
-    let translation = pre.translation_invariant;
+    let translation = library.scorer.translation_invariant;
     let total_rows = lengths.iter().map(|n| n - 1).sum::<usize>() + 1;
     let mut rows = Mat::<f64>::zeros(total_rows, dims);
     let mut starts = Vec::with_capacity(sequence.len());
@@ -620,7 +620,7 @@ pub fn execute_at<R: Rng + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::driver::AssignedSegment;
+    use crate::results::AssignedSegment;
     use rand::SeedableRng;
 
     fn segmentation(primitives: &[usize]) -> TrajectorySegmentation {

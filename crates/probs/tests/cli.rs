@@ -183,7 +183,7 @@ fn baseline_keeps_every_cut_and_directories_are_read_sorted() {
         segment_command([&data], &out)
             .arg("--cuts")
             .arg(&cuts)
-            .args(["--baseline", "em-gmm", "--quiet"]),
+            .args(["--baseline", "--quiet"]),
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
@@ -449,17 +449,20 @@ fn help_states_the_library_defaults() {
     let help = String::from_utf8_lossy(&output.stdout);
     let params = probs::Params::default();
     for (flag, value) in [
-        ("prior-strength", format!("{}", params.prior_strength)),
-        ("basis-width", format!("{}", params.basis_width)),
-        ("basis", format!("{}", params.basis_count)),
-        ("regularization", format!("{}", params.regularization)),
-        ("noise", format!("{}", params.noise)),
-        ("max-iter", format!("{}", params.max_iterations)),
-        ("tol", format!("{:e}", params.tolerance)),
+        ("prior-strength", format!("{}", params.prior.strength)),
+        ("basis-width", format!("{}", params.basis.width)),
+        ("basis", format!("{}", params.basis.count)),
+        (
+            "regularization",
+            format!("{}", params.mixture.regularization),
+        ),
+        ("noise", format!("{}", params.likelihood.noise)),
+        ("max-iter", format!("{}", params.em.max_iterations)),
+        ("tol", format!("{:e}", params.em.tolerance)),
         ("seed", format!("{}", params.seed)),
         (
             "gmeans-split-starts",
-            format!("{}", params.gmeans_split_starts),
+            format!("{}", params.extensions.gmeans_split_starts),
         ),
     ] {
         let section = help
@@ -480,7 +483,11 @@ fn settings_file_is_read_and_flags_override_it() {
     let (files, cuts, _) = write_task(dir.path(), 4);
     // No iterations and the paper's start.
     let settings = dir.path().join("settings.json");
-    std::fs::write(&settings, r#"{"max_iterations": 0, "start": "all-cuts"}"#).unwrap();
+    std::fs::write(
+        &settings,
+        r#"{"em": {"max_iterations": 0}, "search": {"start": "all-cuts"}}"#,
+    )
+    .unwrap();
     let out = dir.path().join("out");
     run_ok(
         segment_command(&files, &out)
@@ -497,6 +504,20 @@ fn settings_file_is_read_and_flags_override_it() {
     // The calibrated likelihood weight is min(1, B/n̄) and is reported.
     let c = report["likelihood_weight"].as_f64().unwrap();
     assert!(c > 0.0 && c <= 1.0, "{c}");
+    // A misspelt key is refused by name, not ignored.
+    let misspelt = dir.path().join("misspelt.json");
+    std::fs::write(&misspelt, r#"{"no_such_key": 1}"#).unwrap();
+    let message = run_err(
+        segment_command(&files, dir.path().join("never"))
+            .arg("--cuts")
+            .arg(&cuts)
+            .arg("--params")
+            .arg(&misspelt),
+    );
+    assert!(
+        message.contains("no_such_key") && message.contains("misspelt.json"),
+        "{message}"
+    );
     // A flag wins over the file.
     let again = dir.path().join("again");
     run_ok(
@@ -526,7 +547,10 @@ fn settings_file_is_read_and_flags_override_it() {
         Some("iteration-cap"),
         "{report:#}"
     );
-    assert_eq!(report["params"]["gmeans_split_starts"].as_u64(), Some(3));
+    assert_eq!(
+        report["params"]["extensions"]["gmeans_split_starts"].as_u64(),
+        Some(3)
+    );
     assert!(
         stderr.contains("did not converge in --max-iter 1"),
         "{stderr}"
@@ -543,7 +567,7 @@ fn settings_file_is_read_and_flags_override_it() {
         serde_json::from_str(&std::fs::read_to_string(weighted.join("report.json")).unwrap())
             .unwrap();
     assert_eq!(report["likelihood_weight"].as_f64(), Some(0.25));
-    assert_eq!(report["params"]["restarts"].as_u64(), Some(1));
+    assert_eq!(report["params"]["search"]["restarts"].as_u64(), Some(1));
     for bad in ["none", "0"] {
         let message = run_err(
             segment_command(&files, dir.path().join("bad")).args(["--likelihood-weight", bad]),
@@ -551,7 +575,7 @@ fn settings_file_is_read_and_flags_override_it() {
         assert!(message.contains("--likelihood-weight"), "{message}");
     }
     // A malformed file is named.
-    std::fs::write(&settings, r#"{"max_iterations": "many"}"#).unwrap();
+    std::fs::write(&settings, r#"{"em": {"max_iterations": "many"}}"#).unwrap();
     let message = run_err(
         segment_command(&files, dir.path().join("bad"))
             .arg("--params")
@@ -631,7 +655,7 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
         segment_command(&files, dir.path().join("bad"))
             .arg("--initial-cuts")
             .arg(&initial_path)
-            .args(["--baseline", "em-gmm"]),
+            .arg("--baseline"),
     );
     assert!(message.contains("--initial-cuts"), "{message}");
 }

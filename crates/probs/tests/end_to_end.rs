@@ -166,9 +166,24 @@ fn library_files_round_trip_and_are_checked() {
         probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(
-        err.to_string().contains("99") && err.to_string().contains("version 1"),
+        err.to_string().contains("99") && err.to_string().contains("version 2"),
         "{err}"
     );
+    // A version-1 file (before the scorer was stored) is refused the same way.
+    value["format_version"] = serde_json::json!(1);
+    let err =
+        probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
+            .unwrap_err();
+    assert!(err.to_string().contains("version 1"), "{err}");
+    // A scorer that cannot score is refused.
+    let mut broken = library.clone();
+    broken.scorer.weight = -1.0;
+    let err = broken.validate(std::path::Path::new("mem")).unwrap_err();
+    assert!(err.to_string().contains("scorer weight"), "{err}");
+    let mut broken = library.clone();
+    broken.scorer.likelihood = probs::Likelihood::Split;
+    let err = broken.validate(std::path::Path::new("mem")).unwrap_err();
+    assert!(err.to_string().contains("residual noise"), "{err}");
     // Mixing weights that are not a distribution are refused.
     let mut broken = library.clone();
     broken.primitives[0].weight += 1.0;
@@ -232,7 +247,7 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
         .unwrap();
     let weighted = Params::default()
         .seed(2)
-        .gmeans_on("weighted".parse().unwrap())
+        .gmeans_on(probs::GMeansOn::Weighted)
         .fit(&task.trajectories, &cuts)
         .unwrap();
     assert!(map.baseline.library.to_json() == weighted.baseline.library.to_json());
@@ -243,7 +258,6 @@ fn weighted_gmeans_leaves_the_baseline_unchanged() {
             .validate(std::path::Path::new("mem"))
             .is_ok()
     );
-    assert!("sideways".parse::<probs::GMeansOn>().is_err());
 }
 
 #[test]
@@ -469,7 +483,7 @@ fn learned_noise_is_the_mean_squared_projection_residual() {
         .fit_from(&task.trajectories, &cuts, &task.true_cuts)
         .unwrap();
     assert_eq!(fit.start, Start::Given);
-    let basis = promp::RbfBasis::new(params.basis_count, params.basis_width).unwrap();
+    let basis = promp::RbfBasis::new(params.basis.count, params.basis.width).unwrap();
     let mut sums = [[0.0_f64; 2]; 3];
     let mut counts = [0.0_f64; 3];
     for (i, trajectory) in task.trajectories.iter().enumerate() {
@@ -480,8 +494,8 @@ fn learned_noise_is_the_mean_squared_projection_residual() {
             let n = pair[1] - pair[0] + 1;
             let features = promp::feature_matrix(&basis, n).unwrap();
             let mut gram = features.transpose() * &features;
-            for b in 0..params.basis_count {
-                gram[(b, b)] += params.ridge;
+            for b in 0..params.basis.count {
+                gram[(b, b)] += params.basis.ridge;
             }
             let shape = trajectory.data.subrows(pair[0], n).to_owned();
             let weights = gram

@@ -179,10 +179,31 @@ fn fits_match_the_pinned_results() {
 #[test]
 fn the_comparison_sees_a_change() {
     let expected = json!({"a": [1.0, {"b": "x"}], "c": 2.0});
-    assert!(compare("", &expected, &json!({"a": [1.0, {"b": "x"}], "c": 2.0, "d": 0})).is_ok());
+    assert!(
+        compare(
+            "",
+            &expected,
+            &json!({"a": [1.0, {"b": "x"}], "c": 2.0, "d": 0})
+        )
+        .is_ok()
+    );
     assert!(compare("", &expected, &json!({"a": [1.0, {"b": "y"}], "c": 2.0})).is_err());
     assert!(compare("", &expected, &json!({"a": [1.0], "c": 2.0})).is_err());
-    assert!(compare("", &expected, &json!({"a": [1.0, {"b": "x"}], "c": 2.0 + 1e-6})).is_err());
-    assert!(compare("", &expected, &json!({"a": [1.0, {"b": "x"}], "c": 2.0 + 1e-12})).is_ok());
+    assert!(
+        compare(
+            "",
+            &expected,
+            &json!({"a": [1.0, {"b": "x"}], "c": 2.0 + 1e-6})
+        )
+        .is_err()
+    );
+    assert!(
+        compare(
+            "",
+            &expected,
+            &json!({"a": [1.0, {"b": "x"}], "c": 2.0 + 1e-12})
+        )
+        .is_ok()
+    );
     assert!(compare("", &expected, &json!({"a": [1.0, {"b": "x"}]})).is_err());
 }

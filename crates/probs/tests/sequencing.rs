@@ -88,10 +88,15 @@ fn hand_library() -> Library {
         preprocessing: Preprocessing {
             offset: vec![0.5, -1.0],
             scale: vec![2.0, 0.5],
-            translation_invariant: false,
         },
         basis: basis.clone(),
         ridge: 1e-6,
+        scorer: probs::SegmentScorer {
+            likelihood: probs::Likelihood::PerStep,
+            weight: 1.0,
+            translation_invariant: false,
+            residual_noise: Vec::new(),
+        },
         primitives: vec![
             Primitive {
                 weight: 0.5,
@@ -867,7 +872,7 @@ fn learned_libraries_execute_through_vias_continuously() {
     for translation in [false, true] {
         let model = fitted(translation);
         let library = &model.library;
-        assert_eq!(library.preprocessing.translation_invariant, translation);
+        assert_eq!(library.scorer.translation_invariant, translation);
         // The first three primitives of the first demonstration, in order.
         let sequence: Vec<usize> = model.segmentations[0]
             .segments

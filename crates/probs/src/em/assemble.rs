@@ -1,0 +1,68 @@
+//! Library assembly: the [`Library`] and the most probable segmentations of a mixture and
+//! its E-step, with each segment labelled by its most probable primitive.
+
+use super::Em;
+use super::e_step::EStep;
+use super::m_step::Mixture;
+use crate::data::Trajectory;
+use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive};
+use crate::results::{AssignedSegment, Model, TrajectorySegmentation};
+use crate::sequencing::Transitions;
+
+impl Em<'_> {
+    /// The library and segmentations of a mixture and its E-step.
+    pub(crate) fn model(&self, trajectories: &[Trajectory], mixture: &Mixture, e: &EStep) -> Model {
+        let context = &self.context;
+        let mut lengths: Vec<Vec<usize>> = vec![Vec::new(); mixture.promps.len()];
+        let mut segmentations = Vec::with_capacity(e.map.len());
+        for (t, segments) in e.map.iter().enumerate() {
+            let graph = &context.graphs[t];
+            let mut assigned = Vec::with_capacity(segments.len());
+            for segment in segments {
+                let g = context.global(t, *segment);
+                let (start, end) = graph.rows(*segment);
+                let primitive = e.best[g];
+                lengths[primitive].push(end - start + 1);
+                assigned.push(AssignedSegment {
+                    start,
+                    end,
+                    primitive,
+                });
+            }
+            let cuts = assigned.iter().skip(1).map(|s| s.start).collect();
+            segmentations.push(TrajectorySegmentation {
+                cuts,
+                segments: assigned,
+                log_likelihood: e.log_z[t],
+            });
+        }
+        let primitives = mixture
+            .promps
+            .iter()
+            .zip(mixture.gmm.weights())
+            .zip(&lengths)
+            .map(|((promp, &weight), lengths)| Primitive {
+                weight,
+                promp: promp.clone(),
+                duration: DurationStats::from_lengths(lengths),
+            })
+            .collect();
+        let library = Library {
+            format_version: FORMAT_VERSION,
+            columns: trajectories[0].columns.clone(),
+            dt: trajectories[0].dt,
+            preprocessing: context.preprocessing.clone(),
+            basis: context.basis.clone(),
+            ridge: self.params.basis.ridge,
+            scorer: context.scorer.clone(),
+            transitions: Transitions::count(mixture.promps.len(), &segmentations)
+                .expect("primitive ids come from this mixture"),
+            training: trajectories.iter().map(|t| t.name.clone()).collect(),
+            primitives,
+        };
+        Model {
+            library,
+            segmentations,
+        }
+    }
+}

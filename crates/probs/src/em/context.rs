@@ -1,0 +1,327 @@
+//! The prepared context of a run: everything that does not change between EM iterations —
+//! the preprocessed data, the segment graphs with their cut priors (Eq. 8), the projections
+//! `W` of all segments (Eq. 19, each by Eq. 1) and the segment scorer.
+
+use crate::data::Trajectory;
+use crate::error::{Error, Result};
+use crate::library::Preprocessing;
+use crate::params::{Likelihood, Params};
+use crate::scorer::SegmentScorer;
+use faer::Mat;
+use promp::{Projector, RbfBasis};
+use rayon::prelude::*;
+use segment_graph::{CutPrior, Cuts, Segment, SegmentGraph};
+use std::collections::BTreeMap;
+
+/// With [`Extensions::learn_noise`](crate::params::Extensions::learn_noise), the learned
+/// observation noise of a dimension is at least this fraction of the data's variance in that
+/// dimension (keeps `Σ_y` positive for segments the basis represents exactly).
+const LEARNED_NOISE_FLOOR: f64 = 1e-6;
+
+/// Everything that does not change between iterations. Segments are numbered globally: the
+/// segments of trajectory `t` are `offsets[t] ..` in the order of its graph.
+pub(crate) struct Context {
+    /// The preprocessed trajectories.
+    pub(crate) data: Vec<Mat<f64>>,
+    /// One segment graph per trajectory.
+    pub(crate) graphs: Vec<SegmentGraph>,
+    /// `log p(c_s)` (Eq. 8) of every segment of every graph.
+    pub(crate) log_priors: Vec<Vec<f64>>,
+    /// First global segment index of each trajectory.
+    pub(crate) offsets: Vec<usize>,
+    /// (trajectory, local segment index) of each global segment.
+    pub(crate) owner: Vec<(usize, usize)>,
+    /// Shape length (rows) of every global segment.
+    pub(crate) lengths: Vec<usize>,
+    /// Global segment indices grouped by shape length.
+    pub(crate) by_length: Vec<(usize, Vec<usize>)>,
+    /// Number of scored rows of every global segment.
+    pub(crate) scored_counts: Vec<usize>,
+    /// `W` (Eq. 19): the projection of every global segment, one row each.
+    pub(crate) projections: Mat<f64>,
+    /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection over
+    /// its scored rows, per dimension (segments × D): what the basis cannot represent. Only for
+    /// the users: learned noise and the split likelihood.
+    pub(crate) residuals: Option<Mat<f64>>,
+    /// `Σ_t log N(r_t | 0, σ_r²)` of every global segment's residual (split likelihood only):
+    /// fixed for the run, so computed once here rather than in every E-step.
+    pub(crate) residual_log_density: Vec<f64>,
+    /// The basis of every primitive.
+    pub(crate) basis: RbfBasis,
+    /// `Σ_y` per dimension.
+    pub(crate) noise: Vec<f64>,
+    /// Lower bound of the learned noise, per dimension.
+    pub(crate) noise_floor: Vec<f64>,
+    /// Features at `max(B, 2)` evenly spaced phases: maps weights to mean shapes for G-means.
+    pub(crate) shape_features: Mat<f64>,
+    /// The covariance regularisation in data units.
+    pub(crate) regularization: f64,
+    /// How the data were transformed.
+    pub(crate) preprocessing: Preprocessing,
+    /// How every segment is scored (likelihood, weight `c`, scored rows).
+    pub(crate) scorer: SegmentScorer,
+    /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
+    pub(crate) segment_cost: f64,
+}
+
+impl Context {
+    /// Preprocesses the data, builds the graphs and priors, and projects every segment (Eq. 1,
+    /// Eq. 19). The input has been checked.
+    pub(crate) fn prepare(
+        params: &Params,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+    ) -> Result<Context> {
+        let dims = trajectories[0].dims();
+        let preprocessing = preprocessing(params, trajectories);
+        let data: Vec<Mat<f64>> = trajectories
+            .iter()
+            .map(|t| Mat::from_fn(t.len(), dims, |i, d| preprocessing.apply(d, t.data[(i, d)])))
+            .collect();
+        let variance = per_dimension_moments(&data).1;
+        let mean_variance = variance.iter().sum::<f64>() / dims as f64;
+        let noise: Vec<f64> = variance
+            .iter()
+            .map(|v| params.likelihood.noise * v.max(1e-12 * mean_variance.max(1e-300)))
+            .collect();
+        let noise_floor: Vec<f64> = variance
+            .iter()
+            .map(|v| LEARNED_NOISE_FLOOR * v.max(1e-12 * mean_variance.max(1e-300)))
+            .collect();
+        let regularization = params.mixture.regularization * mean_variance.max(1e-300);
+
+        let samples: usize = trajectories.iter().map(Trajectory::len).sum();
+        let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
+        let mean_segment_length = samples as f64 / candidate_segments as f64;
+        let segment_cost = params.segment_cost(dims, mean_segment_length);
+        let mut graphs = Vec::with_capacity(cuts.len());
+        for (index, (trajectory, cut)) in trajectories.iter().zip(cuts).enumerate() {
+            let graph =
+                SegmentGraph::new(cut.clone(), params.search.max_span).map_err(|source| {
+                    Error::Cuts {
+                        index,
+                        name: trajectory.name.clone(),
+                        source: Box::new(source),
+                    }
+                })?;
+            graphs.push(graph);
+        }
+        let log_priors = log_priors(&graphs, segment_cost)?;
+        let mut offsets = Vec::with_capacity(graphs.len());
+        let mut owner = Vec::new();
+        let mut lengths = Vec::new();
+        for (t, graph) in graphs.iter().enumerate() {
+            offsets.push(owner.len());
+            for (k, segment) in graph.segments().iter().enumerate() {
+                let (start, end) = graph.rows(*segment);
+                owner.push((t, k));
+                lengths.push(end - start + 1);
+            }
+        }
+        let promp_error = |context: String| {
+            move |source| Error::Promp {
+                context,
+                source: Box::new(source),
+            }
+        };
+        let basis = RbfBasis::new(params.basis.count, params.basis.width)
+            .map_err(promp_error("basis".into()))?;
+        let projector = Projector::new(basis.clone(), params.basis.ridge)
+            .map_err(promp_error("projection".into()))?;
+        let width = dims * params.basis.count;
+        let mut groups: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+        for (g, &n) in lengths.iter().enumerate() {
+            groups.entry(n).or_default().push(g);
+        }
+        let split = params.likelihood.kind == Likelihood::Split;
+        let mut scorer = SegmentScorer {
+            likelihood: params.likelihood.kind,
+            weight: params.effective_likelihood_weight(mean_segment_length),
+            translation_invariant: params.data.translation_invariant,
+            residual_noise: Vec::new(),
+        };
+        // The features of every segment length, once per length, for the projection residuals
+        // (only their users need them).
+        let mut residual_features: BTreeMap<usize, Mat<f64>> = BTreeMap::new();
+        let want_residuals = params.extensions.learn_noise || split;
+        if want_residuals {
+            for &n in groups.keys() {
+                let features = promp::feature_matrix(&basis, n)
+                    .map_err(promp_error(format!("features of length {n}")))?;
+                residual_features.insert(n, features);
+            }
+        }
+        let rows: Vec<(Vec<f64>, Vec<f64>, usize)> = owner
+            .par_iter()
+            .map(|&(t, k)| {
+                let graph = &graphs[t];
+                let segment = graph.segments()[k];
+                let (start, end) = graph.rows(segment);
+                let n = end - start + 1;
+                let operator = projector.operator(n).expect("length >= 2 by construction");
+                let range = scored(&scorer, graph, segment);
+                let mut w = vec![0.0; width];
+                let mut residual = vec![0.0; dims];
+                scorer.with_shape(data[t].as_ref(), start, end, |shape| {
+                    operator.project_into(shape, &mut w);
+                    if let Some(features) = residual_features.get(&n) {
+                        residual = SegmentScorer::squared_residuals(
+                            features.as_ref(),
+                            shape,
+                            &w,
+                            range.clone(),
+                        );
+                    }
+                });
+                (w, residual, range.len())
+            })
+            .collect();
+        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
+        let residuals = want_residuals.then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
+        // σ_r² of the split likelihood: the mean squared residual of the segments between
+        // consecutive candidate cuts, at least the observation noise.
+        if split {
+            let mut sums = vec![0.0; dims];
+            let mut count = 0usize;
+            for (t, graph) in graphs.iter().enumerate() {
+                for segment in all_cuts_segmentation(graph) {
+                    let g = offsets[t] + graph.index(segment).expect("segment of this graph");
+                    for (sum, r) in sums.iter_mut().zip(&rows[g].1) {
+                        *sum += r;
+                    }
+                    count += rows[g].2;
+                }
+            }
+            scorer.residual_noise = noise
+                .iter()
+                .zip(&sums)
+                .map(|(v, sum)| v.max(sum / count.max(1) as f64))
+                .collect();
+        }
+        let residual_log_density: Vec<f64> = if split {
+            rows.iter()
+                .map(|(_, residual, scored)| scorer.residual_log_density(residual, *scored))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let scored_counts = rows.iter().map(|r| r.2).collect();
+        let shape_features = promp::feature_matrix(&basis, params.basis.count.max(2))
+            .map_err(promp_error("shape features".into()))?;
+        Ok(Context {
+            data,
+            graphs,
+            log_priors,
+            offsets,
+            owner,
+            lengths,
+            by_length: groups.into_iter().collect(),
+            scored_counts,
+            projections,
+            residuals,
+            residual_log_density,
+            basis,
+            noise,
+            noise_floor,
+            shape_features,
+            regularization,
+            preprocessing,
+            scorer,
+            segment_cost,
+        })
+    }
+
+    /// The global index of `segment` of trajectory `t`.
+    pub(crate) fn global(&self, t: usize, segment: Segment) -> usize {
+        self.offsets[t]
+            + self.graphs[t]
+                .index(segment)
+                .expect("segment of this graph")
+    }
+
+    /// The scored rows of global segment `g`'s shape.
+    pub(crate) fn scored(&self, t: usize, segment: Segment) -> std::ops::Range<usize> {
+        scored(&self.scorer, &self.graphs[t], segment)
+    }
+
+    /// Number of dimensions `D`.
+    pub(crate) fn dims(&self) -> usize {
+        self.data[0].ncols()
+    }
+}
+
+/// The scored rows of `segment` of `graph`.
+fn scored(
+    scorer: &SegmentScorer,
+    graph: &SegmentGraph,
+    segment: Segment,
+) -> std::ops::Range<usize> {
+    let (start, end) = graph.rows(segment);
+    scorer.scored_rows(end - start + 1, segment.end == graph.cuts().count() + 1)
+}
+
+/// `log p(c_s)` (Eq. 8) of every segment of every graph for the `p_c` whose cost per segment
+/// is `cost = ln((1 − p_c)/p_c)` nats ([`CutPrior::from_cost`]).
+fn log_priors(graphs: &[SegmentGraph], cost: f64) -> Result<Vec<Vec<f64>>> {
+    let prior = CutPrior::from_cost(cost).map_err(|source| Error::Graph {
+        context: "cut prior".into(),
+        source: Box::new(source),
+    })?;
+    Ok(graphs.iter().map(|g| g.log_priors(&prior)).collect())
+}
+
+/// The optional per-dimension scaling, and translation invariance as the library records it.
+fn preprocessing(params: &Params, trajectories: &[Trajectory]) -> Preprocessing {
+    let dims = trajectories[0].dims();
+    let mut pre = Preprocessing::identity(dims);
+    if params.data.scale {
+        let raw: Vec<Mat<f64>> = trajectories.iter().map(|t| t.data.clone()).collect();
+        let (mean, variance) = per_dimension_moments(&raw);
+        for d in 0..dims {
+            pre.offset[d] = mean[d];
+            pre.scale[d] = if variance[d] > 0.0 {
+                variance[d].sqrt()
+            } else {
+                1.0
+            };
+        }
+    }
+    pre
+}
+
+/// The segmentation with every candidate cut active.
+pub(crate) fn all_cuts_segmentation(graph: &SegmentGraph) -> Vec<Segment> {
+    (0..=graph.cuts().count())
+        .map(|i| Segment {
+            start: i,
+            end: i + 1,
+        })
+        .collect()
+}
+
+/// Mean and (unbiased) variance of every dimension over all rows of all trajectories.
+fn per_dimension_moments(data: &[Mat<f64>]) -> (Vec<f64>, Vec<f64>) {
+    let dims = data[0].ncols();
+    let count: usize = data.iter().map(|m| m.nrows()).sum();
+    let mut mean = vec![0.0; dims];
+    for m in data {
+        for i in 0..m.nrows() {
+            for d in 0..dims {
+                mean[d] += m[(i, d)];
+            }
+        }
+    }
+    mean.iter_mut().for_each(|v| *v /= count as f64);
+    let mut variance = vec![0.0; dims];
+    for m in data {
+        for i in 0..m.nrows() {
+            for d in 0..dims {
+                variance[d] += (m[(i, d)] - mean[d]).powi(2);
+            }
+        }
+    }
+    variance
+        .iter_mut()
+        .for_each(|v| *v /= count.saturating_sub(1).max(1) as f64);
+    (mean, variance)
+}

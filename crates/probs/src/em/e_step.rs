@@ -1,0 +1,151 @@
+//! The E-step: the factor `f(s) = log p(s | Θ) + log p(c_s)` of every segment (Eq. 11's
+//! factors, `p(s | Θ)` by Eq. 4 through the [`SegmentScorer`](crate::SegmentScorer)), then by
+//! message passing over each trajectory's segment graph the posterior weights `α_s` (Eq. 12),
+//! `log Z = log p(τ | Θ)` and the most probable segmentation.
+
+use super::Em;
+use super::m_step::Mixture;
+use crate::error::{Error, Result};
+use crate::scorer::{Likelihood, Projected, log_sum_exp};
+use rayon::prelude::*;
+use segment_graph::Segment;
+
+/// The result of one E-step.
+#[derive(Clone)]
+pub(crate) struct EStep {
+    /// `α_s` of every global segment (Eq. 12).
+    pub(crate) alpha: Vec<f64>,
+    /// The most probable segmentation of every trajectory.
+    pub(crate) map: Vec<Vec<Segment>>,
+    /// Best primitive for every global segment.
+    pub(crate) best: Vec<usize>,
+    /// `log p(s|Θ)` of every global segment (weighted by `c`, untempered); the tests check
+    /// the tempered posterior against it.
+    #[cfg_attr(not(test), allow(dead_code))]
+    pub(crate) log_score: Vec<f64>,
+    /// `log Z` of every trajectory (of the tempered posterior when tempered).
+    pub(crate) log_z: Vec<f64>,
+}
+
+impl EStep {
+    /// `Σ_τ log Z_τ`: the objective (Eq. 6), or its tempered version.
+    pub(crate) fn total(&self) -> f64 {
+        self.log_z.iter().sum()
+    }
+
+    /// Active interior cuts of every most probable segmentation.
+    pub(crate) fn active_cuts(&self) -> Vec<usize> {
+        self.map.iter().map(|s| s.len() - 1).collect()
+    }
+}
+
+impl Em<'_> {
+    /// The E-step ([`Em::tempered_e_step`] at `β = 1`).
+    pub(crate) fn e_step(&self, mixture: &Mixture) -> Result<EStep> {
+        self.tempered_e_step(mixture, 1.0)
+    }
+
+    /// The E-step with the posterior over segmentations tempered by `β = beta`: with the
+    /// factors `f_s = log p(s|Θ) + log p(c_s)` (`log p(s|Θ) = logsumexp_k(log λ_k + c log
+    /// p(s|θ_k))`), `α_s = Σ_{S∋s} exp(β Σ_{s'∈S} f_{s'}) / Z_β` and `log Z_β = log Σ_S exp(β
+    /// Σ_{s∈S} f_s)`, by message passing; `β = 1` is the E-step. The segments are scored in
+    /// groups of one length, so the per-step marginals of each (length, primitive) are
+    /// computed once. The most probable segmentation and `log p(s|Θ)` do not depend on `β`.
+    pub(crate) fn tempered_e_step(&self, mixture: &Mixture, beta: f64) -> Result<EStep> {
+        let context = &self.context;
+        let k_count = mixture.promps.len();
+        let split = context.scorer.likelihood == Likelihood::Split;
+        let scored: Vec<Vec<(usize, f64, usize)>> = context
+            .by_length
+            .par_iter()
+            .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
+                let mut scorer = context.scorer.at_length(
+                    mixture.promps.iter().collect(),
+                    &context.basis,
+                    *n,
+                )?;
+                let mut out = Vec::with_capacity(members.len());
+                let mut per_k = vec![0.0; k_count];
+                let mut weights = vec![0.0; context.projections.ncols()];
+                for &g in members {
+                    let (t, k) = context.owner[g];
+                    let segment = context.graphs[t].segments()[k];
+                    let (start, end) = context.graphs[t].rows(segment);
+                    let range = context.scored(t, segment);
+                    let projected = split.then(|| {
+                        for (j, w) in weights.iter_mut().enumerate() {
+                            *w = context.projections[(g, j)];
+                        }
+                        context.residual_log_density[g]
+                    });
+                    context
+                        .scorer
+                        .with_shape(context.data[t].as_ref(), start, end, |shape| {
+                            scorer.score(
+                                shape,
+                                range,
+                                projected.map(|residual_log_density| Projected {
+                                    weights: &weights,
+                                    residual_log_density,
+                                }),
+                                &mixture.log_weights,
+                                &mut per_k,
+                            )
+                        })?;
+                    let (best, _) =
+                        per_k
+                            .iter()
+                            .enumerate()
+                            .fold(
+                                (0, f64::NEG_INFINITY),
+                                |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
+                            );
+                    out.push((g, log_sum_exp(&per_k), best));
+                }
+                Ok(out)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let total = context.lengths.len();
+        let mut log_score = vec![0.0; total];
+        let mut best = vec![0; total];
+        for group in scored {
+            for (g, score, b) in group {
+                log_score[g] = score;
+                best[g] = b;
+            }
+        }
+        let per_trajectory: Vec<(Vec<f64>, Vec<Segment>, f64)> = context
+            .graphs
+            .par_iter()
+            .enumerate()
+            .map(|(t, graph)| -> Result<(Vec<f64>, Vec<Segment>, f64)> {
+                let offset = context.offsets[t];
+                let factors: Vec<f64> = (0..graph.len())
+                    .map(|k| beta * (log_score[offset + k] + context.log_priors[t][k]))
+                    .collect();
+                let wrap = |source: segment_graph::Error| Error::Graph {
+                    context: format!("trajectory {t}"),
+                    source: Box::new(source),
+                };
+                let posterior = segment_graph::posterior(graph, &factors).map_err(wrap)?;
+                let map = segment_graph::most_probable(graph, &factors).map_err(wrap)?;
+                Ok((posterior.alpha, map.segments, posterior.log_z))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut alpha = Vec::with_capacity(total);
+        let mut map = Vec::with_capacity(per_trajectory.len());
+        let mut log_z = Vec::with_capacity(per_trajectory.len());
+        for (a, m, z) in per_trajectory {
+            alpha.extend(a);
+            map.push(m);
+            log_z.push(z);
+        }
+        Ok(EStep {
+            alpha,
+            map,
+            best,
+            log_score,
+            log_z,
+        })
+    }
+}

@@ -1,0 +1,278 @@
+//! ProbS's EM (Algorithm 1), one responsibility per file:
+//!
+//! | file | what |
+//! |---|---|
+//! | `mod.rs` | the entry points ([`Params::fit`], [`Params::fit_from`]) and Algorithm 1's outline: iteration 0 (the EM-GMM baseline), the starts, the restarts |
+//! | `input.rs` | checks of the trajectories, cuts and given segmentations |
+//! | `context.rs` | the prepared context: preprocessing, segment graphs, cut priors (Eq. 8), projections `W` (Eq. 19) |
+//! | `e_step.rs` | the E-step: `f(s)`, `α` (Eq. 12), `log Z` (Eq. 11), the most probable segmentation |
+//! | `m_step.rs` | the M-step: G-means and the weighted EM-GMM (Eqs. 19–22) |
+//! | `iterate.rs` | the loop, its library-size rules and typed [`Event`](crate::Event)s |
+//! | `starts.rs` | the starts beyond the paper: weighted segments, annealing, restarts |
+//! | `assemble.rs` | the [`Library`](crate::Library) and segmentations of a result |
+//!
+//! Every segment is scored by the one [`SegmentScorer`](crate::SegmentScorer).
+
+mod assemble;
+mod context;
+mod e_step;
+mod input;
+mod iterate;
+mod m_step;
+mod starts;
+
+use crate::data::Trajectory;
+use crate::error::{Error, Result};
+use crate::params::{Params, Start};
+use crate::results::{Ending, Fit, Iteration};
+use context::{Context, all_cuts_segmentation};
+use e_step::EStep;
+use m_step::Mixture;
+use segment_graph::{Cuts, Segment};
+use starts::{random_segmentation_weights, segmentation_weights};
+use std::time::Instant;
+
+/// One run's settings and prepared context; the steps of EM are its methods, one file each.
+pub(crate) struct Em<'a> {
+    params: &'a Params,
+    context: Context,
+}
+
+/// One EM run: its objective (minus the library cost), where it started, its library, last
+/// E-step and history, and how it ended.
+pub(crate) struct Run {
+    objective: f64,
+    start: Start,
+    mixture: Mixture,
+    e: EStep,
+    history: Vec<Iteration>,
+    ending: Ending,
+}
+
+impl Params {
+    /// Learns a library from `trajectories` with the candidate cuts `cuts` (one per
+    /// trajectory): Algorithm 1.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for bad settings, [`Error::Trajectory`] / [`Error::Cuts`] naming the
+    /// trajectory for bad input, and the wrapped errors of the lower crates.
+    pub fn fit(&self, trajectories: &[Trajectory], cuts: &[Cuts]) -> Result<Fit> {
+        self.fit_with_progress(trajectories, cuts, &mut |_| {})
+    }
+
+    /// [`Params::fit`] calling `progress` after every iteration (with [`Start::Annealed`], also
+    /// after every tempered one: its [`Iteration::tempered`] is its `β`, its note starts with
+    /// `annealing at β`, its `iteration` counts from 0 at every `β` and its `log_likelihood`
+    /// is the tempered objective `log Z_β`; those are not in [`Fit::history`]).
+    ///
+    /// # Errors
+    /// As [`Params::fit`].
+    pub fn fit_with_progress(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
+        self.validate()?;
+        input::check(trajectories, cuts)?;
+        self.pool()?
+            .install(|| run(self, trajectories, cuts, None, progress))
+    }
+
+    /// ProbS's EM started from a given segmentation instead of [`SearchSettings::start`]
+    /// (which is ignored): the first library is learned on the segments of `initial` (one list
+    /// of active interior cuts per trajectory, each one of that trajectory's candidate cuts;
+    /// the end points are implicit), then EM alternates as in [`Params::fit`]. With
+    /// `max_iterations = 0` the result is that library and its E-step, which scores a
+    /// segmentation (e.g. a ground truth) under ProbS's objective.
+    ///
+    /// [`SearchSettings::start`]: crate::params::SearchSettings::start
+    ///
+    /// # Errors
+    /// As [`Params::fit`], [`Error::Config`] when `initial` does not have one entry per
+    /// trajectory, and [`Error::Trajectory`] naming the trajectory when an initial cut is not
+    /// one of its candidates or the cuts are not increasing.
+    pub fn fit_from(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+    ) -> Result<Fit> {
+        self.fit_from_with_progress(trajectories, cuts, initial, &mut |_| {})
+    }
+
+    /// [`Params::fit_from`] calling `progress` after every iteration.
+    ///
+    /// # Errors
+    /// As [`Params::fit_from`].
+    pub fn fit_from_with_progress(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
+        self.validate()?;
+        input::check(trajectories, cuts)?;
+        let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
+        self.pool()?
+            .install(|| run(self, trajectories, cuts, Some(segmentations), progress))
+    }
+
+    /// The worker pool of [`Params::threads`].
+    fn pool(&self) -> Result<rayon::ThreadPool> {
+        let mut builder = rayon::ThreadPoolBuilder::new();
+        if let Some(threads) = self.threads {
+            builder = builder.num_threads(threads);
+        }
+        builder
+            .build()
+            .map_err(|e| Error::config("threads", e.to_string()))
+    }
+}
+
+/// Algorithm 1: iteration 0 is the EM-GMM baseline (all candidate cuts active); EM then runs
+/// from every start of [`SearchSettings::start`](crate::params::SearchSettings::start) (or
+/// from the `initial` segmentation), the run with the highest objective is kept, and the
+/// optional restarts try to improve on it.
+fn run(
+    params: &Params,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+    initial: Option<Vec<Vec<Segment>>>,
+    progress: &mut (dyn FnMut(&Iteration) + Send),
+) -> Result<Fit> {
+    let clock = Instant::now();
+    let em = Em {
+        params,
+        context: Context::prepare(params, trajectories, cuts)?,
+    };
+    let context = &em.context;
+    let max_iterations = params.em.max_iterations;
+
+    // Iteration 0: the EM-GMM baseline, all candidate cuts active.
+    let started = Instant::now();
+    let all_cuts: Vec<Vec<Segment>> = context.graphs.iter().map(all_cuts_segmentation).collect();
+    let alpha0 = segmentation_weights(context, &all_cuts);
+    let baseline_mixture = em.m_step(&alpha0, &all_cuts, None, false, 0)?;
+    let baseline_e = em.e_step(&baseline_mixture)?;
+    let baseline_record = Iteration {
+        iteration: 0,
+        log_likelihood: baseline_e.total(),
+        primitives: baseline_mixture.promps.len(),
+        active_cuts: all_cuts.iter().map(|s| s.len() - 1).collect(),
+        seconds: started.elapsed().as_secs_f64(),
+        events: Vec::new(),
+        note: Some("EM-GMM baseline: all candidate cuts active".into()),
+        tempered: None,
+    };
+    progress(&baseline_record);
+    let baseline_assignment = EStep {
+        alpha: alpha0,
+        map: all_cuts.clone(),
+        ..baseline_e.clone()
+    };
+    let baseline = em.model(trajectories, &baseline_mixture, &baseline_assignment);
+
+    let starts: Vec<Start> = match params.search.start {
+        _ if initial.is_some() => vec![Start::Given],
+        // Without iterations there is nothing to continue from the second start, nor anything
+        // to anneal.
+        Start::Best if max_iterations > 0 => {
+            vec![
+                Start::AllCuts,
+                Start::AllSegments,
+                Start::RandomSegmentation,
+            ]
+        }
+        Start::Best => vec![Start::AllCuts],
+        Start::Annealed if max_iterations == 0 => vec![Start::AllCuts],
+        other => vec![other],
+    };
+    let mut best: Option<Run> = None;
+    for start in starts {
+        let mut history = vec![baseline_record.clone()];
+        // A start other than the baseline: a library learned with weights `alpha` on the
+        // segmentations `map`, then its E-step.
+        let (mixture, e) = match start {
+            Start::AllSegments | Start::RandomSegmentation | Start::Given => {
+                let started = Instant::now();
+                let (alpha, map, note) = match start {
+                    Start::RandomSegmentation => (
+                        random_segmentation_weights(&context.graphs)?,
+                        all_cuts.as_slice(),
+                        "start: library fitted on all segments, each weighted by its probability in a uniformly random segmentation",
+                    ),
+                    Start::Given => {
+                        let given = initial
+                            .as_deref()
+                            .expect("a given start has a segmentation");
+                        (
+                            segmentation_weights(context, given),
+                            given,
+                            "start: library learned on the given segmentation",
+                        )
+                    }
+                    _ => (
+                        vec![1.0; context.lengths.len()],
+                        all_cuts.as_slice(),
+                        "start: library fitted on all segments with uniform weights",
+                    ),
+                };
+                let (mixture, e, record) = em.learn_on(&alpha, map, started, note.into())?;
+                progress(&record);
+                history.push(record);
+                (mixture, e)
+            }
+            Start::Annealed => {
+                let (mixture, e, record) = em.anneal(baseline_mixture.clone(), progress)?;
+                progress(&record);
+                history.push(record);
+                (mixture, e)
+            }
+            _ => (baseline_mixture.clone(), baseline_e.clone()),
+        };
+        let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
+        let objective = e.total() - em.library_cost(&mixture, &e);
+        if best.as_ref().is_none_or(|b| objective > b.objective) {
+            best = Some(Run {
+                objective,
+                start,
+                mixture,
+                e,
+                history,
+                ending,
+            });
+        }
+    }
+    let mut best = best.expect("at least one start");
+    let restart = if initial.is_none() && max_iterations > 0 {
+        em.restart(&baseline_record, &mut best, progress)?
+    } else {
+        None
+    };
+    let Run {
+        start,
+        mixture,
+        e,
+        history,
+        ending,
+        ..
+    } = best;
+    let probs = em.model(trajectories, &mixture, &e);
+    Ok(Fit {
+        probs,
+        baseline,
+        candidates: cuts.iter().map(|c| c.interior().to_vec()).collect(),
+        history,
+        start,
+        restart,
+        ending,
+        likelihood_weight: context.scorer.weight,
+        segment_cost: context.segment_cost,
+        seconds: clock.elapsed().as_secs_f64(),
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,268 @@
+//! The one segment scorer: `c · log p(s | θ_k)` of a segment `s` under every primitive `k`,
+//! used alike by training (the E-step), [`Library::segment_log_likelihood`](crate::Library::segment_log_likelihood),
+//! leave-one-out cross-validation and everything that applies a library to new data. The
+//! library file stores the scorer it was trained with, so a library is always scored the way
+//! it was learned.
+//!
+//! The paper's likelihood is the unnumbered product before Eq. 3, `p(s | θ) = Π_t N(s_t |
+//! φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`; Eq. 4 mixes it over the library, `p(s | Θ) = Σ_k λ_k p(s | θ_k)`.
+//! Which rows of a segment are scored, and the calibration weight `c`, are set out in
+//! `docs/conventions.md`.
+
+use crate::error::{Error, Result};
+use faer::{Mat, MatRef};
+use promp::{JointMarginal, Promp, RbfBasis, StepMarginals};
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+
+/// How a segment is scored under one primitive.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum Likelihood {
+    /// The paper: `p(s|θ) = Π_t N(s_t | φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`, time steps independent.
+    PerStep,
+    /// The exact marginal `N(s | Φ μ, Φ Σ Φᵀ + Σ_y ⊗ I)` with the weights shared across the
+    /// segment's time steps ([`promp::JointMarginal`]). Its determinant already charges each
+    /// segment for its weights, so use it with a weaker cut prior than the per-step default.
+    Joint,
+    /// The per-step likelihood of the part of the segment its basis represents, and the rest
+    /// under one noise for every primitive (beyond the paper): with `ŵ` the segment's
+    /// projection (Eq. 1) and `r_t = s_t − φ_tᵀ ŵ`, `log p(s|θ) = Σ_t log N(φ_tᵀ ŵ | φ_tᵀ μ,
+    /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)` ([`SegmentScorer::residual_noise`]). A
+    /// broad primitive then cannot excuse what the basis misses.
+    Split,
+}
+
+/// Scores segments under a library: the likelihood, its weight `c` and which rows count.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentScorer {
+    /// How a segment is scored under one primitive.
+    pub likelihood: Likelihood,
+    /// The weight `c` of every segment's log-likelihood, `c · log p(s|θ_k)` (the paper has
+    /// `c = 1`; see [`LikelihoodSettings::weight`](crate::params::LikelihoodSettings::weight)).
+    pub weight: f64,
+    /// Every segment is expressed relative to its first sample, which is then not scored.
+    pub translation_invariant: bool,
+    /// `σ_r²` per dimension of [`Likelihood::Split`]: the mean squared projection residual of
+    /// the training segments between consecutive candidate cuts, at least `Σ_y`. Empty for the
+    /// other likelihoods.
+    #[serde(default)]
+    pub residual_noise: Vec<f64>,
+}
+
+impl SegmentScorer {
+    /// The rows of a segment's shape (of `n` rows) that its likelihood scores, so that every
+    /// sample is scored exactly once along a segmentation: rows `0 .. n−1` (the last row is the
+    /// next segment's first), all rows for the trajectory's `last` segment, and rows `1 .. n`
+    /// for translation-invariant segments (row 0 is the origin, zero by construction).
+    pub fn scored_rows(&self, n: usize, last: bool) -> Range<usize> {
+        if self.translation_invariant {
+            1..n
+        } else if last {
+            0..n
+        } else {
+            0..n - 1
+        }
+    }
+
+    /// Calls `f` with the rows `start ..= end` of a trajectory as the segment's shape: a view
+    /// of the rows, or a copy relative to the first sample when translation invariant.
+    pub fn with_shape<R>(
+        &self,
+        data: MatRef<'_, f64>,
+        start: usize,
+        end: usize,
+        f: impl FnOnce(MatRef<'_, f64>) -> R,
+    ) -> R {
+        let n = end - start + 1;
+        if self.translation_invariant {
+            let relative = Mat::from_fn(n, data.ncols(), |i, d| {
+                data[(start + i, d)] - data[(start, d)]
+            });
+            f(relative.as_ref())
+        } else {
+            f(data.subrows(start, n))
+        }
+    }
+
+    /// `Σ_{t ∈ scored} (s_{t,d} − φ_tᵀ ŵ_d)²` per dimension: the squared residual of a segment's
+    /// projection `ŵ` (`D·B` weights, dimension-major) over its scored rows, `features` the
+    /// `n × B` features of its length.
+    pub fn squared_residuals(
+        features: MatRef<'_, f64>,
+        shape: MatRef<'_, f64>,
+        projection: &[f64],
+        scored: Range<usize>,
+    ) -> Vec<f64> {
+        let mut residual = vec![0.0; shape.ncols()];
+        for i in scored {
+            for (d, r) in residual.iter_mut().enumerate() {
+                *r += (shape[(i, d)] - fitted(features, projection, i, d)).powi(2);
+            }
+        }
+        residual
+    }
+
+    /// `Σ_t Σ_d log N(r_{t,d} | 0, σ_r²_d)` of a segment's projection residual from its
+    /// [`SegmentScorer::squared_residuals`] over `scored` rows (the residual term of
+    /// [`Likelihood::Split`]).
+    pub fn residual_log_density(&self, squared_residuals: &[f64], scored: usize) -> f64 {
+        self.residual_noise
+            .iter()
+            .enumerate()
+            .map(|(d, v)| {
+                -0.5 * (scored as f64 * (2.0 * std::f64::consts::PI * v).ln()
+                    + squared_residuals[d] / v)
+            })
+            .sum()
+    }
+
+    /// A scorer for the segments of `n` rows under `primitives`: the features and the
+    /// per-step marginals are computed once per (length, primitive).
+    ///
+    /// # Errors
+    /// [`Error::Promp`] when a marginal cannot be computed.
+    pub fn at_length<'a>(
+        &'a self,
+        primitives: Vec<&'a Promp>,
+        basis: &RbfBasis,
+        n: usize,
+    ) -> Result<LengthScorer<'a>> {
+        let features = promp::feature_matrix(basis, n).map_err(|e| wrap(n, e))?;
+        let marginals = if self.likelihood == Likelihood::Joint {
+            Vec::new()
+        } else {
+            primitives
+                .iter()
+                .map(|p| p.marginals_with_features(features.as_ref()))
+                .collect::<std::result::Result<Vec<_>, _>>()
+                .map_err(|e| wrap(n, e))?
+        };
+        Ok(LengthScorer {
+            scorer: self,
+            primitives,
+            features,
+            marginals,
+            joint: Vec::new(),
+        })
+    }
+}
+
+/// [`SegmentScorer`] prepared for one segment length and one library.
+pub struct LengthScorer<'a> {
+    scorer: &'a SegmentScorer,
+    primitives: Vec<&'a Promp>,
+    features: Mat<f64>,
+    marginals: Vec<StepMarginals>,
+    /// Joint marginals per scored range (at most two per length).
+    joint: Vec<(Range<usize>, Vec<JointMarginal>)>,
+}
+
+/// What [`Likelihood::Split`] needs of a segment besides its shape: its projection `ŵ` and the
+/// log-density of its residual ([`SegmentScorer::residual_log_density`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Projected<'a> {
+    /// `ŵ`, `D·B` weights, dimension-major.
+    pub weights: &'a [f64],
+    /// `Σ_t log N(r_t | 0, σ_r²)`.
+    pub residual_log_density: f64,
+}
+
+impl LengthScorer<'_> {
+    /// The `n × B` features of this length.
+    pub fn features(&self) -> MatRef<'_, f64> {
+        self.features.as_ref()
+    }
+
+    /// `out[k] = log λ_k + c · log p(s | θ_k)` for every primitive `k` (Eq. 4's terms; their
+    /// log-sum-exp is `log p(s | Θ)`), with `log_weights[k] = log λ_k`, `shape` the segment's
+    /// shape ([`SegmentScorer::with_shape`]) and `scored` its scored rows. `projected` is
+    /// needed by [`Likelihood::Split`] only.
+    ///
+    /// # Errors
+    /// [`Error::Promp`] when a joint marginal cannot be computed; [`Error::Config`] when the
+    /// split likelihood is not given the projection.
+    pub fn score(
+        &mut self,
+        shape: MatRef<'_, f64>,
+        scored: Range<usize>,
+        projected: Option<Projected<'_>>,
+        log_weights: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        let c = self.scorer.weight;
+        match self.scorer.likelihood {
+            Likelihood::PerStep => {
+                for (k, m) in self.marginals.iter().enumerate() {
+                    out[k] = log_weights[k] + c * m.log_likelihood(shape, scored.clone());
+                }
+            }
+            Likelihood::Split => {
+                let Some(projected) = projected else {
+                    return Err(Error::config(
+                        "likelihood",
+                        "the split likelihood scores a segment from its projection",
+                    ));
+                };
+                let features = self.features.as_ref();
+                let represented = Mat::from_fn(features.nrows(), shape.ncols(), |i, d| {
+                    fitted(features, projected.weights, i, d)
+                });
+                for (k, m) in self.marginals.iter().enumerate() {
+                    out[k] = log_weights[k]
+                        + c * (m.log_likelihood(represented.as_ref(), scored.clone())
+                            + projected.residual_log_density);
+                }
+            }
+            Likelihood::Joint => {
+                let slot = match self.joint.iter().position(|(r, _)| *r == scored) {
+                    Some(slot) => slot,
+                    None => {
+                        let n = self.features.nrows();
+                        let rows = self.features.subrows(scored.start, scored.len());
+                        let built = self
+                            .primitives
+                            .iter()
+                            .map(|p| p.joint_marginal(rows))
+                            .collect::<std::result::Result<Vec<_>, _>>()
+                            .map_err(|e| wrap(n, e))?;
+                        self.joint.push((scored.clone(), built));
+                        self.joint.len() - 1
+                    }
+                };
+                let rows = shape.subrows(scored.start, scored.len());
+                for (k, m) in self.joint[slot].1.iter().enumerate() {
+                    out[k] = log_weights[k] + c * m.log_likelihood(rows);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn wrap(n: usize, source: promp::Error) -> Error {
+    Error::Promp {
+        context: format!("marginals of length {n}"),
+        source: Box::new(source),
+    }
+}
+
+/// `φ_iᵀ w_d`: dimension `d` of the projection `w` (`D·B` weights, dimension-major) at row `i`
+/// of `features` (`n × B`).
+pub(crate) fn fitted(features: MatRef<'_, f64>, w: &[f64], i: usize, d: usize) -> f64 {
+    let count = features.ncols();
+    (0..count)
+        .map(|b| features[(i, b)] * w[d * count + b])
+        .sum()
+}
+
+/// `log Σ_i exp(v_i)` without overflow (−∞ for no values).
+pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
+    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
+}
