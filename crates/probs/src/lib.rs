@@ -50,7 +50,9 @@ pub mod params;
 pub mod plots;
 pub mod results;
 pub mod scorer;
+pub mod segmentation;
 pub mod sequencing;
+pub mod transitions;
 
 pub use data::{Trajectory, expand_inputs, read_trajectory};
 pub use error::{Error, Result};

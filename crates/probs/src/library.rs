@@ -4,7 +4,7 @@
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::scorer::{Likelihood, Projected, SegmentScorer, log_sum_exp};
-use crate::sequencing::Transitions;
+use crate::transitions::Transitions;
 use promp::{Projector, Promp, RbfBasis};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -41,7 +41,7 @@ pub struct SegmentScorer {
     /// How a segment is scored under one primitive.
     pub likelihood: Likelihood,
     /// The weight `c` of every segment's log-likelihood, `c · log p(s|θ_k)` (the paper has
-    /// `c = 1`; see [`LikelihoodSettings::weight`](crate::params::LikelihoodSettings::weight)).
+    /// `c = 1`; its calibration is set out with the likelihood settings of the run).
     pub weight: f64,
     /// Every segment is expressed relative to its first sample, which is then not scored.
     pub translation_invariant: bool,

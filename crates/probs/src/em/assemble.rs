@@ -7,7 +7,7 @@ use super::m_step::Mixture;
 use crate::data::Trajectory;
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive};
 use crate::results::{AssignedSegment, Model, TrajectorySegmentation};
-use crate::sequencing::Transitions;
+use crate::transitions::Transitions;
 
 impl Em<'_> {
     /// The library and segmentations of a mixture and its E-step.
