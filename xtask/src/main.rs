@@ -42,7 +42,7 @@ enum Task {
     },
     /// ProbS with one set of settings on every task with ground truth, one line per task.
     Score {
-        /// Settings as inline JSON (`{"p_cut": 1e-8}`) or a JSON file; missing fields take
+        /// Settings as inline JSON (`{"prior": {"p_cut": 1e-8}}`) or a JSON file; missing fields take
         /// the defaults.
         #[arg(long)]
         params: Option<String>,

@@ -33,7 +33,7 @@ pub enum Start {
     /// Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: for each `β` of
     /// [`ANNEALING_SCHEDULE`] in turn, EM runs (until it converges, stops or reaches
     /// `max_iterations`) with the posterior over segmentations tempered, `p_β(S|τ) ∝
-    /// p(S|τ)^β = Π_{s∈S} (p(s|Θ) p(c_s))^β` (Eq. 10 with every factor raised to `β`), then
+    /// p(S|τ)^β = Π_{s∈S} f(s)^β` (the factors `f(s) = p(c_s) p(s|Θ)` of Eq. 11 raised to `β`), then
     /// untempered (`β = 1`). A flatter posterior spreads the weights `α` of the weighted EM-GMM
     /// over many segmentations before it commits to one, so it can escape fixed points that
     /// the other starts share. Beyond the paper; not part of `Best`; with `max_iterations = 0`,

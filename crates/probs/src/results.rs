@@ -187,7 +187,8 @@ pub struct Model {
 }
 
 impl Model {
-    /// `Σ_τ log p(τ | Θ)` (Eq. 6, with every segmentation summed out as in Eq. 11): the objective of ProbS summed over the trajectories.
+    /// `Σ_τ log Z_τ`: the objective of ProbS, `Σ_τ log p(τ | Θ)` (Eq. 6) up to a constant,
+    /// with every segmentation summed out (Eq. 11's normaliser).
     pub fn log_likelihood(&self) -> f64 {
         self.segmentations.iter().map(|s| s.log_likelihood).sum()
     }

@@ -7,7 +7,7 @@
 //! The paper's likelihood is the unnumbered product before Eq. 3, `p(s | θ) = Π_t N(s_t |
 //! φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`; Eq. 4 mixes it over the library, `p(s | Θ) = Σ_k λ_k p(s | θ_k)`.
 //! Which rows of a segment are scored, and the calibration weight `c`, are set out in
-//! `docs/conventions.md`.
+//! `docs/conventions.md`, "Scored rows" and "Likelihood weight c".
 
 use crate::error::{Error, Result};
 use faer::{Mat, MatRef};

@@ -20,6 +20,7 @@ pub struct TrajectorySegmentation {
     pub cuts: Vec<usize>,
     /// Its segments in order.
     pub segments: Vec<AssignedSegment>,
-    /// `log p(τ | Θ)`, the log normaliser `log Z` of the trajectory (Eq. 11).
+    /// `log Z` of the trajectory (Eq. 11's normaliser): `log p(τ | Θ)` (Eq. 6) up to the
+    /// constant `log p_c` of the cut prior, which does not depend on the library.
     pub log_likelihood: f64,
 }

@@ -1,7 +1,8 @@
-//! The E-step: the factor `f(s) = log p(s | Θ) + log p(c_s)` of every segment (Eq. 11's
-//! factors, `p(s | Θ)` by Eq. 4 through the [`SegmentScorer`](crate::SegmentScorer)), then by
-//! message passing over each trajectory's segment graph the posterior weights `α_s` (Eq. 12),
-//! `log Z = log p(τ | Θ)` and the most probable segmentation.
+//! The E-step: the factor `f(s) = p(c_s) p(s | Θ)` of every segment (defined with Eq. 11;
+//! `p(s | Θ)` by Eq. 4 through the [`SegmentScorer`](crate::SegmentScorer)), in log space;
+//! then by message passing over each trajectory's segment graph the posterior weights `α_s`
+//! (Eq. 12), `log Z` (Eq. 11; `log p(τ | Θ)` of Eq. 6 up to the constant `log p_c`) and the
+//! most probable segmentation.
 
 use super::Em;
 use super::m_step::Mixture;
@@ -46,7 +47,7 @@ impl Em<'_> {
     }
 
     /// The E-step with the posterior over segmentations tempered by `β = beta`: with the
-    /// factors `f_s = log p(s|Θ) + log p(c_s)` (`log p(s|Θ) = logsumexp_k(log λ_k + c log
+    /// log-factors `f_s = log f(s) = log p(s|Θ) + log p(c_s)` (`log p(s|Θ) = logsumexp_k(log λ_k + c log
     /// p(s|θ_k))`), `α_s = Σ_{S∋s} exp(β Σ_{s'∈S} f_{s'}) / Z_β` and `log Z_β = log Σ_S exp(β
     /// Σ_{s∈S} f_s)`, by message passing; `β = 1` is the E-step. The segments are scored in
     /// groups of one length, so the per-step marginals of each (length, primitive) are
