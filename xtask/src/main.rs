@@ -66,9 +66,6 @@ enum Task {
         /// A small grid on a few demonstrations.
         #[arg(long)]
         quick: bool,
-        /// Which segments G-means runs on.
-        #[arg(long, value_enum, default_value = "most-probable")]
-        gmeans_on: probs::GMeansOn,
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
@@ -99,8 +96,7 @@ fn main() -> ExitCode {
             quick,
             data_dir,
             out,
-            gmeans_on,
-        } => sweep::run(quick, data_dir, &out, gmeans_on),
+        } => sweep::run(quick, data_dir, &out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -58,6 +58,6 @@ pub use data::{Trajectory, expand_inputs, read_trajectory};
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
 pub use output::{Report, encoding_bits, segmentation_csv};
-pub use params::{ANNEALING_SCHEDULE, GMeansOn, Likelihood, Params, Start};
+pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, Start};
 pub use results::{AssignedSegment, Ending, Event, Fit, Iteration, Model, TrajectorySegmentation};
 pub use scorer::SegmentScorer;

@@ -230,19 +230,6 @@ impl Default for SearchSettings {
     }
 }
 
-/// Which segments G-means runs on in the M-step to choose the library size `K`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
-#[serde(rename_all = "kebab-case")]
-#[non_exhaustive]
-pub enum GMeansOn {
-    /// The projections of the current most probable segmentation.
-    MostProbable,
-    /// All projections weighted by their `α` (weights enter the split test through the
-    /// effective sample size).
-    Weighted,
-}
-
 /// Options beyond the paper that are off by default: each helps on some data and hurts on
 /// other (`docs/experiments.md` has the evidence).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -257,8 +244,6 @@ pub struct Extensions {
     /// Judge a change of the library size, and the choice between starts, by the objective
     /// minus the BIC cost of the library's parameters.
     pub library_penalty: bool,
-    /// Which segments G-means runs on.
-    pub gmeans_on: GMeansOn,
     /// Pseudo-segments `n₀` of a prior on every primitive's weight covariance (0 turns it
     /// off): after the weighted EM-GMM, each `Σ_k` becomes `(N_k Σ_k + n₀ Σ̄) / (N_k + n₀)`,
     /// the MAP estimate under an inverse-Wishart prior centred on the `α`-weighted covariance
@@ -276,7 +261,6 @@ impl Default for Extensions {
             learn_noise: false,
             gmeans_on_shapes: false,
             library_penalty: false,
-            gmeans_on: GMeansOn::MostProbable,
             covariance_prior: 0.0,
             gmeans_split_starts: 0,
         }
@@ -378,8 +362,6 @@ setters! {
     gmeans_on_shapes: bool => extensions.gmeans_on_shapes,
     /// Sets [`Extensions::library_penalty`].
     library_penalty: bool => extensions.library_penalty,
-    /// Sets [`Extensions::gmeans_on`].
-    gmeans_on: GMeansOn => extensions.gmeans_on,
     /// Sets [`Extensions::covariance_prior`].
     covariance_prior: f64 => extensions.covariance_prior,
     /// Sets [`Extensions::gmeans_split_starts`].

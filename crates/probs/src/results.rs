@@ -49,8 +49,6 @@ pub enum Event {
         to: usize,
         /// Components the weighted EM-GMM dropped from the proposal.
         dropped: usize,
-        /// Which segments G-means ran on (for the note).
-        source: String,
         /// Change of `Σ log p(τ|Θ)`.
         gain: f64,
     },
@@ -98,7 +96,6 @@ impl Event {
                 proposed,
                 to,
                 dropped,
-                source,
                 gain,
             } => {
                 let dropped = if *dropped > 0 {
@@ -109,7 +106,7 @@ impl Event {
                     String::new()
                 };
                 format!(
-                    "library size {from} -> {to}: G-means on the {source} proposed {proposed}{dropped}; log p rose by {gain:.3e}"
+                    "library size {from} -> {to}: G-means on the most probable segmentation's segments proposed {proposed}{dropped}; log p rose by {gain:.3e}"
                 )
             }
             Self::ProposalRejected {

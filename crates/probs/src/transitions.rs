@@ -200,3 +200,50 @@ fn check_smoothing(smoothing: f64) -> Result<()> {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::segmentation::AssignedSegment;
+    use rand::SeedableRng;
+
+    fn segmentation(primitives: &[usize]) -> TrajectorySegmentation {
+        TrajectorySegmentation {
+            cuts: vec![],
+            segments: primitives
+                .iter()
+                .enumerate()
+                .map(|(i, &primitive)| AssignedSegment {
+                    start: i,
+                    end: i + 1,
+                    primitive,
+                })
+                .collect(),
+            log_likelihood: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_length_limit_of_one_keeps_only_primitives_that_start_and_end() {
+        // 0 starts and ends alone; 1 only starts (followed by 2), 2 only ends.
+        let table = Transitions::count(3, &[segmentation(&[0]), segmentation(&[1, 2])]).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+        for _ in 0..200 {
+            assert_eq!(table.sample_sequence(&mut rng, 0.0, 1).unwrap(), vec![0]);
+        }
+        let mut seen_long = false;
+        for _ in 0..200 {
+            let s = table.sample_sequence(&mut rng, 0.0, 2).unwrap();
+            assert!(s == vec![0] || s == vec![1, 2], "{s:?}");
+            seen_long |= s.len() == 2;
+        }
+        assert!(seen_long);
+    }
+
+    #[test]
+    fn smoothed_rows_never_go_from_start_to_end() {
+        let table = Transitions::count(2, &[segmentation(&[0, 1])]).unwrap();
+        assert_eq!(table.weights(2, 1.0), vec![2.0, 1.0, 0.0]);
+        assert_eq!(table.weights(1, 0.5), vec![0.5, 0.5, 1.5]);
+    }
+}

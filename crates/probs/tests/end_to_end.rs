@@ -236,31 +236,6 @@ fn bad_input_is_named() {
 }
 
 #[test]
-fn weighted_gmeans_leaves_the_baseline_unchanged() {
-    // At iteration 0, α is 1 on the all-cuts segmentation and 0 elsewhere, so G-means on the
-    // α-weighted set sees exactly the most probable segmentation's segments.
-    let task = common::synthetic(6, 4, 17);
-    let cuts = cuts_of(&task);
-    let map = Params::default()
-        .seed(2)
-        .fit(&task.trajectories, &cuts)
-        .unwrap();
-    let weighted = Params::default()
-        .seed(2)
-        .gmeans_on(probs::GMeansOn::Weighted)
-        .fit(&task.trajectories, &cuts)
-        .unwrap();
-    assert!(map.baseline.library.to_json() == weighted.baseline.library.to_json());
-    assert!(
-        weighted
-            .probs
-            .library
-            .validate(std::path::Path::new("mem"))
-            .is_ok()
-    );
-}
-
-#[test]
 fn joint_likelihood_with_learned_noise_recovers_true_cuts() {
     // At the default width 0.5 this option keeps two false cuts on trajectory 0 (the joint
     // likelihood charges the narrower basis's approximation error to every sample); it is

@@ -44,10 +44,6 @@ fn variants() -> Vec<(&'static str, Params)> {
             "shapes-and-penalty",
             base.clone().gmeans_on_shapes(true).library_penalty(true),
         ),
-        (
-            "weighted-gmeans",
-            base.clone().gmeans_on(probs::GMeansOn::Weighted),
-        ),
         ("covariance-prior", base.clone().covariance_prior(20.0)),
         ("split-starts", base.clone().gmeans_split_starts(4)),
         ("restarts", base.clone().restarts(2).start(Start::AllCuts)),

@@ -5,7 +5,6 @@ use super::Em;
 use super::e_step::EStep;
 use super::m_step::Mixture;
 use crate::error::Result;
-use crate::params::GMeansOn;
 use crate::results::{Ending, Event, Iteration};
 use std::time::Instant;
 
@@ -64,7 +63,6 @@ impl Em<'_> {
                         proposed: next_mixture.proposed,
                         to: next_mixture.promps.len(),
                         dropped: next_mixture.dropped,
-                        source: self.gmeans_source().into(),
                         gain: next_e.total() - previous,
                     });
                 } else {
@@ -155,13 +153,5 @@ impl Em<'_> {
         let parameters = k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0;
         let segments: usize = e.map.iter().map(Vec::len).sum();
         0.5 * parameters * (segments.max(1) as f64).ln()
-    }
-
-    /// Which segments G-means runs on, for the notes of the history.
-    fn gmeans_source(&self) -> &'static str {
-        match self.params.extensions.gmeans_on {
-            GMeansOn::MostProbable => "most probable segmentation's segments",
-            GMeansOn::Weighted => "α-weighted segments",
-        }
     }
 }

@@ -7,7 +7,6 @@
 
 use super::Em;
 use crate::error::{Error, Result};
-use crate::params::GMeansOn;
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
 use promp::Promp;
@@ -75,7 +74,6 @@ impl Em<'_> {
                 &gmeans,
                 map_points.as_ref(),
                 points.as_ref(),
-                &weights,
                 current,
                 iteration,
             )?,
@@ -136,16 +134,13 @@ impl Em<'_> {
         })
     }
 
-    /// G-means on the most probable segmentation's projections (or on all, `α`-weighted)
-    /// gives `K` and the initial labelling; when it keeps the current size, EM continues from
+    /// G-means on the most probable segmentation's projections gives `K` and the initial labelling; when it keeps the current size, EM continues from
     /// the current model instead.
-    #[allow(clippy::too_many_arguments)]
     fn gmeans_init(
         &self,
         gmeans: &GMeans,
         map_points: faer::MatRef<'_, f64>,
         points: faer::MatRef<'_, f64>,
-        weights: &[f64],
         current: Option<&Mixture>,
         iteration: usize,
     ) -> Result<(Init, usize)> {
@@ -164,14 +159,12 @@ impl Em<'_> {
             None => (map_points, points),
         };
         let width = points.ncols();
-        let clusters = match self.params.extensions.gmeans_on {
-            GMeansOn::MostProbable => gmeans.fit(map_points, None),
-            GMeansOn::Weighted => gmeans.fit(points, Some(weights)),
-        }
-        .map_err(|source| Error::Mixture {
-            context: format!("G-means, iteration {iteration}"),
-            source: Box::new(source),
-        })?;
+        let clusters = gmeans
+            .fit(map_points, None)
+            .map_err(|source| Error::Mixture {
+                context: format!("G-means, iteration {iteration}"),
+                source: Box::new(source),
+            })?;
         let centers = &clusters.centers;
         let k = centers.nrows();
         let init = match current {
