@@ -85,17 +85,6 @@ pub(crate) fn check_weights(weights: &[f64], n: usize) -> Result<f64> {
     Ok(total)
 }
 
-/// `log Σ exp(values)`, stable; `-inf` when all are `-inf`.
-#[inline]
-pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
-    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return max;
-    }
-    let sum: f64 = values.iter().map(|v| (v - max).exp()).sum();
-    max + sum.ln()
-}
-
 /// Squared Euclidean distance.
 #[inline]
 pub(crate) fn squared_distance(a: &[f64], b: &[f64]) -> f64 {

@@ -2,9 +2,10 @@
 
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, MatMut, MatRef, Par, Side};
+use promp::log_sum_exp;
 use serde::{Deserialize, Serialize};
 
-use crate::data::{Points, log_sum_exp, points_from};
+use crate::data::{Points, points_from};
 use crate::error::{Error, Result};
 
 /// Points per block in the batched E-step (keeps the `p × block` work buffer in cache).

@@ -9,6 +9,8 @@
 //!   `w[d·B + b]`) with diagonal observation noise `Σ_y`; the per-step likelihood
 //!   `p(s_t | θ) = N(s_t | Φ_tᵀ μ, Φ_tᵀ Σ Φ_t + Σ_y)` (via cached [`StepMarginals`]),
 //!   weighted fitting, conditioning on via points, sampling.
+//! - [`log_sum_exp`] / [`log_sum_exp_iter`]: `ln Σ exp(·)` in log space, for the crates above
+//!   (segment-graph messages, mixture responsibilities, the E-step).
 //!
 //! Data convention: a segment is a `faer::MatRef<f64>` with one row per time step and one
 //! column per dimension.
@@ -46,6 +48,7 @@ mod basis;
 mod error;
 mod gaussian;
 mod joint;
+mod log_space;
 mod marginals;
 mod projection;
 mod promp;
@@ -57,6 +60,7 @@ pub use basis::{
 };
 pub use error::{Error, Result};
 pub use joint::JointMarginal;
+pub use log_space::{log_sum_exp, log_sum_exp_iter};
 pub use marginals::StepMarginals;
 pub use projection::{DEFAULT_RIDGE, ProjectionOperator, Projector};
 pub use promp::{DEFAULT_NOISE, DEFAULT_REGULARIZATION, FitOptions, Promp, ViaKind, ViaPoint};

@@ -17,6 +17,7 @@
 
 use crate::error::{Error, Result};
 use crate::graph::{Segment, SegmentGraph};
+use promp::log_sum_exp_iter;
 use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 
@@ -92,15 +93,6 @@ fn non_finite(graph: &SegmentGraph, log_factors: &[f64], index: usize) -> Error 
     }
 }
 
-/// `log Σ exp(values)`, exact for any magnitude (shifted by the maximum); `−∞` when empty.
-fn log_sum_exp(values: impl Iterator<Item = f64> + Clone) -> f64 {
-    let max = values.clone().fold(f64::NEG_INFINITY, f64::max);
-    if !max.is_finite() {
-        return max;
-    }
-    max + values.map(|value| (value - max).exp()).sum::<f64>().ln()
-}
-
 /// Forward messages per cut point (Eq. 17 reduced to cut points).
 fn forward(graph: &SegmentGraph, log_factors: &[f64]) -> Vec<f64> {
     let points = graph.point_count();
@@ -108,7 +100,7 @@ fn forward(graph: &SegmentGraph, log_factors: &[f64]) -> Vec<f64> {
     for end in 1..points {
         let starts = graph.starts_ending_at(end);
         let log_forward_so_far = &log_forward[..end];
-        log_forward[end] = log_sum_exp(starts.map(|start| {
+        log_forward[end] = log_sum_exp_iter(starts.map(|start| {
             log_forward_so_far[start]
                 + log_factors[graph.starting_at(start).start + end - start - 1]
         }));
@@ -124,7 +116,7 @@ fn backward(graph: &SegmentGraph, log_factors: &[f64]) -> Vec<f64> {
         let range = graph.starting_at(start);
         let factors = &log_factors[range];
         let later = &log_backward[start + 1..start + 1 + factors.len()];
-        log_backward[start] = log_sum_exp(
+        log_backward[start] = log_sum_exp_iter(
             factors
                 .iter()
                 .zip(later)
@@ -344,14 +336,5 @@ mod tests {
         ));
         // The tolerance is relative to the magnitudes summed, not to log Z.
         assert!(check_log_z(1e-3, 1e-3 + 1e-4, 1e6).is_ok());
-    }
-
-    #[test]
-    fn log_sum_exp_is_exact_far_below_underflow() {
-        let values = [-1e6, -1e6 + 2f64.ln()];
-        assert_eq!(values[0].exp(), 0.0); // probability space would underflow
-        let expected = -1e6 + 3f64.ln();
-        assert!((log_sum_exp(values.iter().copied()) - expected).abs() < 1e-9);
-        assert_eq!(log_sum_exp(std::iter::empty()), f64::NEG_INFINITY);
     }
 }

@@ -157,6 +157,7 @@ pub(crate) fn sample_index<R: Rng + ?Sized>(weights: &[f64], total: f64, rng: &m
 #[cfg(test)]
 mod tests {
     use super::*;
+    use promp::log_sum_exp;
     use rand::SeedableRng;
     use rand::rngs::StdRng;
 
@@ -227,11 +228,6 @@ mod tests {
                     .collect()
             })
             .collect()
-    }
-
-    fn log_sum_exp(values: &[f64]) -> f64 {
-        let max = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
     }
 
     #[test]
