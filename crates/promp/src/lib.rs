@@ -11,6 +11,8 @@
 //!   weighted fitting, conditioning on via points, sampling.
 //! - [`log_sum_exp`] / [`log_sum_exp_iter`]: `ln Σ exp(·)` in log space, for the crates above
 //!   (segment-graph messages, mixture responsibilities, the E-step).
+//! - [`linalg`]: a Cholesky factorisation and triangular solves on flat row-major buffers, for
+//!   the many small matrices here and in the BP-AR-HMM baseline.
 //!
 //! Data convention: a segment is a `faer::MatRef<f64>` with one row per time step and one
 //! column per dimension.
@@ -48,6 +50,7 @@ mod basis;
 mod error;
 mod gaussian;
 mod joint;
+pub mod linalg;
 mod log_space;
 mod marginals;
 mod projection;

@@ -3,6 +3,7 @@
 use std::ops::Range;
 
 use crate::error::{Error, Result, check_finite_matrix};
+use crate::linalg::cholesky_in_place;
 use faer::MatRef;
 
 /// `ln(2π)`.
@@ -28,35 +29,6 @@ pub struct StepMarginals {
     inverse_diagonals: Vec<f64>,
     /// `len`: `-½ (D ln 2π + ln det C_t)`.
     log_normalisers: Vec<f64>,
-}
-
-/// In-place Cholesky of a row-major `size × size` block: on success the lower triangle holds
-/// `L` (the strict upper triangle is zeroed). Returns `false` if the block is not positive
-/// definite.
-fn cholesky_in_place(block: &mut [f64], size: usize) -> bool {
-    debug_assert_eq!(block.len(), size * size);
-    for j in 0..size {
-        let mut diagonal = block[j * size + j];
-        for k in 0..j {
-            diagonal -= block[j * size + k] * block[j * size + k];
-        }
-        if !(diagonal > 0.0 && diagonal.is_finite()) {
-            return false;
-        }
-        let pivot = diagonal.sqrt();
-        block[j * size + j] = pivot;
-        for i in (j + 1)..size {
-            let mut value = block[i * size + j];
-            for k in 0..j {
-                value -= block[i * size + k] * block[j * size + k];
-            }
-            block[i * size + j] = value / pivot;
-        }
-        for k in (j + 1)..size {
-            block[j * size + k] = 0.0;
-        }
-    }
-    true
 }
 
 impl StepMarginals {

@@ -50,7 +50,6 @@
 
 mod hmm;
 mod ibp;
-mod linalg;
 mod mniw;
 mod sampler;
 
