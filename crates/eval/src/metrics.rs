@@ -1,7 +1,7 @@
 //! Ground-truth segmentation metrics and encoding lengths.
 //!
 //! - [`encoding_bits`]: the paper's encoding length (section "Encoding Lengths of the Different
-//!   Segmentations"), `N_τ = |S_τ| · ⌈log₂ |M|⌉`.
+//!   Segmentations"), `N_τ = |S_τ| · ⌈log₂ |M|⌉` (re-exported from `probs`).
 //! - [`hungarian`]: exact rectangular minimum-cost assignment (shortest augmenting paths with
 //!   potentials, `O(n² m)`).
 //! - [`hamming_distance`]: fraction of mislabelled samples after optimal one-to-one label
@@ -70,38 +70,9 @@ pub enum MetricsError {
 /// Result type of the metrics module.
 pub type Result<T> = std::result::Result<T, MetricsError>;
 
-/// Number of bits needed to name one of `library_size` primitives uniquely:
-/// `N_M = ⌈log₂ |M|⌉`, computed exactly in integers.
-///
-/// `|M| = 1` needs 0 bits (there is nothing to distinguish); `|M| = 0` is treated like
-/// `|M| = 1`.
-pub fn bits_per_primitive(library_size: usize) -> u32 {
-    if library_size <= 1 {
-        0
-    } else {
-        usize::BITS - (library_size - 1).leading_zeros()
-    }
-}
-
-/// Encoding length of one trajectory (paper, "Encoding Lengths of the Different
-/// Segmentations"): `N_τ = |S_τ| · N_M` with `N_M = ⌈log₂ |M|⌉`, where `|S_τ|` = `segments` is
-/// the number of segments of the learned segmentation of `τ` and `|M|` = `library_size` the
-/// number of primitives in the library.
-///
-/// The paper's formula is followed literally: with a single primitive (`|M| = 1`) every
-/// segment costs `⌈log₂ 1⌉ = 0` bits, so the encoding length is 0 whatever the number of
-/// segments (the segment count is then not charged at all). An empty library (`|M| = 0`) is
-/// treated like `|M| = 1`.
-///
-/// ```
-/// use eval::metrics::encoding_bits;
-/// assert_eq!(encoding_bits(4, 6), 12.0); // 4 segments, 6 primitives: 4 · 3 bits
-/// assert_eq!(encoding_bits(12, 8), 36.0);
-/// assert_eq!(encoding_bits(5, 1), 0.0);
-/// ```
-pub fn encoding_bits(segments: usize, library_size: usize) -> f64 {
-    segments as f64 * f64::from(bits_per_primitive(library_size))
-}
+/// The paper's encoding length of one trajectory, `N_τ = |S_τ| · ⌈log₂ |M|⌉` bits: defined in
+/// `probs` beside the library it measures, re-exported here with the other metrics.
+pub use probs::encoding_bits;
 
 /// Marker in the output of [`hungarian`] for a row left without a column (only when there are
 /// more rows than columns).
@@ -697,29 +668,6 @@ mod tests {
                 ..
             })
         ));
-    }
-
-    #[test]
-    fn encoding_bits_follow_the_paper() {
-        assert_eq!(bits_per_primitive(0), 0);
-        assert_eq!(bits_per_primitive(1), 0);
-        assert_eq!(bits_per_primitive(2), 1);
-        assert_eq!(bits_per_primitive(3), 2);
-        assert_eq!(bits_per_primitive(4), 2);
-        assert_eq!(bits_per_primitive(5), 3);
-        assert_eq!(bits_per_primitive(1 << 20), 20);
-        assert_eq!(bits_per_primitive((1 << 20) + 1), 21);
-        for m in 1..2000_usize {
-            assert_eq!(
-                f64::from(bits_per_primitive(m)),
-                (m as f64).log2().ceil(),
-                "{m}"
-            );
-        }
-        // 8 primitives → 3 bits per segment; 6 primitives → 3 bits as well.
-        assert_eq!(encoding_bits(16, 8), 48.0);
-        assert_eq!(encoding_bits(5, 6), 15.0);
-        assert_eq!(encoding_bits(0, 6), 0.0);
     }
 
     #[test]

@@ -4,8 +4,18 @@ use crate::driver::{Fit, Model};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
-/// Encoding length of one trajectory (paper, "Encoding Lengths"):
-/// `N_τ = |S_τ| · ⌈log₂ |M|⌉` bits. A library of one primitive needs 0 bits per segment.
+/// Encoding length of one trajectory (paper, "Encoding Lengths of the Different
+/// Segmentations"): `N_τ = |S_τ| · ⌈log₂ |M|⌉` bits, with `|S_τ|` = `segments` the number of
+/// segments of its segmentation and `|M|` = `library_size` the number of primitives.
+///
+/// The formula is followed literally: a library of one primitive needs `⌈log₂ 1⌉ = 0` bits
+/// per segment, so the encoding length is 0 whatever the number of segments. An empty library
+/// counts as one primitive.
+///
+/// ```
+/// assert_eq!(probs::encoding_bits(4, 6), 12.0); // 4 segments, 6 primitives: 4 · 3 bits
+/// assert_eq!(probs::encoding_bits(5, 1), 0.0);
+/// ```
 pub fn encoding_bits(segments: usize, library_size: usize) -> f64 {
     if library_size <= 1 {
         return 0.0;
@@ -177,6 +187,20 @@ mod tests {
         assert_eq!(encoding_bits(12, 17), 60.0);
         assert_eq!(encoding_bits(4, 1), 0.0);
         assert_eq!(encoding_bits(4, 2), 4.0);
+        assert_eq!(encoding_bits(16, 8), 48.0);
+        assert_eq!(encoding_bits(0, 6), 0.0);
+        assert_eq!(encoding_bits(4, 0), 0.0);
+        // ⌈log₂ |M|⌉ is the smallest b with 2^b ≥ |M|, counted in integers.
+        for library_size in 1..2000_usize {
+            let bits = (0..usize::BITS)
+                .find(|&b| 1_usize << b >= library_size)
+                .unwrap();
+            assert_eq!(
+                encoding_bits(3, library_size),
+                3.0 * f64::from(bits),
+                "{library_size}"
+            );
+        }
     }
 
     #[test]
