@@ -12,8 +12,7 @@ fn writing() -> (Vec<Trajectory>, Vec<Cuts>) {
     let mut trajectories = Vec::new();
     let mut cuts = Vec::new();
     for demo in &task.demonstrations {
-        let mut t = Trajectory::new(demo.name.clone(), demo.data.clone());
-        t.dt = demo.dt;
+        let t = demo.trajectory.clone();
         cuts.push(finder.find(t.data.as_ref(), t.dt).expect("candidates"));
         trajectories.push(t);
     }

@@ -1,10 +1,10 @@
 //! Built-in tasks (seeded generators mimicking the ProbS paper's experiments) and loaders for
 //! real motion data.
 //!
-//! A trajectory is a `faer::Mat<f64>` with one row per time step and one column per dimension.
-//! A [`Task`] is a set of [`Demonstration`]s sharing their columns, with optional ground truth:
-//! the true cuts (interior sample indices where a new segment starts) and one label per true
-//! segment.
+//! A [`Task`] is a set of [`Demonstration`]s sharing their columns. A demonstration is a
+//! [`probs::Trajectory`] (a `faer::Mat<f64>` with one row per time step and one column per
+//! dimension, its column names and sampling interval) with optional ground truth: the true
+//! cuts (interior sample indices where a new segment starts) and one label per true segment.
 //!
 //! Generators (section "Experiments" of Lioutikov et al., *Learning Movement Primitive
 //! Libraries through Probabilistic Segmentation*):
@@ -23,12 +23,12 @@
 //! let task = datasets::writing(7);
 //! assert_eq!(task.demonstrations.len(), 27);
 //! let word = &task.demonstrations[0];
-//! assert_eq!(word.name, "aaa");
-//! assert_eq!(word.data.ncols(), 2);
+//! assert_eq!(word.trajectory.name, "aaa");
+//! assert_eq!(word.trajectory.dims(), 2);
 //! let cuts = word.true_cuts.as_ref().unwrap();
 //! assert_eq!(cuts.len(), 2); // two letter joins
 //! let labels = word.sample_labels().unwrap();
-//! assert_eq!(labels.len(), word.data.nrows());
+//! assert_eq!(labels.len(), word.trajectory.len());
 //! assert_eq!(task.label_names[labels[0]], "a");
 //! ```
 
@@ -38,7 +38,7 @@ mod synthetic;
 
 use std::path::PathBuf;
 
-use faer::Mat;
+use probs::Trajectory;
 
 pub use error::{Error, Result};
 pub use loaders::{
@@ -49,17 +49,13 @@ pub use synthetic::{
     CHAIR_DT, TENNIS_DT, WRITING_DT, chair_assembly, table_tennis, table_tennis_swings, writing,
 };
 
-/// One recorded (or generated) demonstration.
+/// One recorded (or generated) demonstration: the trajectory ProbS segments, with the ground
+/// truth where it is known.
 #[derive(Clone, Debug)]
 pub struct Demonstration {
-    /// Identifier (word, file stem, ...).
-    pub name: String,
-    /// Column names, one per column of `data`.
-    pub columns: Vec<String>,
-    /// The trajectory: `T` rows (time) × `D` columns.
-    pub data: Mat<f64>,
-    /// Sampling interval in seconds.
-    pub dt: f64,
+    /// The samples (`T` rows of time × `D` columns), their column names, the sampling interval
+    /// in seconds and an identifier as the name (word, file stem, ...).
+    pub trajectory: Trajectory,
     /// Ground-truth boundaries, if known: sample indices where a new segment starts, strictly
     /// increasing and strictly inside `(0, T-1)`. `Some(vec![])` means "one segment".
     pub true_cuts: Option<Vec<usize>>,
@@ -84,16 +80,6 @@ impl Demonstration {
         })
     }
 
-    /// Number of samples `T`.
-    pub fn len(&self) -> usize {
-        self.data.nrows()
-    }
-
-    /// `true` if the demonstration has no samples.
-    pub fn is_empty(&self) -> bool {
-        self.data.nrows() == 0
-    }
-
     /// The true segments as half-open row ranges `start..end` (they tile `0..T`), if the true
     /// cuts are known.
     pub fn true_segments(&self) -> Option<Vec<std::ops::Range<usize>>> {
@@ -101,7 +87,7 @@ impl Demonstration {
         let mut bounds = Vec::with_capacity(cuts.len() + 2);
         bounds.push(0);
         bounds.extend(cuts.iter().copied());
-        bounds.push(self.len());
+        bounds.push(self.trajectory.len());
         Some(bounds.windows(2).map(|pair| pair[0]..pair[1]).collect())
     }
 
@@ -117,7 +103,7 @@ impl Demonstration {
         if labels.len() != segments.len() {
             return None;
         }
-        let mut per_sample = Vec::with_capacity(self.len());
+        let mut per_sample = Vec::with_capacity(self.trajectory.len());
         for (range, &label) in segments.iter().zip(labels) {
             per_sample.extend(std::iter::repeat_n(label, range.len()));
         }
@@ -134,6 +120,16 @@ pub struct Task {
     pub demonstrations: Vec<Demonstration>,
     /// Names of the ground-truth segment labels (empty if there is no ground truth).
     pub label_names: Vec<String>,
+}
+
+impl Task {
+    /// The demonstrations' trajectories (copies), as [`probs::Params::fit`] takes them.
+    pub fn trajectories(&self) -> Vec<Trajectory> {
+        self.demonstrations
+            .iter()
+            .map(|demo| demo.trajectory.clone())
+            .collect()
+    }
 }
 
 /// The real data directory `shared/datasets`: the environment variable `PROBS_DATASETS` if it

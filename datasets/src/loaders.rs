@@ -8,6 +8,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use faer::Mat;
+use probs::Trajectory;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 
@@ -272,10 +273,12 @@ pub fn real_letter_words_with(dir: &Path, seed: u64, connect_samples: usize) -> 
         let (data, cuts) = join_letters(&chosen, connect_samples);
         let name: String = word.iter().map(|&class| alphabet[class]).collect();
         demonstrations.push(Demonstration {
-            name,
-            columns: vec!["x".into(), "y".into()],
-            data,
-            dt: CHARACTER_TRAJECTORIES_DT,
+            trajectory: Trajectory {
+                name,
+                columns: vec!["x".into(), "y".into()],
+                data,
+                dt: CHARACTER_TRAJECTORIES_DT,
+            },
             true_cuts: Some(cuts),
             true_cut_windows: None,
             segment_labels: Some(word.to_vec()),
@@ -446,13 +449,15 @@ fn mocap(dir: &Path, rate_hz: u32, task_name: &str) -> Result<Task> {
             )
         };
         demonstrations.push(Demonstration {
-            name: manifest.text(row, sequence_column).to_string(),
-            columns: data_columns
-                .iter()
-                .map(|&c| table.header[c].clone())
-                .collect(),
-            data,
-            dt,
+            trajectory: Trajectory {
+                name: manifest.text(row, sequence_column).to_string(),
+                columns: data_columns
+                    .iter()
+                    .map(|&c| table.header[c].clone())
+                    .collect(),
+                data,
+                dt,
+            },
             true_cuts,
             true_cut_windows: None,
             segment_labels,
@@ -514,10 +519,12 @@ fn manifest_demos(
             .map(|stem| stem.to_string_lossy().into_owned())
             .unwrap_or(file.clone());
         demonstrations.push(Demonstration {
-            name,
-            columns: columns.iter().map(|c| c.to_string()).collect(),
-            data,
-            dt,
+            trajectory: Trajectory {
+                name,
+                columns: columns.iter().map(|c| c.to_string()).collect(),
+                data,
+                dt,
+            },
             true_cuts: label.map(|_| Vec::new()),
             true_cut_windows: None,
             segment_labels: label.map(|label| vec![label]),

@@ -58,14 +58,19 @@ fn real_letter_words_are_continuous_with_cuts_at_joins() {
         .zip(&again.demonstrations)
         .zip(&other.demonstrations)
     {
-        assert_eq!(demo.data, same.data);
-        differs |= demo.data != different.data;
-        assert_eq!(demo.dt, 0.005);
+        assert_eq!(demo.trajectory.data, same.trajectory.data);
+        differs |= demo.trajectory.data != different.trajectory.data;
+        assert_eq!(demo.trajectory.dt, 0.005);
         let cuts = demo.true_cuts.as_ref().unwrap();
         assert_eq!(cuts.len(), 2);
-        let labels: Vec<usize> = demo.name.chars().map(|c| "auy".find(c).unwrap()).collect();
+        let labels: Vec<usize> = demo
+            .trajectory
+            .name
+            .chars()
+            .map(|c| "auy".find(c).unwrap())
+            .collect();
         assert_eq!(demo.segment_labels.as_ref().unwrap(), &labels);
-        let data = &demo.data;
+        let data = &demo.trajectory.data;
         let step = |i: usize| {
             ((data[(i, 0)] - data[(i - 1, 0)]).powi(2) + (data[(i, 1)] - data[(i - 1, 1)]).powi(2))
                 .sqrt()
@@ -87,7 +92,11 @@ fn real_letter_words_are_continuous_with_cuts_at_joins() {
                         })
                     })
             });
-            assert!(matches, "{} segment {k} is not a real '{class}'", demo.name);
+            assert!(
+                matches,
+                "{} segment {k} is not a real '{class}'",
+                demo.trajectory.name
+            );
         }
         // Joins are not jumps: no step around a cut exceeds the largest step anywhere else by much.
         for &cut in cuts {
@@ -100,7 +109,10 @@ fn real_letter_words_are_continuous_with_cuts_at_joins() {
     // Without connecting strokes the word is exactly three letters long.
     let bare = real_letter_words_with(&dir, 4, 0).unwrap();
     for (demo, connected) in bare.demonstrations.iter().zip(&task.demonstrations) {
-        assert_eq!(demo.data.nrows() + 12, connected.data.nrows());
+        assert_eq!(
+            demo.trajectory.data.nrows() + 12,
+            connected.trajectory.data.nrows()
+        );
     }
 }
 
@@ -114,13 +126,17 @@ fn mocap6_ground_truth_from_segments_csv() {
     let names: Vec<&str> = task
         .demonstrations
         .iter()
-        .map(|d| d.name.as_str())
+        .map(|d| d.trajectory.name.as_str())
         .collect();
     assert_eq!(
         names,
         ["13_29", "13_30", "13_31", "14_06", "14_14", "14_20"]
     );
-    let rows: Vec<usize> = task.demonstrations.iter().map(|d| d.data.nrows()).collect();
+    let rows: Vec<usize> = task
+        .demonstrations
+        .iter()
+        .map(|d| d.trajectory.data.nrows())
+        .collect();
     assert_eq!(rows, [382, 205, 251, 446, 387, 387]);
     let segments: usize = task
         .demonstrations
@@ -130,10 +146,10 @@ fn mocap6_ground_truth_from_segments_csv() {
     // fps10 rows of segments.csv: 6 + 5 + 7 + 8 + 6 + 6 (the other 30 of its 68 rows are fps120).
     assert_eq!(segments, 38);
     let first = &task.demonstrations[0];
-    assert_eq!(first.data.ncols(), 12);
-    assert_eq!(first.columns[0], "root.ty");
-    assert!((first.dt - 0.1).abs() < 1e-9);
-    assert!((first.data[(0, 0)] - -0.697724747).abs() < 1e-12);
+    assert_eq!(first.trajectory.data.ncols(), 12);
+    assert_eq!(first.trajectory.columns[0], "root.ty");
+    assert!((first.trajectory.dt - 0.1).abs() < 1e-9);
+    assert!((first.trajectory.data[(0, 0)] - -0.697724747).abs() < 1e-12);
     // segments.csv rows of 13_29: starts 0, 38, 100, 159, 224, 316; actions 1, 6, 5, 10, 4, 3.
     assert_eq!(first.true_cuts.as_ref().unwrap(), &[38, 100, 159, 224, 316]);
     assert_eq!(first.segment_labels.as_ref().unwrap(), &[0, 5, 4, 9, 3, 2]);
@@ -146,9 +162,9 @@ fn mocap6_ground_truth_from_segments_csv() {
     }
     let high = mocap6_120hz(&dir.join("mocap6")).unwrap();
     assert_eq!(high.demonstrations.len(), 5);
-    assert_eq!(high.demonstrations[0].data.ncols(), 62);
-    assert_eq!(high.demonstrations[0].data.nrows(), 4592);
-    assert!((high.demonstrations[0].dt - 1.0 / 120.0).abs() < 1e-9);
+    assert_eq!(high.demonstrations[0].trajectory.data.ncols(), 62);
+    assert_eq!(high.demonstrations[0].trajectory.data.nrows(), 4592);
+    assert!((high.demonstrations[0].trajectory.dt - 1.0 / 120.0).abs() < 1e-9);
     assert_eq!(high.demonstrations[0].true_cuts.as_ref().unwrap().len(), 5);
 }
 
@@ -158,22 +174,31 @@ fn fda_and_idiap_letters() {
     let task = fda(&dir).unwrap();
     assert_eq!(task.demonstrations.len(), 20);
     for demo in &task.demonstrations {
-        assert_eq!((demo.data.nrows(), demo.data.ncols()), (1401, 2));
-        assert!((demo.dt - 2.3 / 1400.0).abs() < 1e-12);
+        assert_eq!(
+            (demo.trajectory.data.nrows(), demo.trajectory.data.ncols()),
+            (1401, 2)
+        );
+        assert!((demo.trajectory.dt - 2.3 / 1400.0).abs() < 1e-12);
         assert!(demo.true_cuts.is_none() && demo.segment_labels.is_none());
     }
     let first = &task.demonstrations[0];
-    assert_eq!(first.name, "fda_01");
-    assert_eq!((first.data[(0, 0)], first.data[(0, 1)]), (-0.0316, -0.0076));
+    assert_eq!(first.trajectory.name, "fda_01");
+    assert_eq!(
+        (first.trajectory.data[(0, 0)], first.trajectory.data[(0, 1)]),
+        (-0.0316, -0.0076)
+    );
 
     let letters = idiap_letters(&dir).unwrap();
     assert_eq!(letters.demonstrations.len(), 340);
     assert_eq!(letters.label_names.len(), 26);
     let first = &letters.demonstrations[0];
-    assert_eq!(first.name, "A_01");
-    assert_eq!((first.data.nrows(), first.data.ncols()), (200, 2));
-    assert!((first.dt - 0.01).abs() < 1e-12);
-    assert!((first.data[(0, 0)] - -0.257826888).abs() < 1e-12);
+    assert_eq!(first.trajectory.name, "A_01");
+    assert_eq!(
+        (first.trajectory.data.nrows(), first.trajectory.data.ncols()),
+        (200, 2)
+    );
+    assert!((first.trajectory.dt - 0.01).abs() < 1e-12);
+    assert!((first.trajectory.data[(0, 0)] - -0.257826888).abs() < 1e-12);
     assert_eq!(first.true_cuts.as_deref(), Some(&[][..]));
     assert_eq!(first.segment_labels.as_deref(), Some(&[0][..]));
     let last = letters.demonstrations.last().unwrap();

@@ -3,6 +3,7 @@
 
 use datasets::{Demonstration, Task, chair_assembly, table_tennis, writing};
 use faer::Mat;
+use probs::Trajectory;
 
 /// Per-sample speed by central differences.
 fn speed(data: &Mat<f64>, dt: f64) -> Vec<f64> {
@@ -54,11 +55,16 @@ fn path_length(data: &Mat<f64>, range: std::ops::Range<usize>) -> f64 {
 
 fn check_ground_truth(task: &Task) {
     for demo in &task.demonstrations {
-        let rows = demo.data.nrows();
-        assert_eq!(demo.columns.len(), demo.data.ncols(), "{}", demo.name);
-        for j in 0..demo.data.ncols() {
+        let rows = demo.trajectory.data.nrows();
+        assert_eq!(
+            demo.trajectory.columns.len(),
+            demo.trajectory.data.ncols(),
+            "{}",
+            demo.trajectory.name
+        );
+        for j in 0..demo.trajectory.data.ncols() {
             for i in 0..rows {
-                assert!(demo.data[(i, j)].is_finite());
+                assert!(demo.trajectory.data[(i, j)].is_finite());
             }
         }
         let cuts = demo
@@ -69,27 +75,31 @@ fn check_ground_truth(task: &Task) {
             .segment_labels
             .as_ref()
             .expect("generators have labels");
-        assert_eq!(labels.len(), cuts.len() + 1, "{}", demo.name);
+        assert_eq!(labels.len(), cuts.len() + 1, "{}", demo.trajectory.name);
         assert!(
             cuts.windows(2).all(|pair| pair[0] < pair[1]),
             "{}",
-            demo.name
+            demo.trajectory.name
         );
-        assert!(cuts.iter().all(|&c| c > 0 && c < rows - 1), "{}", demo.name);
+        assert!(
+            cuts.iter().all(|&c| c > 0 && c < rows - 1),
+            "{}",
+            demo.trajectory.name
+        );
         assert!(labels.iter().all(|&l| l < task.label_names.len()));
         let windows = demo.true_windows().unwrap();
-        assert_eq!(windows.len(), cuts.len(), "{}", demo.name);
+        assert_eq!(windows.len(), cuts.len(), "{}", demo.trajectory.name);
         for (&(first, last), &cut) in windows.iter().zip(cuts) {
             assert!(
                 first <= cut && cut <= last,
                 "{}: {cut} outside its window",
-                demo.name
+                demo.trajectory.name
             );
         }
         assert!(
             windows.windows(2).all(|pair| pair[0].1 < pair[1].0),
             "{}: windows overlap",
-            demo.name
+            demo.trajectory.name
         );
         let per_sample = demo.sample_labels().unwrap();
         assert_eq!(per_sample.len(), rows);
@@ -101,7 +111,9 @@ fn check_ground_truth(task: &Task) {
 }
 
 fn same_data(a: &Demonstration, b: &Demonstration) -> bool {
-    a.data == b.data && a.true_cuts == b.true_cuts && a.segment_labels == b.segment_labels
+    a.trajectory.data == b.trajectory.data
+        && a.true_cuts == b.true_cuts
+        && a.segment_labels == b.segment_labels
 }
 
 #[test]
@@ -113,42 +125,51 @@ fn writing_has_all_words_with_letter_labels() {
     let mut names: Vec<&str> = task
         .demonstrations
         .iter()
-        .map(|d| d.name.as_str())
+        .map(|d| d.trajectory.name.as_str())
         .collect();
     names.sort_unstable();
     names.dedup();
     assert_eq!(names.len(), 27);
     let (mut cuts_total, mut cuts_at_speed_dip) = (0, 0);
     for demo in &task.demonstrations {
-        assert_eq!(demo.data.ncols(), 2);
-        assert_eq!(demo.dt, 0.01);
+        assert_eq!(demo.trajectory.data.ncols(), 2);
+        assert_eq!(demo.trajectory.dt, 0.01);
         assert_eq!(demo.true_cuts.as_ref().unwrap().len(), 2);
-        let from_name: Vec<usize> = demo.name.chars().map(|c| "auy".find(c).unwrap()).collect();
+        let from_name: Vec<usize> = demo
+            .trajectory
+            .name
+            .chars()
+            .map(|c| "auy".find(c).unwrap())
+            .collect();
         assert_eq!(demo.segment_labels.as_ref().unwrap(), &from_name);
         // One continuous pen path: no jump larger than 1.5 cm between samples at 100 Hz.
-        for i in 1..demo.data.nrows() {
-            let step = ((demo.data[(i, 0)] - demo.data[(i - 1, 0)]).powi(2)
-                + (demo.data[(i, 1)] - demo.data[(i - 1, 1)]).powi(2))
+        for i in 1..demo.trajectory.data.nrows() {
+            let step = ((demo.trajectory.data[(i, 0)] - demo.trajectory.data[(i - 1, 0)]).powi(2)
+                + (demo.trajectory.data[(i, 1)] - demo.trajectory.data[(i - 1, 1)]).powi(2))
             .sqrt();
-            assert!(step < 0.015, "{} step {step} at {i}", demo.name);
+            assert!(step < 0.015, "{} step {step} at {i}", demo.trajectory.name);
         }
         // Letters consist of several strokes: the smoothed speed has many deep minima.
-        let minima = deep_minima(&smooth(&speed(&demo.data, demo.dt), 2), 3, 0.7);
+        let minima = deep_minima(
+            &smooth(&speed(&demo.trajectory.data, demo.trajectory.dt), 2),
+            3,
+            0.7,
+        );
         assert!(
             (10..60).contains(&minima),
             "{}: {minima} speed minima",
-            demo.name
+            demo.trajectory.name
         );
         // The joins are where the tail reaches the top of the next letter and turns: high on the
         // page and (nearly always) at the slowest sample within ±12 samples.
-        let rows = demo.data.nrows();
-        let mean_y = (0..rows).map(|i| demo.data[(i, 1)]).sum::<f64>() / rows as f64;
-        let v = smooth(&speed(&demo.data, demo.dt), 2);
+        let rows = demo.trajectory.data.nrows();
+        let mean_y = (0..rows).map(|i| demo.trajectory.data[(i, 1)]).sum::<f64>() / rows as f64;
+        let v = smooth(&speed(&demo.trajectory.data, demo.trajectory.dt), 2);
         for &cut in demo.true_cuts.as_ref().unwrap() {
             assert!(
-                demo.data[(cut, 1)] > mean_y,
+                demo.trajectory.data[(cut, 1)] > mean_y,
                 "{}: cut {cut} is low",
-                demo.name
+                demo.trajectory.name
             );
             let slowest = (cut - 12..=cut + 12)
                 .min_by(|&a, &b| v[a].total_cmp(&v[b]))
@@ -158,7 +179,7 @@ fn writing_has_all_words_with_letter_labels() {
         }
         // Each letter takes a reasonable share of the word.
         for range in demo.true_segments().unwrap() {
-            assert!(range.len() > 40, "{}: {range:?}", demo.name);
+            assert!(range.len() > 40, "{}: {range:?}", demo.trajectory.name);
         }
     }
     assert!(
@@ -171,8 +192,15 @@ fn writing_has_all_words_with_letter_labels() {
 fn writing_tail_before_a_is_longer() {
     let task = writing(11);
     let first_letter_length = |name: &str| -> f64 {
-        let demo = task.demonstrations.iter().find(|d| d.name == name).unwrap();
-        path_length(&demo.data, demo.true_segments().unwrap()[0].clone())
+        let demo = task
+            .demonstrations
+            .iter()
+            .find(|d| d.trajectory.name == name)
+            .unwrap();
+        path_length(
+            &demo.trajectory.data,
+            demo.true_segments().unwrap()[0].clone(),
+        )
     };
     // "u" followed by "a" vs "u" followed by "u": same first letter, longer exit tail.
     let before_a: f64 = ["uaa", "uau", "uay"]
@@ -195,7 +223,7 @@ fn generators_are_deterministic_for_a_seed() {
     ] {
         assert_eq!(a.demonstrations.len(), b.demonstrations.len());
         for (x, y) in a.demonstrations.iter().zip(&b.demonstrations) {
-            assert!(same_data(x, y), "{}", x.name);
+            assert!(same_data(x, y), "{}", x.trajectory.name);
         }
         assert!(
             a.demonstrations
@@ -214,46 +242,53 @@ fn chair_assembly_has_four_phases_and_unit_quaternions() {
     check_ground_truth(&task);
     let mut first_phase_share = Vec::new();
     for demo in &task.demonstrations {
-        assert_eq!(demo.columns, ["x", "y", "z", "qw", "qx", "qy", "qz"]);
+        assert_eq!(
+            demo.trajectory.columns,
+            ["x", "y", "z", "qw", "qx", "qy", "qz"]
+        );
         assert_eq!(demo.segment_labels.as_ref().unwrap(), &[0, 1, 2, 3]);
-        let rows = demo.data.nrows();
-        assert!(demo.data[(0, 3)] > 0.0);
+        let rows = demo.trajectory.data.nrows();
+        assert!(demo.trajectory.data[(0, 3)] > 0.0);
         for i in 0..rows {
             let norm: f64 = (3..7)
-                .map(|j| demo.data[(i, j)].powi(2))
+                .map(|j| demo.trajectory.data[(i, j)].powi(2))
                 .sum::<f64>()
                 .sqrt();
             assert!(
                 (norm - 1.0).abs() < 1e-12,
                 "{} row {i}: |q| = {norm}",
-                demo.name
+                demo.trajectory.name
             );
             if i > 0 {
                 let dot: f64 = (3..7)
-                    .map(|j| demo.data[(i, j)] * demo.data[(i - 1, j)])
+                    .map(|j| demo.trajectory.data[(i, j)] * demo.trajectory.data[(i - 1, j)])
                     .sum();
                 assert!(
                     dot > 0.99,
                     "{} row {i}: sign flip or jump ({dot})",
-                    demo.name
+                    demo.trajectory.name
                 );
             }
         }
         // The hand pauses at phase boundaries: position speed there is far below the peak.
-        let position = Mat::from_fn(rows, 3, |i, j| demo.data[(i, j)]);
-        let v = smooth(&speed(&position, demo.dt), 5);
+        let position = Mat::from_fn(rows, 3, |i, j| demo.trajectory.data[(i, j)]);
+        let v = smooth(&speed(&position, demo.trajectory.dt), 5);
         let peak = v.iter().copied().fold(0.0, f64::max);
         for &cut in demo.true_cuts.as_ref().unwrap() {
             assert!(
                 v[cut] < 0.15 * peak,
                 "{}: speed {} at cut {cut}",
-                demo.name,
+                demo.trajectory.name,
                 v[cut]
             );
         }
         // Via points: the speed has several deep interior minima (phase pauses + via points).
         let minima = deep_minima(&v, 10, 0.7);
-        assert!((5..40).contains(&minima), "{}: {minima}", demo.name);
+        assert!(
+            (5..40).contains(&minima),
+            "{}: {minima}",
+            demo.trajectory.name
+        );
         let segments = demo.true_segments().unwrap();
         first_phase_share.push(segments[0].len() as f64 / rows as f64);
     }
@@ -276,8 +311,8 @@ fn table_tennis_matches_the_paper_counts() {
     check_ground_truth(&task);
     let (mut forehands, mut backhands, mut seconds) = (0, 0, 0.0);
     for demo in &task.demonstrations {
-        assert_eq!(demo.data.ncols(), 7);
-        assert_eq!(demo.dt, 0.01);
+        assert_eq!(demo.trajectory.data.ncols(), 7);
+        assert_eq!(demo.trajectory.dt, 0.01);
         let labels = demo.segment_labels.as_ref().unwrap();
         assert_eq!(labels.first(), Some(&0));
         assert_eq!(labels.last(), Some(&0));
@@ -286,19 +321,19 @@ fn table_tennis_matches_the_paper_counts() {
                 label == 0,
                 k % 2 == 0,
                 "{}: waits and swings alternate",
-                demo.name
+                demo.trajectory.name
             );
         }
         forehands += labels.iter().filter(|&&l| l == 1).count();
         backhands += labels.iter().filter(|&&l| l == 2).count();
-        seconds += demo.data.nrows() as f64 * demo.dt;
+        seconds += demo.trajectory.data.nrows() as f64 * demo.trajectory.dt;
         let swings = labels.iter().filter(|&&l| l != 0).count();
         assert!((2..=4).contains(&swings));
         for (range, &label) in demo.true_segments().unwrap().iter().zip(labels) {
             // Joint range covered within the segment.
             let spread = (0..7)
                 .map(|j| {
-                    let values = range.clone().map(|i| demo.data[(i, j)]);
+                    let values = range.clone().map(|i| demo.trajectory.data[(i, j)]);
                     let (lo, hi) = values
                         .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                             (lo.min(v), hi.max(v))
@@ -307,10 +342,18 @@ fn table_tennis_matches_the_paper_counts() {
                 })
                 .fold(0.0, f64::max);
             if label == 0 {
-                assert!(spread < 0.15, "{}: wait moves {spread} rad", demo.name);
+                assert!(
+                    spread < 0.15,
+                    "{}: wait moves {spread} rad",
+                    demo.trajectory.name
+                );
                 assert!(range.len() >= 100, "waits last at least a second");
             } else {
-                assert!(spread > 0.6, "{}: swing moves only {spread} rad", demo.name);
+                assert!(
+                    spread > 0.6,
+                    "{}: swing moves only {spread} rad",
+                    demo.trajectory.name
+                );
             }
         }
     }
@@ -321,10 +364,12 @@ fn table_tennis_matches_the_paper_counts() {
 #[test]
 fn sample_labels_expand_segments() {
     let demo = Demonstration {
-        name: "toy".into(),
-        columns: vec!["x".into()],
-        data: Mat::zeros(6, 1),
-        dt: 1.0,
+        trajectory: Trajectory {
+            name: "toy".into(),
+            columns: vec!["x".into()],
+            data: Mat::zeros(6, 1),
+            dt: 1.0,
+        },
         true_cuts: Some(vec![2, 5]),
         true_cut_windows: None,
         segment_labels: Some(vec![4, 1, 4]),
@@ -366,10 +411,10 @@ fn table_tennis_swings_cut_in_the_middle_of_waits() {
             assert!(
                 c > wait_cuts[2 * k + 1] && c < wait_cuts[2 * k + 2],
                 "{}: cut {c}",
-                s.name
+                s.trajectory.name
             );
         }
-        assert_eq!(s.sample_labels().unwrap().len(), s.data.nrows());
+        assert_eq!(s.sample_labels().unwrap().len(), s.trajectory.data.nrows());
         // Each cut's window is its whole wait.
         let windows = s.true_cut_windows.as_ref().unwrap();
         for (k, &window) in windows.iter().enumerate() {

@@ -13,8 +13,7 @@ fn prepared(task: &datasets::Task, heuristic: &str) -> (Vec<Trajectory>, Vec<Cut
     let mut trajectories = Vec::new();
     let mut cuts = Vec::new();
     for demo in &task.demonstrations {
-        let mut t = Trajectory::new(demo.name.clone(), demo.data.clone());
-        t.dt = demo.dt;
+        let t = demo.trajectory.clone();
         cuts.push(finder.find(t.data.as_ref(), t.dt).unwrap());
         trajectories.push(t);
     }

@@ -47,18 +47,6 @@ struct Section {
     figures: Vec<(String, String)>,
 }
 
-fn to_trajectories(task: &Task) -> Vec<Trajectory> {
-    task.demonstrations
-        .iter()
-        .map(|d| Trajectory {
-            name: d.name.clone(),
-            columns: d.columns.clone(),
-            data: d.data.clone(),
-            dt: d.dt,
-        })
-        .collect()
-}
-
 /// A task's demonstrations as trajectories, with candidate cuts from `heuristic` (plus the
 /// true boundaries when `add_truth`).
 pub(crate) fn prepare(
@@ -66,7 +54,7 @@ pub(crate) fn prepare(
     heuristic: &str,
     add_truth: bool,
 ) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
-    let trajectories = to_trajectories(task);
+    let trajectories = task.trajectories();
     let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
     let finder = heuristics::Candidates::new(vec![spec]);
     let mut cuts = Vec::with_capacity(trajectories.len());
@@ -110,7 +98,7 @@ pub(crate) fn boundary_scores<'a>(
         );
         estimate.extend(demo_cuts.iter().map(|c| c + offset));
         // A gap wider than the tolerance keeps cuts of different trajectories from matching.
-        offset += demo.data.nrows() + 10 * TOLERANCE;
+        offset += demo.trajectory.data.nrows() + 10 * TOLERANCE;
     }
     metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
 }
@@ -749,13 +737,13 @@ fn usage(
         let sequence: Vec<usize> = order.iter().map(|&p| phase_primitive[p]).collect();
         // New targets: the end of the first primitive moved by 5 cm along x, and the start of the
         // whole motion at the demonstrations' mean start.
-        let first = &task.demonstrations[0].data;
+        let first = &task.demonstrations[0].trajectory.data;
         let dims = first.ncols();
         let mean_start: Vec<f64> = (0..dims)
             .map(|d| {
                 task.demonstrations
                     .iter()
-                    .map(|demo| demo.data[(0, d)])
+                    .map(|demo| demo.trajectory.data[(0, d)])
                     .sum::<f64>()
                     / task.demonstrations.len() as f64
             })
@@ -804,7 +792,7 @@ fn usage(
             out,
             "chair_new_order.svg",
             &probs::plots::samples_svg(
-                &to_trajectories(task),
+                &task.trajectories(),
                 &[executed],
                 std::slice::from_ref(&sequence),
                 library.dt,

@@ -7,20 +7,26 @@
 //! (extra `SPEC`s, e.g. `curvature:threshold=40`, are evaluated after the defaults; the
 //! environment variable `SIGMA` replaces the default smoothing by a Gaussian of that σ.)
 
-use faer::Mat;
+use faer::{Mat, MatRef};
 use heuristics::{Candidates, Heuristic, Smoothing};
 use std::collections::BTreeMap;
 use std::error::Error;
 use std::path::{Path, PathBuf};
 
-/// One trajectory: samples (rows = time) without the `t` column, and the sampling interval.
-struct Trajectory {
-    name: String,
-    samples: Mat<f64>,
-    dt: f64,
+/// A file's name and its rows as a matrix: the time column `t` first, then the samples.
+type CsvFile = (String, Mat<f64>);
+
+/// The samples of a file's rows (rows = time), without the `t` column.
+fn samples(rows: &Mat<f64>) -> MatRef<'_, f64> {
+    rows.as_ref().subcols(1, rows.ncols() - 1)
 }
 
-fn read_trajectory(path: &Path) -> Result<Trajectory, Box<dyn Error>> {
+/// The sampling interval: the step of the `t` column between the first two rows.
+fn dt(rows: &Mat<f64>) -> f64 {
+    rows[(1, 0)] - rows[(0, 0)]
+}
+
+fn read_file(path: &Path) -> Result<CsvFile, Box<dyn Error>> {
     let mut reader = csv::Reader::from_path(path)?;
     let mut rows: Vec<Vec<f64>> = Vec::new();
     for record in reader.records() {
@@ -34,23 +40,18 @@ fn read_trajectory(path: &Path) -> Result<Trajectory, Box<dyn Error>> {
     if rows.len() < 2 {
         return Err(format!("{}: fewer than 2 rows", path.display()).into());
     }
-    let dt = rows[1][0] - rows[0][0];
-    let columns = rows[0].len() - 1;
-    let samples = Mat::from_fn(rows.len(), columns, |t, j| rows[t][j + 1]);
-    Ok(Trajectory {
-        name: path.file_name().unwrap().to_string_lossy().into_owned(),
-        samples,
-        dt,
-    })
+    let matrix = Mat::from_fn(rows.len(), rows[0].len(), |t, j| rows[t][j]);
+    let name = path.file_name().unwrap().to_string_lossy().into_owned();
+    Ok((name, matrix))
 }
 
-fn read_dir(dir: &Path) -> Result<Vec<Trajectory>, Box<dyn Error>> {
+fn read_dir(dir: &Path) -> Result<Vec<CsvFile>, Box<dyn Error>> {
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)?
         .map(|entry| entry.map(|e| e.path()))
         .collect::<Result<_, _>>()?;
     paths.retain(|p| p.extension().is_some_and(|e| e == "csv"));
     paths.sort();
-    paths.iter().map(|p| read_trajectory(p)).collect()
+    paths.iter().map(|p| read_file(p)).collect()
 }
 
 /// Interior boundaries (segment starts > 0) per file name of mocap6's `segments.csv`.
@@ -83,12 +84,12 @@ fn smoothing() -> Smoothing {
 
 fn report(
     title: &str,
-    trajectories: &[Trajectory],
+    files: &[CsvFile],
     boundaries: Option<&BTreeMap<String, Vec<usize>>>,
     heuristics: &[Heuristic],
 ) -> Result<(), Box<dyn Error>> {
     println!("\n## {title}\n");
-    let names: Vec<&str> = trajectories.iter().map(|t| t.name.as_str()).collect();
+    let names: Vec<&str> = files.iter().map(|(name, _)| name.as_str()).collect();
     let recall_header = if boundaries.is_some() {
         " recall ±2 |"
     } else {
@@ -108,20 +109,20 @@ fn report(
         let mut counts = Vec::new();
         let (mut hit, mut total) = (0usize, 0usize);
         let started = std::time::Instant::now();
-        let mut all_cuts = Vec::with_capacity(trajectories.len());
-        for trajectory in trajectories {
-            all_cuts.push(candidates.find(trajectory.samples.as_ref(), trajectory.dt)?);
+        let mut all_cuts = Vec::with_capacity(files.len());
+        for (_, rows) in files {
+            all_cuts.push(candidates.find(samples(rows), dt(rows))?);
         }
         let elapsed = started.elapsed();
-        let samples: usize = trajectories.iter().map(|t| t.samples.nrows()).sum();
+        let sample_count: usize = files.iter().map(|(_, rows)| rows.nrows()).sum();
         eprintln!(
-            "{heuristic}: {} trajectories, {samples} samples in {:.2} ms",
-            trajectories.len(),
+            "{heuristic}: {} trajectories, {sample_count} samples in {:.2} ms",
+            files.len(),
             elapsed.as_secs_f64() * 1e3
         );
-        for (trajectory, cuts) in trajectories.iter().zip(&all_cuts) {
+        for ((name, _), cuts) in files.iter().zip(&all_cuts) {
             counts.push(cuts.count());
-            if let Some(truth) = boundaries.and_then(|b| b.get(&trajectory.name)) {
+            if let Some(truth) = boundaries.and_then(|b| b.get(name)) {
                 for &boundary in truth {
                     total += 1;
                     if cuts.interior().iter().any(|&c| c.abs_diff(boundary) <= 2) {
@@ -169,7 +170,7 @@ fn main() -> Result<(), Box<dyn Error>> {
     let boundaries = read_boundaries(&root.join("mocap6/segments.csv"))?;
     let rows: Vec<String> = mocap
         .iter()
-        .map(|t| format!("{} {}", t.name, t.samples.nrows()))
+        .map(|(name, rows)| format!("{name} {}", rows.nrows()))
         .collect();
     println!(
         "smoothing: {:?} (crate default: Gaussian sigma = 2 samples; env SIGMA overrides), min_gap = 3 samples",

@@ -1,6 +1,7 @@
 //! The chair assembly task: 6 demonstrations × 4 phases of wrist motion in 7-D.
 
 use faer::Mat;
+use probs::Trajectory;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -244,12 +245,14 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
         }
     }
     Demonstration {
-        name: format!("chair_{:02}", index + 1),
-        columns: ["x", "y", "z", "qw", "qx", "qy", "qz"]
-            .map(String::from)
-            .to_vec(),
-        data,
-        dt: CHAIR_DT,
+        trajectory: Trajectory {
+            name: format!("chair_{:02}", index + 1),
+            columns: ["x", "y", "z", "qw", "qx", "qy", "qz"]
+                .map(String::from)
+                .to_vec(),
+            data,
+            dt: CHAIR_DT,
+        },
         true_cuts: Some(
             cut_times
                 .iter()

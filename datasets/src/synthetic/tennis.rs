@@ -1,5 +1,6 @@
 //! The table tennis task: forehand and backhand swings of a 7-DoF arm between waiting periods.
 
+use probs::Trajectory;
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
@@ -178,10 +179,12 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
     let mut data = render(&start, &movements, samples, TENNIS_DT);
     add_noise(&mut data, 1e-3, rng);
     Demonstration {
-        name: format!("tennis_{:02}", index + 1),
-        columns: (1..=7).map(|j| format!("joint_{j}")).collect(),
-        data,
-        dt: TENNIS_DT,
+        trajectory: Trajectory {
+            name: format!("tennis_{:02}", index + 1),
+            columns: (1..=7).map(|j| format!("joint_{j}")).collect(),
+            data,
+            dt: TENNIS_DT,
+        },
         true_cuts: Some(
             cut_times
                 .iter()

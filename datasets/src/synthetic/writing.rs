@@ -1,5 +1,6 @@
 //! The writing task: the 27 three-letter words over `a`, `u`, `y` as continuous 2-D pen paths.
 
+use probs::Trajectory;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -190,10 +191,12 @@ fn write_word(word: &[usize; 3], rng: &mut StdRng) -> Demonstration {
         })
         .collect();
     Demonstration {
-        name: word.iter().map(|&l| ['a', 'u', 'y'][l]).collect(),
-        columns: vec!["x".into(), "y".into()],
-        data,
-        dt: WRITING_DT,
+        trajectory: Trajectory {
+            name: word.iter().map(|&l| ['a', 'u', 'y'][l]).collect(),
+            columns: vec!["x".into(), "y".into()],
+            data,
+            dt: WRITING_DT,
+        },
         true_cuts: Some(true_cuts),
         true_cut_windows: None,
         segment_labels: Some(word.to_vec()),
