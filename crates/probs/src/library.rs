@@ -3,8 +3,9 @@
 
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
-use crate::scorer::{Likelihood, Projected, SegmentScorer, log_sum_exp};
+use crate::scorer::{Likelihood, Projected, SegmentScorer};
 use crate::transitions::Transitions;
+use promp::log_sum_exp;
 use promp::{Projector, Promp, RbfBasis};
 use serde::{Deserialize, Serialize};
 use std::path::Path;

@@ -257,12 +257,3 @@ pub(crate) fn fitted(features: MatRef<'_, f64>, w: &[f64], i: usize, d: usize) -
         .map(|b| features[(i, b)] * w[d * count + b])
         .sum()
 }
-
-/// `log Σ_i exp(v_i)` without overflow (−∞ for no values).
-pub(crate) fn log_sum_exp(values: &[f64]) -> f64 {
-    let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return max;
-    }
-    max + values.iter().map(|v| (v - max).exp()).sum::<f64>().ln()
-}

@@ -7,7 +7,8 @@
 use super::Em;
 use super::m_step::Mixture;
 use crate::error::{Error, Result};
-use crate::scorer::{Likelihood, Projected, log_sum_exp};
+use crate::scorer::{Likelihood, Projected};
+use promp::log_sum_exp;
 use rayon::prelude::*;
 use segment_graph::Segment;
 

@@ -8,8 +8,8 @@ use super::starts::{perturbed, random_segmentation_weights, segmentation_weights
 use crate::data::Trajectory;
 use crate::params::{Likelihood, Params};
 use crate::results::Ending;
-use crate::scorer::log_sum_exp;
 use faer::Mat;
+use promp::log_sum_exp;
 use promp::{Promp, RbfBasis};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
