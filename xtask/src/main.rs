@@ -7,10 +7,18 @@
 //! - `score [--only NAME] [--params JSON|FILE] [--seeds N]`: ProbS with one set of settings on
 //!   every task with ground truth, one line per task (the built-in ones also over generator
 //!   seeds 1..=N).
+//!
+//! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`); what they share lives in
+//! `tasks.rs` (the task table, candidate cuts, the scoring of one fit), `sensitivity.rs` (the
+//! one-at-a-time table and the heat maps) and `seeds.rs` (the generator-seed table). The task
+//! files import from those, never from each other.
 
 mod reproduce;
 mod score;
+mod seeds;
+mod sensitivity;
 mod sweep;
+mod tasks;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

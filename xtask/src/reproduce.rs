@@ -1,7 +1,8 @@
 //! `cargo xtask reproduce-paper`: the paper's evaluation on the built-in tasks and on real data,
 //! written up as `REPORT.md` with SVG figures.
 
-use crate::sweep::Cell;
+use crate::seeds::{Draw, seed_table};
+use crate::tasks::{TOLERANCE, boundary_scores, prepare};
 use datasets::Task;
 use eval::bparhmm::BpArHmm;
 use eval::metrics;
@@ -13,9 +14,6 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Boundary tolerance (rows) of the ground-truth scores.
-pub(crate) const TOLERANCE: usize = 3;
 
 /// BP-AR-HMM segmentations with more segments per observation than this get no LOOCV.
 const MAX_LOOCV_SEGMENTS: f64 = 100.0;
@@ -47,29 +45,6 @@ struct Section {
     figures: Vec<(String, String)>,
 }
 
-/// A task's demonstrations as trajectories, with candidate cuts from `heuristic` (plus the
-/// true boundaries when `add_truth`).
-pub(crate) fn prepare(
-    task: &Task,
-    heuristic: &str,
-    add_truth: bool,
-) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
-    let trajectories = task.trajectories();
-    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
-    let finder = heuristics::Candidates::new(vec![spec]);
-    let mut cuts = Vec::with_capacity(trajectories.len());
-    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
-        let mut c = finder
-            .find(t.data.as_ref(), t.dt)
-            .map_err(|e| format!("{}: {e}", t.name))?;
-        if add_truth && let Some(truth) = &demo.true_cuts {
-            c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
-        }
-        cuts.push(c);
-    }
-    Ok((trajectories, cuts))
-}
-
 /// Per-row labels of a segmentation given as (start, end, label) with `end` inclusive and shared.
 fn row_labels(len: usize, segments: &[(usize, usize, usize)]) -> Vec<usize> {
     let mut labels = vec![0; len];
@@ -79,28 +54,6 @@ fn row_labels(len: usize, segments: &[(usize, usize, usize)]) -> Vec<usize> {
         }
     }
     labels
-}
-
-/// Boundary scores of `cuts` (one list per demonstration) against the task's true boundaries
-/// (the windows of [`datasets::Demonstration::true_windows`]; none for a demonstration
-/// without truth), the demonstrations laid end to end.
-pub(crate) fn boundary_scores<'a>(
-    task: &Task,
-    cuts: impl IntoIterator<Item = &'a Vec<usize>>,
-) -> metrics::BoundaryScores {
-    let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
-    for (demo, demo_cuts) in task.demonstrations.iter().zip(cuts) {
-        truth.extend(
-            demo.true_windows()
-                .unwrap_or_default()
-                .iter()
-                .map(|&(first, last)| (first + offset, last + offset)),
-        );
-        estimate.extend(demo_cuts.iter().map(|c| c + offset));
-        // A gap wider than the tolerance keeps cuts of different trajectories from matching.
-        offset += demo.trajectory.data.nrows() + 10 * TOLERANCE;
-    }
-    metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
 }
 
 /// Ground-truth scores of estimated cuts and per-row labels against a task's truth.
@@ -349,7 +302,7 @@ fn evaluate(
             &trajectories,
             &cuts,
             params,
-            crate::sweep::cell(task, &fit, seconds),
+            crate::tasks::cell(task, &fit, seconds),
         )?;
         let (found, true_one) = (draw.defaults.log_likelihood, draw.truth.objective);
         let _ = write!(
@@ -411,58 +364,6 @@ fn mark(ok: bool) -> &'static str {
     if ok { "met" } else { "**not met**" }
 }
 
-/// The objective and boundary F1 of one fit's most probable segmentations.
-#[derive(Clone, Copy)]
-struct Scored {
-    objective: f64,
-    f1: f64,
-}
-
-impl Scored {
-    fn of(task: &Task, fit: &Fit) -> Self {
-        Self {
-            objective: fit.probs.log_likelihood(),
-            f1: boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts)).f1,
-        }
-    }
-}
-
-/// One draw of a task with ground truth under ProbS's objective: the true segmentation (no
-/// EM) and the answers of the defaults and of the annealed start.
-struct Draw {
-    truth: Scored,
-    truth_primitives: usize,
-    defaults: Cell,
-    annealed: Cell,
-    annealed_stopped: bool,
-}
-
-impl Draw {
-    /// The truth's score and the annealed answer, beside the defaults' answer `defaults`.
-    fn new(
-        task: &Task,
-        trajectories: &[Trajectory],
-        cuts: &[Cuts],
-        params: &Params,
-        defaults: Cell,
-    ) -> Result<Self, String> {
-        let truth = crate::score::fit_from_truth(task, trajectories, cuts, params, 0)?;
-        let started = Instant::now();
-        let annealed = params
-            .clone()
-            .start(probs::Start::Annealed)
-            .fit(trajectories, cuts)
-            .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
-        Ok(Self {
-            truth: Scored::of(task, &truth),
-            truth_primitives: truth.probs.library.len(),
-            defaults,
-            annealed: crate::sweep::cell(task, &annealed, started.elapsed().as_secs_f64()),
-            annealed_stopped: annealed.ending == probs::Ending::Stopped,
-        })
-    }
-}
-
 /// The issues' goals, one row each, from the sections: boundary F1 ≥ 0.95 and fewer bits than
 /// EM-GMM on the built-in tasks, the real-letter goal, and mocap6 beside BP-AR-HMM (reported,
 /// not judged: the issue asks for the comparison, not for a margin). A goal whose task did not
@@ -479,7 +380,7 @@ fn goals(sections: &[Section], full: bool) -> String {
         }
     );
     let not_run = "not run, or without the rows it needs";
-    for (.., title) in crate::score::BUILT_IN {
+    for (.., title) in crate::tasks::BUILT_IN {
         let pair = by_title(title).and_then(|s| Some((s.row("ProbS")?, s.row("EM-GMM")?)));
         let Some((probs, baseline)) = pair else {
             let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
@@ -813,104 +714,6 @@ fn usage(
     Ok(text)
 }
 
-/// Generator seeds of the built-in tasks in [`seed_table`] (seed 1 is the one of the sections).
-const SEEDS: [u64; 3] = [1, 2, 3];
-
-/// Boundary F1 (cuts kept per demonstration, library size) of the defaults and of the annealed
-/// start on the built-in tasks generated with each of [`SEEDS`]: how much of a task's score is
-/// its draw. A second table puts the objective of the true segmentation beside both answers'
-/// on every draw: where an answer scores above the truth, the objective, not the search, is
-/// what keeps ProbS from the truth.
-fn seed_table(params: &Params, seed_one: &mut BTreeMap<String, Draw>) -> Result<String, String> {
-    let mut text = String::from(
-        "## Built-in tasks over generator seeds\n\nBoundary F1 (cuts kept per demonstration, library size) with the task drawn from each generator seed; the sections above use seed 1.\n\n| task | settings |",
-    );
-    for seed in SEEDS {
-        let _ = write!(text, " seed {seed} |");
-    }
-    text.push_str(" mean F1 |\n|---|---|");
-    text.push_str(&"---|".repeat(SEEDS.len() + 1));
-    text.push('\n');
-    let mut objectives = String::from(
-        "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
-    );
-    for (generate, heuristic, _) in crate::score::BUILT_IN {
-        let mut draws = Vec::with_capacity(SEEDS.len());
-        for seed in SEEDS {
-            let task = generate(seed);
-            let (trajectories, cuts) = prepare(&task, heuristic, false)?;
-            // Seed 1's draw is the one the sections made.
-            let reused = if seed == 1 {
-                seed_one.remove(&task.name)
-            } else {
-                None
-            };
-            let draw = match reused {
-                Some(draw) => draw,
-                None => {
-                    let defaults = crate::sweep::score(&task, &trajectories, &cuts, params)
-                        .map_err(|e| format!("{} seed {seed}: {e}", task.name))?;
-                    Draw::new(&task, &trajectories, &cuts, params, defaults)?
-                }
-            };
-            let after = crate::score::fit_from_truth(
-                &task,
-                &trajectories,
-                &cuts,
-                params,
-                params.max_iterations,
-            )
-            .map_err(|e| format!("seed {seed}: {e}"))?;
-            let after = Scored::of(&task, &after);
-            draws.push((task.name, draw, after));
-        }
-        let name = &draws[0].0;
-        for (label, pick) in [
-            ("defaults", (|d: &Draw| &d.defaults) as fn(&Draw) -> &Cell),
-            ("start annealed", |d: &Draw| &d.annealed),
-        ] {
-            let _ = write!(text, "| {name} | {label} |");
-            for (_, draw, _) in &draws {
-                let cell = pick(draw);
-                let _ = write!(
-                    text,
-                    " {:.2} ({:.1}, {}) |",
-                    cell.f1, cell.cuts, cell.primitives
-                );
-            }
-            let mean = draws.iter().map(|(_, d, _)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
-            let _ = writeln!(text, " {mean:.2} |");
-        }
-        for (seed, (name, draw, after)) in SEEDS.iter().zip(&draws) {
-            let (defaults, annealed) = (&draw.defaults, &draw.annealed);
-            let truth_best = draw.truth.objective.max(after.objective);
-            let highest = if truth_best >= defaults.log_likelihood.max(annealed.log_likelihood) {
-                "from the truth"
-            } else if defaults.log_likelihood >= annealed.log_likelihood {
-                "defaults"
-            } else {
-                "annealed"
-            };
-            let _ = writeln!(
-                objectives,
-                "| {name} | {seed} | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {:.4e} ({:.2}) | {highest} |",
-                draw.truth.objective,
-                draw.truth.f1,
-                after.objective,
-                after.f1,
-                defaults.log_likelihood,
-                defaults.f1,
-                annealed.log_likelihood,
-                annealed.f1
-            );
-        }
-    }
-    text.push('\n');
-    text.push_str(&objectives);
-    text.push('\n');
-    Ok(text)
-}
-
 /// Runs everything and writes `out/REPORT.md`.
 pub fn run(
     quick: bool,
@@ -938,7 +741,7 @@ pub fn run(
     let mut writing_fit = None;
     let mut chair = None;
 
-    let (mut tasks, missing) = crate::score::tasks(data_dir.as_deref(), true);
+    let (mut tasks, missing) = crate::tasks::tasks(data_dir.as_deref(), true);
     if quick {
         // Smoke run: a few demonstrations of each task.
         for (task, ..) in &mut tasks {
@@ -962,7 +765,7 @@ pub fn run(
         if let Some(draw) = draw
             && !quick
             && !*add_truth
-            && crate::score::BUILT_IN
+            && crate::tasks::BUILT_IN
                 .iter()
                 .any(|&(.., name)| name == task.name)
         {
@@ -985,10 +788,10 @@ pub fn run(
         "## Sensitivity: one change at a time\n\nNot run by `--quick` or `--only`; the full run and `cargo xtask sweep` (more variants, and heat maps over κ × regularisation) include it.\n\n".to_string()
     } else {
         eprintln!("xtask: sensitivity ...");
-        let tasks = crate::score::truth_tasks(data_dir.as_deref());
-        let table = crate::sweep::one_at_a_time(
+        let tasks = crate::tasks::truth_tasks(data_dir.as_deref());
+        let table = crate::sensitivity::one_at_a_time(
             &tasks,
-            &crate::sweep::variants(true),
+            &crate::sensitivity::variants(true),
             &out.join("figures").join("sensitivity_f1.svg"),
         )?;
         format!(

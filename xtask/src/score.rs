@@ -2,120 +2,9 @@
 //! line per task (boundary F1, cuts kept, library size, bits against EM-GMM, seconds). The
 //! quick loop for trying a setting before a full `reproduce-paper` or `sweep`.
 
-use crate::reproduce::prepare;
-use crate::sweep::{Cell, score};
-use datasets::Task;
+use crate::tasks::{BUILT_IN, Cell, fit_from_truth, prepare, score, truth_tasks};
 use probs::Params;
-use std::path::{Path, PathBuf};
-
-/// The tasks with ground truth: (task, heuristic, add the true boundaries to the candidates).
-/// Real data that cannot be loaded is reported on stderr and left out.
-pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, bool)> {
-    let (tasks, missing) = tasks(data_dir, false);
-    for m in missing {
-        eprintln!("xtask: {m}");
-    }
-    tasks
-}
-
-/// A seeded generator of a built-in task.
-pub(crate) type Generator = fn(u64) -> Task;
-
-/// The built-in tasks, in the order of [`tasks`]: generator, heuristic and the name of the
-/// task the generator makes. The evaluation uses seed 1.
-pub(crate) const BUILT_IN: [(Generator, &str, &str); 3] = [
-    (datasets::writing, "curvature", "writing"),
-    (
-        datasets::chair_assembly,
-        "velocity-extrema",
-        "chair_assembly",
-    ),
-    (
-        datasets::table_tennis_swings,
-        "low-velocity",
-        "table_tennis",
-    ),
-];
-
-/// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
-/// (with ground truth first; `fda` when `with_fda`), and a line for each that is missing.
-pub(crate) fn tasks(
-    data_dir: Option<&Path>,
-    with_fda: bool,
-) -> (Vec<(Task, &'static str, bool)>, Vec<String>) {
-    let mut tasks: Vec<(Task, &'static str, bool)> = BUILT_IN
-        .iter()
-        .map(|&(generate, heuristic, _)| (generate(1), heuristic, false))
-        .collect();
-    let mut missing = Vec::new();
-    let Some(dir) = data_dir else {
-        missing.push(
-            "no data directory: pass --data-dir or place the data in ../shared/datasets".into(),
-        );
-        return (tasks, missing);
-    };
-    match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
-        Ok(task) => tasks.push((task, "curvature", true)),
-        Err(e) => missing.push(format!("character_trajectories: {e}")),
-    }
-    match datasets::mocap6(&dir.join("mocap6")) {
-        Ok(task) => tasks.push((task, "velocity-extrema", false)),
-        Err(e) => missing.push(format!("mocap6: {e}")),
-    }
-    if with_fda {
-        match datasets::fda(&dir.join("fda_handwriting")) {
-            Ok(task) => tasks.push((task, "curvature", false)),
-            Err(e) => missing.push(format!("fda_handwriting: {e}")),
-        }
-    }
-    (tasks, missing)
-}
-
-/// The true cuts of every demonstration snapped to the nearest candidate within the
-/// tolerance of the cut's window (its pause or wait, or the cut itself); true cuts without one
-/// are dropped.
-pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Vec<usize>> {
-    task.demonstrations
-        .iter()
-        .zip(cuts)
-        .map(|(d, c)| {
-            let centres = d.true_cuts.clone().unwrap_or_default();
-            let windows = d.true_windows().unwrap_or_default();
-            let mut out: Vec<usize> = centres
-                .iter()
-                .zip(&windows)
-                .filter_map(|(&t, &(first, last))| {
-                    c.interior()
-                        .iter()
-                        .copied()
-                        .filter(|&x| {
-                            eval::metrics::window_distance((first, last), x)
-                                <= crate::reproduce::TOLERANCE
-                        })
-                        .min_by_key(|&x| x.abs_diff(t))
-                })
-                .collect();
-            out.dedup();
-            out
-        })
-        .collect()
-}
-
-/// ProbS with `params` and `iterations` EM iterations, started from the task's true
-/// segmentation ([`snapped_truth`]): with 0 iterations, the objective of the truth.
-pub(crate) fn fit_from_truth(
-    task: &Task,
-    trajectories: &[probs::Trajectory],
-    cuts: &[segment_graph::Cuts],
-    params: &Params,
-    iterations: usize,
-) -> Result<probs::Fit, String> {
-    params
-        .clone()
-        .max_iterations(iterations)
-        .fit_from(trajectories, cuts, &snapped_truth(task, cuts))
-        .map_err(|e| format!("{}: from the truth: {e}", task.name))
-}
+use std::path::PathBuf;
 
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
 /// fields take the defaults of [`Params`].
@@ -231,16 +120,4 @@ pub fn run(
         );
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn built_in_generators_make_the_tasks_they_are_named_for() {
-        for (generate, _, name) in BUILT_IN {
-            assert_eq!(generate(1).name, name);
-        }
-    }
 }

@@ -1,0 +1,236 @@
+//! What every task of `cargo xtask` runs on and how one fit is scored: the task table (the
+//! built-in generators, then the real data), each task's trajectories with candidate cuts, the
+//! boundary tolerance and the scores of a fit against the ground truth. `reproduce`, `score`
+//! and `sweep` import from here (and from `sensitivity` and `seeds`), never from each other.
+
+use datasets::Task;
+use eval::metrics;
+use probs::{Params, Trajectory};
+use segment_graph::Cuts;
+use std::path::Path;
+use std::time::Instant;
+
+/// Boundary tolerance (rows) of the ground-truth scores.
+pub(crate) const TOLERANCE: usize = 3;
+
+/// The tasks with ground truth: (task, heuristic, add the true boundaries to the candidates).
+/// Real data that cannot be loaded is reported on stderr and left out.
+pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, bool)> {
+    let (tasks, missing) = tasks(data_dir, false);
+    for m in missing {
+        eprintln!("xtask: {m}");
+    }
+    tasks
+}
+
+/// A seeded generator of a built-in task.
+pub(crate) type Generator = fn(u64) -> Task;
+
+/// The built-in tasks, in the order of [`tasks`]: generator, heuristic and the name of the
+/// task the generator makes. The evaluation uses seed 1.
+pub(crate) const BUILT_IN: [(Generator, &str, &str); 3] = [
+    (datasets::writing, "curvature", "writing"),
+    (
+        datasets::chair_assembly,
+        "velocity-extrema",
+        "chair_assembly",
+    ),
+    (
+        datasets::table_tennis_swings,
+        "low-velocity",
+        "table_tennis",
+    ),
+];
+
+/// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
+/// (with ground truth first; `fda` when `with_fda`), and a line for each that is missing.
+pub(crate) fn tasks(
+    data_dir: Option<&Path>,
+    with_fda: bool,
+) -> (Vec<(Task, &'static str, bool)>, Vec<String>) {
+    let mut tasks: Vec<(Task, &'static str, bool)> = BUILT_IN
+        .iter()
+        .map(|&(generate, heuristic, _)| (generate(1), heuristic, false))
+        .collect();
+    let mut missing = Vec::new();
+    let Some(dir) = data_dir else {
+        missing.push(
+            "no data directory: pass --data-dir or place the data in ../shared/datasets".into(),
+        );
+        return (tasks, missing);
+    };
+    match datasets::real_letter_words(&dir.join("character_trajectories"), 1) {
+        Ok(task) => tasks.push((task, "curvature", true)),
+        Err(e) => missing.push(format!("character_trajectories: {e}")),
+    }
+    match datasets::mocap6(&dir.join("mocap6")) {
+        Ok(task) => tasks.push((task, "velocity-extrema", false)),
+        Err(e) => missing.push(format!("mocap6: {e}")),
+    }
+    if with_fda {
+        match datasets::fda(&dir.join("fda_handwriting")) {
+            Ok(task) => tasks.push((task, "curvature", false)),
+            Err(e) => missing.push(format!("fda_handwriting: {e}")),
+        }
+    }
+    (tasks, missing)
+}
+
+/// The true cuts of every demonstration snapped to the nearest candidate within the
+/// tolerance of the cut's window (its pause or wait, or the cut itself); true cuts without one
+/// are dropped.
+pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Vec<usize>> {
+    task.demonstrations
+        .iter()
+        .zip(cuts)
+        .map(|(d, c)| {
+            let centres = d.true_cuts.clone().unwrap_or_default();
+            let windows = d.true_windows().unwrap_or_default();
+            let mut out: Vec<usize> = centres
+                .iter()
+                .zip(&windows)
+                .filter_map(|(&t, &(first, last))| {
+                    c.interior()
+                        .iter()
+                        .copied()
+                        .filter(|&x| eval::metrics::window_distance((first, last), x) <= TOLERANCE)
+                        .min_by_key(|&x| x.abs_diff(t))
+                })
+                .collect();
+            out.dedup();
+            out
+        })
+        .collect()
+}
+
+/// ProbS with `params` and `iterations` EM iterations, started from the task's true
+/// segmentation ([`snapped_truth`]): with 0 iterations, the objective of the truth.
+pub(crate) fn fit_from_truth(
+    task: &Task,
+    trajectories: &[probs::Trajectory],
+    cuts: &[segment_graph::Cuts],
+    params: &Params,
+    iterations: usize,
+) -> Result<probs::Fit, String> {
+    params
+        .clone()
+        .max_iterations(iterations)
+        .fit_from(trajectories, cuts, &snapped_truth(task, cuts))
+        .map_err(|e| format!("{}: from the truth: {e}", task.name))
+}
+
+/// A task's demonstrations as trajectories, with candidate cuts from `heuristic` (plus the
+/// true boundaries when `add_truth`).
+pub(crate) fn prepare(
+    task: &Task,
+    heuristic: &str,
+    add_truth: bool,
+) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
+    let trajectories = task.trajectories();
+    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
+    let finder = heuristics::Candidates::new(vec![spec]);
+    let mut cuts = Vec::with_capacity(trajectories.len());
+    for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
+        let mut c = finder
+            .find(t.data.as_ref(), t.dt)
+            .map_err(|e| format!("{}: {e}", t.name))?;
+        if add_truth && let Some(truth) = &demo.true_cuts {
+            c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
+        }
+        cuts.push(c);
+    }
+    Ok((trajectories, cuts))
+}
+
+/// Boundary scores of `cuts` (one list per demonstration) against the task's true boundaries
+/// (the windows of [`datasets::Demonstration::true_windows`]; none for a demonstration
+/// without truth), the demonstrations laid end to end.
+pub(crate) fn boundary_scores<'a>(
+    task: &Task,
+    cuts: impl IntoIterator<Item = &'a Vec<usize>>,
+) -> metrics::BoundaryScores {
+    let (mut truth, mut estimate, mut offset) = (Vec::new(), Vec::new(), 0);
+    for (demo, demo_cuts) in task.demonstrations.iter().zip(cuts) {
+        truth.extend(
+            demo.true_windows()
+                .unwrap_or_default()
+                .iter()
+                .map(|&(first, last)| (first + offset, last + offset)),
+        );
+        estimate.extend(demo_cuts.iter().map(|c| c + offset));
+        // A gap wider than the tolerance keeps cuts of different trajectories from matching.
+        offset += demo.trajectory.data.nrows() + 10 * TOLERANCE;
+    }
+    metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
+}
+
+/// ProbS's scores on one task with one set of settings.
+pub(crate) struct Cell {
+    pub f1: f64,
+    pub precision: f64,
+    pub recall: f64,
+    pub cuts: f64,
+    pub primitives: usize,
+    pub bits_ratio: f64,
+    pub log_likelihood: f64,
+    pub seconds: f64,
+}
+
+/// Fits ProbS with `params` and scores it against the task's true cuts.
+pub(crate) fn score(
+    task: &Task,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+    params: &Params,
+) -> Result<Cell, String> {
+    let started = Instant::now();
+    let fit = params.fit(trajectories, cuts).map_err(|e| e.to_string())?;
+    let seconds = started.elapsed().as_secs_f64();
+    if std::env::var_os("XTASK_HISTORY").is_some() {
+        eprintln!("kept start {:?}", fit.start);
+        for it in &fit.history {
+            eprintln!(
+                "  it {:>2}: log p {:.5e}  K {:>2}  cuts {:.2}  {}",
+                it.iteration,
+                it.log_likelihood,
+                it.primitives,
+                it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len() as f64,
+                it.note.as_deref().unwrap_or("")
+            );
+        }
+    }
+    Ok(cell(task, &fit, seconds))
+}
+
+/// The scores of a fit that took `seconds` against the task's true cuts.
+pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
+    let boundary = boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts));
+    let bits = |m: &probs::Model| {
+        m.segmentations
+            .iter()
+            .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
+            .sum::<f64>()
+    };
+    Cell {
+        f1: boundary.f1,
+        precision: boundary.precision,
+        recall: boundary.recall,
+        cuts: fit.probs.mean_cuts(),
+        primitives: fit.probs.library.len(),
+        bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
+        log_likelihood: fit.probs.log_likelihood(),
+        seconds,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn built_in_generators_make_the_tasks_they_are_named_for() {
+        for (generate, _, name) in BUILT_IN {
+            assert_eq!(generate(1).name, name);
+        }
+    }
+}
