@@ -795,7 +795,7 @@ pub fn run(
             &out.join("figures").join("sensitivity_f1.svg"),
         )?;
         format!(
-            "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (README, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants and heat maps over κ × regularisation.\n\n{}",
+            "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (`docs/experiments.md`, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants and heat maps over κ × regularisation.\n\n{}",
             table.trim_start_matches("## One change at a time\n\n")
         )
     };

@@ -32,42 +32,14 @@
 //! | [`Candidates`] | `min_gap` / `smoothing` / `max_cuts` | samples / σ in samples / cuts | 3 / Gaussian σ = 2 / none |
 //!
 //! # Which heuristic for which data
-//! Measured by `cargo run -p probs-heuristics --example candidates_table` with every
-//! heuristic at its defaults (Gaussian σ = 2 samples, `min_gap` = 3) on the real data in
-//! `/work/shared/datasets`. mocap6 (CMU exercise routines, 10 fps, 12 joint channels):
-//! candidates per trajectory and the recall of the 57 labelled action boundaries within
-//! ±2 rows. Action boundaries there are changes of exercise, not kinematic events: every
-//! repetition of an exercise fires the heuristics, and the recall is roughly what uniformly
-//! placed cuts of the same number would reach (82 cuts in 382 rows cover a ±2 window with
-//! probability ≈ 0.66). Do not expect any kinematic heuristic to find those boundaries with
-//! few cuts; use explicit cuts or many candidates.
-//!
-//! | heuristic (defaults) | 13_29 | 13_30 | 13_31 | 14_06 | 14_14 | 14_20 | mean | recall ±2 |
-//! |---|---|---|---|---|---|---|---|---|
-//! | `zero-velocity` | 88 | 48 | 67 | 104 | 95 | 91 | 82.2 | 32/57 = 0.56 |
-//! | `curvature` | 38 | 19 | 28 | 37 | 42 | 46 | 35.0 | 12/57 = 0.21 |
-//! | `velocity-extrema` | 63 | 31 | 39 | 74 | 68 | 74 | 58.2 | 22/57 = 0.39 |
-//! | `low-velocity` | 4 | 2 | 0 | 7 | 9 | 15 | 6.2 | 1/57 = 0.02 |
-//!
-//! (rows: 382, 205, 251, 446, 387, 387). `low-velocity` with all 12 channels rarely fires:
-//! some joint is always moving; restrict `dims` or raise `threshold` (0.5: 29 cuts, recall 0.25).
-//!
-//! fda cursive words (20 replications of "fda", 1401 samples at 609 Hz, x–y pen tip, no
-//! labels; the paper's writing task had 11 curvature cuts per three-letter word), candidates
-//! per word, mean (min–max):
-//!
-//! | heuristic (defaults) | σ = 2 (default) | σ = 5 |
-//! |---|---|---|
-//! | `zero-velocity` | 26.8 (26–27) | 26.6 (25–27) |
-//! | `curvature` | 25.9 (20–31) | 15.3 (14–17) |
-//! | `velocity-extrema` | 24.3 (21–27) | 23.0 (20–25) |
-//! | `low-velocity` | 6.4 (4–9) | 5.5 (3–8) |
-//!
-//! The fda positions are quantised to 0.1 mm: curvature is the most noise-sensitive
-//! heuristic (σ = 1: 71 cuts per word), so smooth densely sampled data more (σ ≈ 5 samples
-//! there); `curvature:threshold=50` gives 12 (σ = 5) per word, close to the paper's count.
-//! For point-to-point motions (minimum-jerk strokes) use `velocity-extrema:kind=minima`,
-//! which the property test shows catches every stroke boundary within 4 samples under noise.
+//! For point-to-point motions (minimum-jerk strokes) use `velocity-extrema:kind=minima`, which
+//! the property test shows catches every stroke boundary within 4 samples under noise.
+//! Curvature is the most noise-sensitive heuristic: smooth densely sampled data more (a larger
+//! Gaussian σ). Action boundaries of motion capture (changes of exercise) are not kinematic
+//! events: every repetition fires the heuristics, so use explicit cuts or many candidates. The
+//! measured candidate counts and recalls on the real data are in `docs/experiments.md`,
+//! "Candidate heuristics on the real data" (`cargo run -p probs-heuristics --example
+//! candidates_table` makes them).
 //!
 //! # Example
 //! ```

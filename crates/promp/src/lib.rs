@@ -1,5 +1,5 @@
 //! Probabilistic Movement Primitives (ProMPs) as ProbS uses them (paper, section "Movement
-//! Primitive Representation", Eqs. 1–2; conventions in `algorithm-notes.md`, "ProMP").
+//! Primitive Representation", Eqs. 1–2; conventions in `docs/conventions.md`, "Phase, basis and projection").
 //!
 //! - [`RbfBasis`]: normalised Gaussian basis functions over the phase `z ∈ [0, 1]`; a segment
 //!   of `n` steps has phase `z_t = t / (n - 1)`, which makes its projection duration invariant.

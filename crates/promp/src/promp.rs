@@ -30,7 +30,7 @@ pub const DEFAULT_NOISE: f64 = 1e-4;
 ///
 /// At phase `z` the trajectory is `y(z) = Φ(z)ᵀ w + ε_y`, `Φ(z) = I_D ⊗ φ(z)`, so
 /// `y(z) ~ N(Φ(z)ᵀ μ, Φ(z)ᵀ Σ Φ(z) + Σ_y)`. The paper omits `Σ_y`; without it that `D × D`
-/// covariance is singular whenever `Σ` is rank-deficient (algorithm-notes.md, "ProMP").
+/// covariance is singular whenever `Σ` is rank-deficient (`docs/conventions.md`, "Observation noise").
 ///
 /// Operations return new primitives and never mutate. Serialized as basis, dims, mean,
 /// covariance (row-major) and noise; deserialization re-validates everything.
@@ -478,7 +478,7 @@ impl Promp {
     /// `features = `[`feature_matrix`]`(self.basis(), n)` (`n × B`, row `t` is `φ(z_t)ᵀ`), so
     /// that one feature matrix serves every primitive sharing the basis (the E-step scores each
     /// segment length under all primitives). Per step `t`: mean `Φ_tᵀ μ` and the Cholesky
-    /// factor of `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (paper, Eq. 2 marginalised over the weights).
+    /// factor of `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (the per-step likelihood, the unnumbered product before the paper's Eq. 3, with `Σ_y`).
     ///
     /// The features are used as given: passing a matrix that is not this basis' feature matrix
     /// gives the marginals of that other feature matrix.

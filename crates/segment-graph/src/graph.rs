@@ -185,7 +185,7 @@ impl SegmentGraph {
 
     /// The samples a translation-invariant segment's likelihood scores: `c_start + 1 ..= c_end`,
     /// each relative to the segment's first sample `c_start` (which is zero by construction
-    /// and so not scored; see algorithm-notes "Entities"). Along any segmentation every
+    /// and so not scored; see `docs/conventions.md`, "Scored rows"). Along any segmentation every
     /// sample `1..T` is scored exactly once.
     ///
     /// # Panics
