@@ -3,7 +3,7 @@
 //! active cuts and library size per iteration (Fig. 7a).
 
 use crate::data::Trajectory;
-use crate::results::{Iteration, Model};
+use crate::results::{Event, Iteration, Model};
 use plotters::prelude::*;
 
 /// At most this many dimensions are drawn per figure (the first ones).
@@ -289,7 +289,9 @@ fn draw_primitives(
     Ok(())
 }
 
-/// Mean active cuts per trajectory and library size per iteration (paper Fig. 7a).
+/// Mean active cuts per trajectory and library size per iteration (paper Fig. 7a), with the
+/// iterations' [`Event`](crate::Event)s marked on the library size: a size G-means proposed and
+/// the objective accepted, a proposal rejected, components the EM-GMM dropped, the stop.
 pub fn history_svg(history: &[Iteration]) -> String {
     let mut svg = String::new();
     {
@@ -336,10 +338,62 @@ fn draw_history(
             .draw()?;
         chart.draw_series(LineSeries::new(series.clone(), BLUE.stroke_width(2)))?;
         chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, BLUE.filled())))?;
+        if label != "primitives" {
+            continue;
+        }
+        let mut any = false;
+        for (name, colour, matches) in EVENT_MARKS {
+            let marks: Vec<(f64, f64)> = history
+                .iter()
+                .filter(|it| it.events.iter().any(matches))
+                .map(|it| (it.iteration as f64, it.primitives as f64))
+                .collect();
+            if marks.is_empty() {
+                continue;
+            }
+            any = true;
+            chart
+                .draw_series(
+                    marks
+                        .into_iter()
+                        .map(move |p| TriangleMarker::new(p, 7, colour.filled())),
+                )?
+                .label(name)
+                .legend(move |(x, y)| TriangleMarker::new((x + 8, y), 6, colour.filled()));
+        }
+        if any {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK.mix(0.3))
+                .draw()?;
+        }
     }
     root.present()?;
     Ok(())
 }
+
+/// How [`history_svg`] marks each kind of event: legend, colour, which events.
+type EventMark = (&'static str, RGBColor, fn(&Event) -> bool);
+
+const EVENT_MARKS: [EventMark; 4] = [
+    (
+        "size changed (G-means, accepted)",
+        RGBColor(0, 150, 60),
+        |e| matches!(e, Event::SizeChanged { .. }),
+    ),
+    ("G-means proposal rejected", RGBColor(230, 140, 0), |e| {
+        matches!(e, Event::ProposalRejected { .. })
+    }),
+    (
+        "components dropped by the EM-GMM",
+        RGBColor(200, 30, 30),
+        |e| matches!(e, Event::ComponentsDropped { .. }),
+    ),
+    ("stopped: the M-step would lower log p", BLACK, |e| {
+        matches!(e, Event::Stopped { .. })
+    }),
+];
 
 /// Generated trajectories (coloured by primitive) over the training demonstrations (grey): the
 /// path in the plane of the first two dimensions, or the first dimension over time (sampling
@@ -436,4 +490,49 @@ fn draw_samples(
     }
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(iteration: usize, primitives: usize, events: Vec<Event>) -> Iteration {
+        Iteration {
+            iteration,
+            log_likelihood: iteration as f64,
+            primitives,
+            active_cuts: vec![3, 2],
+            seconds: 0.0,
+            note: Event::describe_all(&events),
+            events,
+            tempered: None,
+        }
+    }
+
+    #[test]
+    fn the_history_marks_its_events_and_only_those() {
+        let history = vec![
+            record(0, 4, vec![]),
+            record(
+                1,
+                3,
+                vec![Event::SizeChanged {
+                    from: 4,
+                    proposed: 3,
+                    to: 3,
+                    dropped: 0,
+                    gain: 1.0,
+                }],
+            ),
+            record(2, 3, vec![Event::Stopped { from: 2.0, to: 1.0 }]),
+        ];
+        let svg = history_svg(&history);
+        assert!(svg.contains("size changed (G-means, accepted)"), "{svg}");
+        assert!(svg.contains("stopped: the M-step would lower log p"));
+        assert!(!svg.contains("proposal rejected"));
+        assert!(!svg.contains("components dropped"));
+        // Without events, no legend at all.
+        let quiet = history_svg(&[record(0, 4, vec![]), record(1, 4, vec![])]);
+        assert!(!quiet.contains("size changed"));
+    }
 }
