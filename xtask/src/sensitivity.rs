@@ -177,14 +177,6 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
             true,
         ),
         ("learned noise", defaults.clone().learn_noise(true), false),
-        (
-            "joint likelihood, κ = 0",
-            defaults
-                .clone()
-                .likelihood(probs::Likelihood::Joint)
-                .prior_strength(0.0),
-            false,
-        ),
     ];
     rows.retain(|(.., keep)| !short || *keep);
     rows.into_iter()

@@ -1,6 +1,7 @@
 //! Leave-one-out cross-validation scores a held-out trajectory with the likelihood the library
-//! was trained with: with `likelihood: joint`, LOOCV equals a direct computation of every
-//! segment's joint marginal (promp's `JointMarginal`, not the driver's scorer).
+//! was trained with: LOOCV equals a direct computation of every held-out segment with promp's
+//! own per-step likelihood and projection (not the driver's scorer), for the per-step and the
+//! split likelihood, with the weight `c` of training.
 
 use eval::loocv::loocv;
 use faer::Mat;
@@ -44,7 +45,12 @@ fn log_sum_exp(values: &[f64]) -> f64 {
 fn check_against_direct(
     params: &Params,
     likelihood: Likelihood,
-    primitive: impl Fn(&promp::Promp, faer::MatRef<'_, f64>, faer::MatRef<'_, f64>) -> f64,
+    primitive: impl Fn(
+        &probs::Library,
+        &promp::Promp,
+        faer::MatRef<'_, f64>,
+        faer::MatRef<'_, f64>,
+    ) -> f64,
 ) {
     let (trajectories, cuts) = demonstrations();
     let result = loocv(params, &trajectories, &cuts).unwrap();
@@ -68,6 +74,8 @@ fn check_against_direct(
         let library = &fit.baseline.library;
         assert_eq!(library.scorer.likelihood, likelihood);
         assert_eq!(library.scorer.weight, fit.likelihood_weight);
+        // Calibrated, not the paper's c = 1: a scorer that dropped c would fail below.
+        assert!(library.scorer.weight < 1.0, "{}", library.scorer.weight);
         let data = &trajectories[held].data;
         let mut points = vec![0];
         points.extend(&cuts[held]);
@@ -84,7 +92,7 @@ fn check_against_direct(
                 .map(|p| {
                     p.weight.ln()
                         + library.scorer.weight
-                            * primitive(&p.promp, shape.as_ref(), features.as_ref())
+                            * primitive(library, &p.promp, shape.as_ref(), features.as_ref())
                 })
                 .collect();
             expected += log_sum_exp(&terms);
@@ -98,23 +106,43 @@ fn check_against_direct(
 }
 
 #[test]
-fn joint_loocv_equals_the_joint_marginals_of_the_held_out_segments() {
+fn split_loocv_equals_the_represented_part_and_the_residual_of_the_held_out_segments() {
     let params = Params::default()
-        .likelihood(Likelihood::Joint)
-        .prior_strength(0.0)
+        .likelihood(Likelihood::Split)
+        .prior_strength(2.0)
         .seed(3);
-    check_against_direct(&params, Likelihood::Joint, |promp, shape, features| {
-        let n = shape.nrows();
-        let marginal = promp.joint_marginal(features.subrows(1, n - 1)).unwrap();
-        marginal.log_likelihood(shape.subrows(1, n - 1))
-    });
+    check_against_direct(
+        &params,
+        Likelihood::Split,
+        |library, promp, shape, features| {
+            // ŵ by promp's projector, Φ ŵ by hand, the residual under the trained σ_r².
+            let n = shape.nrows();
+            let projector = promp::Projector::new(library.basis.clone(), library.ridge).unwrap();
+            let w = projector.project(shape).unwrap();
+            let b = features.ncols();
+            let represented = Mat::from_fn(n, 2, |i, d| {
+                (0..b).map(|j| features[(i, j)] * w[d * b + j]).sum::<f64>()
+            });
+            let noise = &library.scorer.residual_noise;
+            assert_eq!(noise.len(), 2);
+            let mut residual = 0.0;
+            for i in 1..n {
+                for d in 0..2 {
+                    let r = shape[(i, d)] - represented[(i, d)];
+                    residual +=
+                        -0.5 * ((2.0 * std::f64::consts::PI * noise[d]).ln() + r * r / noise[d]);
+                }
+            }
+            promp.log_likelihood(represented.as_ref(), 1..n).unwrap() + residual
+        },
+    );
 }
 
 #[test]
 fn per_step_loocv_uses_the_trained_weight() {
     // The per-step library is trained with c = min(1, B/n̄) < 1 here; LOOCV scores with it.
     let params = Params::default().seed(3);
-    check_against_direct(&params, Likelihood::PerStep, |promp, shape, _| {
+    check_against_direct(&params, Likelihood::PerStep, |_, promp, shape, _| {
         promp.log_likelihood(shape, 1..shape.nrows()).unwrap()
     });
 }

@@ -5,7 +5,7 @@
 //! Each demonstration is over-segmented by a heuristic ([`heuristics`]); ProbS then alternates
 //! an E-step — the posterior weight `α_s` of every possible segment by exact message passing
 //! over all segmentations ([`segment_graph`], Eqs. 11–18) — with an M-step — G-means and a
-//! weighted EM for Gaussian mixtures ([`mixture`], Eqs. 19–22) over the ProMP projections of all
+//! weighted EM for Gaussian mixtures ([`mixture`], Eqs. 20–22) over the ProMP projections of all
 //! segments ([`promp`], Eq. 1–2). False cuts lose their weight; what remains is the most
 //! probable segmentation `S*` and a compact library.
 //!

@@ -308,7 +308,7 @@ impl Library {
         let range = scorer.scored_rows(n, last);
         let promps: Vec<&Promp> = self.primitives.iter().map(|p| &p.promp).collect();
         let log_weights: Vec<f64> = self.primitives.iter().map(|p| p.weight.ln()).collect();
-        let mut at_length = scorer.at_length(promps, &self.basis, n)?;
+        let at_length = scorer.at_length(promps, &self.basis, n)?;
         let mut terms = vec![0.0; self.len()];
         scorer.with_shape(scaled.as_ref(), 0, n - 1, |shape| {
             let projection = if scorer.likelihood == Likelihood::Split {

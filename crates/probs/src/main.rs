@@ -86,20 +86,19 @@ struct SegmentArgs {
     /// Width of each basis function relative to the spacing of their centres [default: 0.5].
     #[arg(long)]
     basis_width: Option<f64>,
-    /// Segment likelihood: per-step (the paper's independent samples), joint (weights shared
-    /// by the segment's samples) or split (per-step on what the basis represents, the rest
-    /// under one residual noise; for movements separated by pauses, with --prior-strength 2)
-    /// [default: per-step].
+    /// Segment likelihood: per-step (the paper's independent samples) or split (per-step on
+    /// what the basis represents, the rest under one residual noise; for movements separated
+    /// by pauses, with --prior-strength 2) [default: per-step].
     #[arg(long, value_enum)]
     likelihood: Option<Likelihood>,
     /// Weight c of every segment log-likelihood: `auto` calibrates the per-step likelihood to
-    /// its effective sample size, c = min(1, B/n̄) (1 for the joint likelihood); 1 is the
+    /// its effective sample size, c = min(1, B/n̄); 1 is the
     /// paper [default: auto].
     #[arg(long, value_name = "auto|C")]
     likelihood_weight: Option<String>,
     /// Perturbation restarts after the starts converge: EM from the best segmentation with
-    /// each candidate cut flipped with probability 1/4, kept when the objective rises
-    /// [default: 0].
+    /// each candidate cut flipped with probability search.restart_flip (0.25 unless set by
+    /// --params), kept when the objective rises [default: 0].
     #[arg(long)]
     restarts: Option<usize>,
     /// Pseudo-segments n0 of a prior pulling every primitive's covariance towards that of all

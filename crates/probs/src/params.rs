@@ -111,8 +111,7 @@ pub struct LikelihoodSettings {
     /// per dimension: its log-likelihood, and what a cut gains in it, grows with the sampling
     /// rate and outweighs any prior. `None` (the default) calibrates the composite likelihood
     /// to its effective sample size, `c = min(1, B/n̄)` (`n̄` the mean length of the segments
-    /// between consecutive candidate cuts), for the per-step and split likelihoods, and
-    /// `c = 1` for the joint one, which already counts the weights once.
+    /// between consecutive candidate cuts).
     pub weight: Option<f64>,
     /// Observation noise `Σ_y` of each dimension as a fraction of that dimension's variance.
     pub noise: f64,
@@ -236,7 +235,7 @@ impl Default for SearchSettings {
 #[serde(default, deny_unknown_fields)]
 pub struct Extensions {
     /// Learn each primitive's observation noise `Σ_y` in the M-step from the projection
-    /// residuals ([`LikelihoodSettings::noise`] is then not used).
+    /// residuals ([`LikelihoodSettings::noise`] then only floors the split likelihood's `σ_r²`).
     pub learn_noise: bool,
     /// G-means compares segments by their mean shapes `Φ w` at `B` fixed phases instead of by
     /// their raw weights.
@@ -400,16 +399,11 @@ impl Params {
     }
 
     /// The weight `c` of [`LikelihoodSettings::weight`] for segments of mean length
-    /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)` for the per-step and
-    /// split likelihoods and 1 for the joint one.
+    /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)`.
     pub fn effective_likelihood_weight(&self, mean_segment_length: f64) -> f64 {
-        match (self.likelihood.weight, self.likelihood.kind) {
-            (Some(c), _) => c,
-            (None, Likelihood::PerStep | Likelihood::Split) => {
-                (self.basis.count as f64 / mean_segment_length.max(1.0)).min(1.0)
-            }
-            (None, _) => 1.0,
-        }
+        self.likelihood
+            .weight
+            .unwrap_or_else(|| (self.basis.count as f64 / mean_segment_length.max(1.0)).min(1.0))
     }
 
     /// The `p_c = 1/(1 + e^cost)` of [`Params::segment_cost`], for reporting (it underflows
@@ -570,11 +564,11 @@ mod tests {
                 .effective_likelihood_weight(32.0),
             0.5
         );
-        // The joint likelihood counts the weights once already; an explicit weight wins.
-        let joint = params.clone().likelihood(Likelihood::Joint);
-        assert_eq!(joint.effective_likelihood_weight(32.0), 1.0);
+        // The split likelihood is calibrated the same way; an explicit weight wins.
+        let split = params.clone().likelihood(Likelihood::Split);
+        assert_eq!(split.effective_likelihood_weight(32.0), 0.25);
         assert_eq!(
-            joint
+            split
                 .likelihood_weight(Some(0.3))
                 .effective_likelihood_weight(32.0),
             0.3

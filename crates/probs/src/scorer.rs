@@ -11,7 +11,7 @@
 
 use crate::error::{Error, Result};
 use faer::{Mat, MatRef};
-use promp::{JointMarginal, Promp, RbfBasis, StepMarginals};
+use promp::{Promp, RbfBasis, StepMarginals};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
@@ -23,10 +23,6 @@ use std::ops::Range;
 pub enum Likelihood {
     /// The paper: `p(s|θ) = Π_t N(s_t | φ_tᵀ μ, φ_tᵀ Σ φ_t + Σ_y)`, time steps independent.
     PerStep,
-    /// The exact marginal `N(s | Φ μ, Φ Σ Φᵀ + Σ_y ⊗ I)` with the weights shared across the
-    /// segment's time steps ([`promp::JointMarginal`]). Its determinant already charges each
-    /// segment for its weights, so use it with a weaker cut prior than the per-step default.
-    Joint,
     /// The per-step likelihood of the part of the segment its basis represents, and the rest
     /// under one noise for every primitive (beyond the paper): with `ŵ` the segment's
     /// projection (Eq. 1) and `r_t = s_t − φ_tᵀ ŵ`, `log p(s|θ) = Σ_t log N(φ_tᵀ ŵ | φ_tᵀ μ,
@@ -131,21 +127,15 @@ impl SegmentScorer {
         n: usize,
     ) -> Result<LengthScorer<'a>> {
         let features = promp::feature_matrix(basis, n).map_err(|e| wrap(n, e))?;
-        let marginals = if self.likelihood == Likelihood::Joint {
-            Vec::new()
-        } else {
-            primitives
-                .iter()
-                .map(|p| p.marginals_with_features(features.as_ref()))
-                .collect::<std::result::Result<Vec<_>, _>>()
-                .map_err(|e| wrap(n, e))?
-        };
+        let marginals = primitives
+            .iter()
+            .map(|p| p.marginals_with_features(features.as_ref()))
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|e| wrap(n, e))?;
         Ok(LengthScorer {
             scorer: self,
-            primitives,
             features,
             marginals,
-            joint: Vec::new(),
         })
     }
 }
@@ -153,11 +143,9 @@ impl SegmentScorer {
 /// [`SegmentScorer`] prepared for one segment length and one library.
 pub struct LengthScorer<'a> {
     scorer: &'a SegmentScorer,
-    primitives: Vec<&'a Promp>,
     features: Mat<f64>,
+    /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
-    /// Joint marginals per scored range (at most two per length).
-    joint: Vec<(Range<usize>, Vec<JointMarginal>)>,
 }
 
 /// What [`Likelihood::Split`] needs of a segment besides its shape: its projection `ŵ` and the
@@ -182,10 +170,9 @@ impl LengthScorer<'_> {
     /// needed by [`Likelihood::Split`] only.
     ///
     /// # Errors
-    /// [`Error::Promp`] when a joint marginal cannot be computed; [`Error::Config`] when the
-    /// split likelihood is not given the projection.
+    /// [`Error::Config`] when the split likelihood is not given the projection.
     pub fn score(
-        &mut self,
+        &self,
         shape: MatRef<'_, f64>,
         scored: Range<usize>,
         projected: Option<Projected<'_>>,
@@ -214,27 +201,6 @@ impl LengthScorer<'_> {
                     out[k] = log_weights[k]
                         + c * (m.log_likelihood(represented.as_ref(), scored.clone())
                             + projected.residual_log_density);
-                }
-            }
-            Likelihood::Joint => {
-                let slot = match self.joint.iter().position(|(r, _)| *r == scored) {
-                    Some(slot) => slot,
-                    None => {
-                        let n = self.features.nrows();
-                        let rows = self.features.subrows(scored.start, scored.len());
-                        let built = self
-                            .primitives
-                            .iter()
-                            .map(|p| p.joint_marginal(rows))
-                            .collect::<std::result::Result<Vec<_>, _>>()
-                            .map_err(|e| wrap(n, e))?;
-                        self.joint.push((scored.clone(), built));
-                        self.joint.len() - 1
-                    }
-                };
-                let rows = shape.subrows(scored.start, scored.len());
-                for (k, m) in self.joint[slot].1.iter().enumerate() {
-                    out[k] = log_weights[k] + c * m.log_likelihood(rows);
                 }
             }
         }

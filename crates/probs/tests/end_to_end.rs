@@ -236,19 +236,6 @@ fn bad_input_is_named() {
 }
 
 #[test]
-fn joint_likelihood_with_learned_noise_recovers_true_cuts() {
-    // At the default width 0.5 this option keeps two false cuts on trajectory 0 (the joint
-    // likelihood charges the narrower basis's approximation error to every sample); it is
-    // checked at width 1.
-    assert_recovers_true_cuts(
-        Params::default()
-            .likelihood(probs::Likelihood::Joint)
-            .learn_noise(true)
-            .basis_width(1.0),
-    );
-}
-
-#[test]
 fn likelihood_weight_multiplies_the_segment_log_likelihood() {
     // One trajectory without candidate cuts has one segmentation and one primitive, so its
     // objective is `c · log p(s | θ)` plus the prior of its only segment: linear in `c`.

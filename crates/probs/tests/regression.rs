@@ -28,12 +28,6 @@ fn variants() -> Vec<(&'static str, Params)> {
         ("all-cuts", base.clone().start(Start::AllCuts)),
         ("annealed", base.clone().start(Start::Annealed)),
         (
-            "joint",
-            base.clone()
-                .likelihood(Likelihood::Joint)
-                .prior_strength(0.0),
-        ),
-        (
             "split",
             base.clone()
                 .likelihood(Likelihood::Split)

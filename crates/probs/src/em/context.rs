@@ -153,12 +153,19 @@ impl Context {
         }
         let rows: Vec<(Vec<f64>, Vec<f64>, usize)> = owner
             .par_iter()
-            .map(|&(t, k)| {
+            .map(|&(t, k)| -> Result<(Vec<f64>, Vec<f64>, usize)> {
                 let graph = &graphs[t];
                 let segment = graph.segments()[k];
                 let (start, end) = graph.rows(segment);
                 let n = end - start + 1;
-                let operator = projector.operator(n).expect("length >= 2 by construction");
+                // A segment shorter than the basis with no ridge has no unique projection.
+                let operator = projector.operator(n).map_err(|source| Error::Trajectory {
+                    index: t,
+                    name: trajectories[t].name.clone(),
+                    message: format!(
+                        "the segment of rows {start}..={end} cannot be projected (raise basis.ridge above 0 or use fewer basis functions): {source}"
+                    ),
+                })?;
                 let range = scored(&scorer, graph, segment);
                 let mut w = vec![0.0; width];
                 let mut residual = vec![0.0; dims];
@@ -173,9 +180,9 @@ impl Context {
                         );
                     }
                 });
-                (w, residual, range.len())
+                Ok((w, residual, range.len()))
             })
-            .collect();
+            .collect::<Result<_>>()?;
         let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
         let residuals = want_residuals.then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
         // σ_r² of the split likelihood: the mean squared residual of the segments between
@@ -239,7 +246,7 @@ impl Context {
                 .expect("segment of this graph")
     }
 
-    /// The scored rows of global segment `g`'s shape.
+    /// The scored rows of `segment` of trajectory `t`.
     pub(crate) fn scored(&self, t: usize, segment: Segment) -> std::ops::Range<usize> {
         scored(&self.scorer, &self.graphs[t], segment)
     }
@@ -270,7 +277,7 @@ fn log_priors(graphs: &[SegmentGraph], cost: f64) -> Result<Vec<Vec<f64>>> {
     Ok(graphs.iter().map(|g| g.log_priors(&prior)).collect())
 }
 
-/// The optional per-dimension scaling, and translation invariance as the library records it.
+/// The optional per-dimension scaling (`x' = (x − mean) / std`).
 fn preprocessing(params: &Params, trajectories: &[Trajectory]) -> Preprocessing {
     let dims = trajectories[0].dims();
     let mut pre = Preprocessing::identity(dims);

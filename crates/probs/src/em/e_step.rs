@@ -61,7 +61,7 @@ impl Em<'_> {
             .by_length
             .par_iter()
             .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
-                let mut scorer = context.scorer.at_length(
+                let scorer = context.scorer.at_length(
                     mixture.promps.iter().collect(),
                     &context.basis,
                     *n,

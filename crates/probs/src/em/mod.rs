@@ -6,7 +6,7 @@
 //! | `input.rs` | checks of the trajectories, cuts and given segmentations |
 //! | `context.rs` | the prepared context: preprocessing, segment graphs, cut priors (Eq. 8), projections `W` (Eq. 19) |
 //! | `e_step.rs` | the E-step: `f(s)`, `α` (Eq. 12), `log Z` (Eq. 11), the most probable segmentation |
-//! | `m_step.rs` | the M-step: G-means and the weighted EM-GMM (Eqs. 19–22) |
+//! | `m_step.rs` | the M-step: G-means and the weighted EM-GMM on `W` (Eqs. 20–22) |
 //! | `iterate.rs` | the loop, its library-size rules and typed [`Event`](crate::Event)s |
 //! | `starts.rs` | the starts beyond the paper: weighted segments, annealing, restarts |
 //! | `assemble.rs` | the [`Library`](crate::Library) and segmentations of a result |

@@ -359,3 +359,60 @@ fn shapes_are_the_mean_trajectories_at_fixed_phases() {
         }
     }
 }
+
+#[test]
+fn a_segment_that_cannot_be_projected_is_an_error_naming_the_trajectory() {
+    // Candidates 2 rows apart with no ridge: 3-row segments for 8 basis functions.
+    let (trajectories, _) = small_trajectories();
+    let cuts: Vec<Cuts> = (0..3)
+        .map(|_| Cuts::new(60, vec![2, 30]).unwrap())
+        .collect();
+    let err = Params::default()
+        .ridge(0.0)
+        .fit(&trajectories, &cuts)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("t0") && err.contains("cannot be projected"),
+        "{err}"
+    );
+}
+
+#[test]
+fn training_and_the_library_score_every_segment_alike() {
+    // The one scorer: log p(s|Θ) of the E-step equals Library::segment_log_likelihood on the
+    // raw rows, for both likelihoods, with and without translation invariance and scaling,
+    // also for the library read back from its JSON file.
+    let (trajectories, _) = small_trajectories();
+    for params in [
+        Params::default(),
+        Params::default().likelihood(Likelihood::Split),
+        Params::default().translation_invariant(false).scale(true),
+        Params::default()
+            .likelihood(Likelihood::Split)
+            .translation_invariant(false),
+    ] {
+        let em = small_problem(&params);
+        let mixture = all_cuts_mixture(&em);
+        let e = em.e_step(&mixture).unwrap();
+        let model = em.model(&trajectories, &mixture, &e);
+        let json = model.library.to_json();
+        let back = crate::Library::from_json(json.as_bytes(), std::path::Path::new("m")).unwrap();
+        for (g, &(t, k)) in em.context.owner.iter().enumerate() {
+            let graph = &em.context.graphs[t];
+            let segment = graph.segments()[k];
+            let (start, end) = graph.rows(segment);
+            let last = segment.end == graph.cuts().count() + 1;
+            for library in [&model.library, &back] {
+                let got = library
+                    .segment_log_likelihood(trajectories[t].data.as_ref(), start, end, last)
+                    .unwrap();
+                let expected = e.log_score[g];
+                assert!(
+                    (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+                    "{params:?}: segment {g}: library {got}, training {expected}"
+                );
+            }
+        }
+    }
+}
