@@ -290,7 +290,7 @@ fn draw_primitives(
 }
 
 /// Mean active cuts per trajectory and library size per iteration (paper Fig. 7a), with the
-/// iterations' [`Event`](crate::Event)s marked on the library size: a size G-means proposed and
+/// iterations' [`Event`]s marked on the library size: a size G-means proposed and
 /// the objective accepted, a proposal rejected, components the EM-GMM dropped, the stop.
 pub fn history_svg(history: &[Iteration]) -> String {
     let mut svg = String::new();
