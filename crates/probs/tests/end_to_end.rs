@@ -7,11 +7,7 @@ use segment_graph::Cuts;
 use std::collections::BTreeMap;
 
 fn cuts_of(task: &common::Synthetic) -> Vec<Cuts> {
-    task.trajectories
-        .iter()
-        .zip(&task.candidates)
-        .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
-        .collect()
+    task.cuts()
 }
 
 /// Fits `params` (seed 3) on twelve demonstrations of five segments and checks that every

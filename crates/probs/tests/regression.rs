@@ -10,7 +10,6 @@
 mod common;
 
 use probs::{Fit, Likelihood, Params, Start};
-use segment_graph::Cuts;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
@@ -87,12 +86,7 @@ fn fit_json(fit: &Fit) -> Value {
 
 fn actual() -> Value {
     let task = common::synthetic(8, 4, 21);
-    let cuts: Vec<Cuts> = task
-        .trajectories
-        .iter()
-        .zip(&task.candidates)
-        .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
-        .collect();
+    let cuts = task.cuts();
     let mut out = serde_json::Map::new();
     for (name, params) in variants() {
         let fit = params.fit(&task.trajectories, &cuts).unwrap();

@@ -15,7 +15,6 @@ use promp::{Promp, RbfBasis};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use segment_graph::Cuts;
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
@@ -130,12 +129,7 @@ fn fitted(translation_invariant: bool) -> &'static Model {
     };
     cell.get_or_init(|| {
         let task = common::synthetic(6, 3, 21);
-        let cuts: Vec<Cuts> = task
-            .trajectories
-            .iter()
-            .zip(&task.candidates)
-            .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
-            .collect();
+        let cuts = task.cuts();
         Params::default()
             .seed(2)
             .translation_invariant(translation_invariant)

@@ -103,16 +103,7 @@ impl Em<'_> {
                     from: previous,
                     to: objective,
                 });
-                let record = Iteration {
-                    iteration,
-                    log_likelihood: previous,
-                    primitives: mixture.promps.len(),
-                    active_cuts: e.active_cuts(),
-                    seconds: started.elapsed().as_secs_f64(),
-                    note: Event::describe_all(&events),
-                    events,
-                    tempered: None,
-                };
+                let record = record(iteration, &mixture, &e, started, events);
                 progress(&record);
                 history.push(record);
                 return Ok((mixture, e, Ending::Stopped));
@@ -120,16 +111,7 @@ impl Em<'_> {
             let stable = same_size && next_e.map == e.map;
             let small =
                 (objective - previous).abs() <= settings.tolerance * previous.abs().max(1.0);
-            let record = Iteration {
-                iteration,
-                log_likelihood: objective,
-                primitives: next_mixture.promps.len(),
-                active_cuts: next_e.active_cuts(),
-                seconds: started.elapsed().as_secs_f64(),
-                note: Event::describe_all(&events),
-                events,
-                tempered: None,
-            };
+            let record = record(iteration, &next_mixture, &next_e, started, events);
             progress(&record);
             history.push(record);
             mixture = next_mixture;
@@ -153,5 +135,25 @@ impl Em<'_> {
         let parameters = k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0;
         let segments: usize = e.map.iter().map(Vec::len).sum();
         0.5 * parameters * (segments.max(1) as f64).ln()
+    }
+}
+
+/// The history record of an iteration that ends with `mixture` and its E-step `e`.
+fn record(
+    iteration: usize,
+    mixture: &Mixture,
+    e: &EStep,
+    started: Instant,
+    events: Vec<Event>,
+) -> Iteration {
+    Iteration {
+        iteration,
+        log_likelihood: e.total(),
+        primitives: mixture.promps.len(),
+        active_cuts: e.active_cuts(),
+        seconds: started.elapsed().as_secs_f64(),
+        note: Event::describe_all(&events),
+        events,
+        tempered: None,
     }
 }

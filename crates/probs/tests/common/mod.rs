@@ -6,6 +6,7 @@ use probs::Trajectory;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
+use segment_graph::Cuts;
 
 /// Minimum-jerk profile s(z) on [0, 1].
 pub fn min_jerk(z: f64) -> f64 {
@@ -30,6 +31,18 @@ pub struct Synthetic {
     pub true_cuts: Vec<Vec<usize>>,
     pub labels: Vec<Vec<usize>>,
     pub candidates: Vec<Vec<usize>>,
+}
+
+impl Synthetic {
+    /// The candidate cuts of every trajectory, validated.
+    #[allow(dead_code)] // not every test file uses it
+    pub fn cuts(&self) -> Vec<Cuts> {
+        self.trajectories
+            .iter()
+            .zip(&self.candidates)
+            .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
+            .collect()
+    }
 }
 
 /// `count` demonstrations of `segments` primitives each (A, then B or C at random, then A, …).
