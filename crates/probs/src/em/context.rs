@@ -151,40 +151,18 @@ impl Context {
                 residual_features.insert(n, features);
             }
         }
-        let rows: Vec<(Vec<f64>, Vec<f64>, usize)> = owner
-            .par_iter()
-            .map(|&(t, k)| -> Result<(Vec<f64>, Vec<f64>, usize)> {
-                let graph = &graphs[t];
-                let segment = graph.segments()[k];
-                let (start, end) = graph.rows(segment);
-                let n = end - start + 1;
-                // A segment shorter than the basis with no ridge has no unique projection.
-                let operator = projector.operator(n).map_err(|source| Error::Trajectory {
-                    index: t,
-                    name: trajectories[t].name.clone(),
-                    message: format!(
-                        "the segment of rows {start}..={end} cannot be projected (raise basis.ridge above 0 or use fewer basis functions): {source}"
-                    ),
-                })?;
-                let range = scored(&scorer, graph, segment);
-                let mut w = vec![0.0; width];
-                let mut residual = vec![0.0; dims];
-                scorer.with_shape(data[t].as_ref(), start, end, |shape| {
-                    operator.project_into(shape, &mut w);
-                    if let Some(features) = residual_features.get(&n) {
-                        residual = SegmentScorer::squared_residuals(
-                            features.as_ref(),
-                            shape,
-                            &w,
-                            range.clone(),
-                        );
-                    }
-                });
-                Ok((w, residual, range.len()))
-            })
-            .collect::<Result<_>>()?;
-        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].0[j]);
-        let residuals = want_residuals.then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].1[d]));
+        let rows = project_all(
+            trajectories,
+            &data,
+            &graphs,
+            &owner,
+            &projector,
+            &scorer,
+            &residual_features,
+        )?;
+        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].weights[j]);
+        let residuals = want_residuals
+            .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].squared_residuals[d]));
         // σ_r² of the split likelihood: the mean squared residual of the segments between
         // consecutive candidate cuts, at least the observation noise.
         if split {
@@ -193,10 +171,10 @@ impl Context {
             for (t, graph) in graphs.iter().enumerate() {
                 for segment in all_cuts_segmentation(graph) {
                     let g = offsets[t] + graph.index(segment).expect("segment of this graph");
-                    for (sum, r) in sums.iter_mut().zip(&rows[g].1) {
+                    for (sum, r) in sums.iter_mut().zip(&rows[g].squared_residuals) {
                         *sum += r;
                     }
-                    count += rows[g].2;
+                    count += rows[g].scored;
                 }
             }
             scorer.residual_noise = noise
@@ -207,12 +185,12 @@ impl Context {
         }
         let residual_log_density: Vec<f64> = if split {
             rows.iter()
-                .map(|(_, residual, scored)| scorer.residual_log_density(residual, *scored))
+                .map(|row| scorer.residual_log_density(&row.squared_residuals, row.scored))
                 .collect()
         } else {
             Vec::new()
         };
-        let scored_counts = rows.iter().map(|r| r.2).collect();
+        let scored_counts = rows.iter().map(|r| r.scored).collect();
         let shape_features = promp::feature_matrix(&basis, params.basis.count.max(2))
             .map_err(promp_error("shape features".into()))?;
         Ok(Context {
@@ -255,6 +233,69 @@ impl Context {
     pub(crate) fn dims(&self) -> usize {
         self.data[0].ncols()
     }
+}
+
+/// The projection of one segment and what the basis leaves of it.
+struct SegmentProjection {
+    /// `w = v(s)` (Eq. 1), `D·B` weights, dimension-major.
+    weights: Vec<f64>,
+    /// `Σ_t (s_{t,d} − φ_tᵀ w_d)²` over the scored rows, per dimension (zero unless the
+    /// features of its length are given).
+    squared_residuals: Vec<f64>,
+    /// Number of scored rows.
+    scored: usize,
+}
+
+/// Eq. 19: `W = {v(s) : s ∈ A_τ, τ ∈ T}`, the projection (Eq. 1) of every segment of every
+/// trajectory, in global segment order (`owner`), each of its shape as the scorer sees it
+/// ([`SegmentScorer::with_shape`]); with the features of its length in `residual_features`,
+/// also its squared residual.
+fn project_all(
+    trajectories: &[Trajectory],
+    data: &[Mat<f64>],
+    graphs: &[SegmentGraph],
+    owner: &[(usize, usize)],
+    projector: &Projector,
+    scorer: &SegmentScorer,
+    residual_features: &BTreeMap<usize, Mat<f64>>,
+) -> Result<Vec<SegmentProjection>> {
+    let (width, dims) = (projector.basis().count() * data[0].ncols(), data[0].ncols());
+    owner
+    .par_iter()
+    .map(|&(t, k)| -> Result<SegmentProjection> {
+            let graph = &graphs[t];
+            let segment = graph.segments()[k];
+            let (start, end) = graph.rows(segment);
+            let n = end - start + 1;
+            // A segment shorter than the basis with no ridge has no unique projection.
+            let operator = projector.operator(n).map_err(|source| Error::Trajectory {
+                index: t,
+                name: trajectories[t].name.clone(),
+                message: format!(
+                    "the segment of rows {start}..={end} cannot be projected (raise basis.ridge above 0 or use fewer basis functions): {source}"
+                ),
+            })?;
+            let range = scored(scorer, graph, segment);
+            let mut w = vec![0.0; width];
+            let mut residual = vec![0.0; dims];
+            scorer.with_shape(data[t].as_ref(), start, end, |shape| {
+                operator.project_into(shape, &mut w);
+                if let Some(features) = residual_features.get(&n) {
+                    residual = SegmentScorer::squared_residuals(
+                        features.as_ref(),
+                        shape,
+                        &w,
+                        range.clone(),
+                    );
+                }
+            });
+            Ok(SegmentProjection {
+                weights: w,
+                squared_residuals: residual,
+                scored: range.len(),
+            })
+        })
+        .collect()
 }
 
 /// The scored rows of `segment` of `graph`.
