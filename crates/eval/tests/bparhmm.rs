@@ -4,10 +4,8 @@ use eval::bparhmm::{BpArHmm, Error};
 use faer::Mat;
 use std::path::Path;
 
-const SAR: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../../shared/fixtures/hdp/sar_5x400.csv"
-);
+/// A copy of `shared/fixtures/hdp/sar_5x400.csv` (see `tests/data/hdp/SOURCE.md`).
+const SAR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/hdp/sar_5x400.csv");
 const MOCAP: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/../../../shared/datasets/mocap6"
