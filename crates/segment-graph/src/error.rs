@@ -106,6 +106,81 @@ pub enum Error {
         /// The overflowing score.
         log_score: f64,
     },
+    /// A semi-Markov model needs at least one primitive label.
+    #[error("a semi-Markov model needs at least one label, found 0")]
+    NoLabels,
+    /// The log-transition table of [`crate::Transitions`] must be `(K+1) × (K+1)`.
+    #[error(
+        "a log-transition table for {labels} labels needs ({labels}+1)² = {expected} entries, found {found}"
+    )]
+    TransitionShape {
+        /// Number of labels `K`.
+        labels: usize,
+        /// `(K + 1)²`.
+        expected: usize,
+        /// Number of entries given.
+        found: usize,
+    },
+    /// A log-transition is NaN or `+∞` (`−∞`, a forbidden transition, is allowed).
+    #[error("log-transition from {from} to {to} is NaN or +∞: {value} (index K is START/END)")]
+    InvalidTransition {
+        /// Row of the entry (`K` for START).
+        from: usize,
+        /// Column of the entry (`K` for END).
+        to: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// One score per (segment, label) is needed: `|A| · K` values, segment-major.
+    #[error("expected {segments} segments × {labels} labels = {expected} scores, found {found}")]
+    ScoreShape {
+        /// Number of segments `|A|` of the graph.
+        segments: usize,
+        /// Number of labels `K`.
+        labels: usize,
+        /// `|A| · K`.
+        expected: usize,
+        /// Number of scores given.
+        found: usize,
+    },
+    /// A (segment, label) score is NaN or `+∞` (`−∞`, an impossible pair, is allowed).
+    #[error("score #{index} of segment {segment:?} with label {label} is NaN or +∞: {value}")]
+    InvalidScore {
+        /// Index `s · K + k` of the score.
+        index: usize,
+        /// The segment `s`.
+        segment: Segment,
+        /// The label `k`.
+        label: usize,
+        /// The offending value.
+        value: f64,
+    },
+    /// Every labelled segmentation scores `−∞`: the scores and forbidden transitions leave
+    /// no possible explanation of the trajectory.
+    #[error(
+        "every labelled segmentation of the {segments} segments with {labels} labels has probability zero"
+    )]
+    Infeasible {
+        /// Number of segments `|A|` of the graph.
+        segments: usize,
+        /// Number of labels `K`.
+        labels: usize,
+    },
+    /// Brute-force enumeration of labelled segmentations is refused above
+    /// [`crate::reference::MAX_LABELLINGS`] (`K (K+1)^N` of them without a maximum span).
+    #[error(
+        "brute-force enumeration of {count} labelled segmentations ({cuts} cuts, {labels} labels) refused: at most {max}"
+    )]
+    TooManyLabellings {
+        /// Number of interior candidate cuts `N`.
+        cuts: usize,
+        /// Number of labels `K`.
+        labels: usize,
+        /// The bound `K (K+1)^N` (saturated at `usize::MAX`).
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
     /// Brute-force enumeration is refused for more than [`crate::reference::MAX_CUTS`] cuts.
     #[error("brute-force enumeration of {count} candidate cuts refused: at most {max}")]
     TooManyCuts {

@@ -16,6 +16,12 @@
 //! segmentation `S*` of Algorithm 1; [`sample`] draws segmentations from the posterior.
 //! [`reference::enumerate`] evaluates Eq. 11 by brute force, for tests.
 //!
+//! [`semi_markov`] (beyond the paper, issue 18) labels every segment with a primitive and
+//! adds log-transitions between consecutive labels: forward–backward over (cut point,
+//! label) gives `log Z`, the (segment, label) marginals and the expected transition counts,
+//! Viterbi the most probable labelled segmentation, the normalised forward messages the
+//! online filter; [`reference::enumerate_labelled`] is its brute force.
+//!
 //! # Example
 //! ```
 //! use segment_graph::{posterior, most_probable, Cuts, CutPrior, SegmentGraph};
@@ -52,6 +58,7 @@ mod graph;
 mod messages;
 mod prior;
 pub mod reference;
+pub mod semi_markov;
 
 pub use cuts::Cuts;
 pub use error::{Error, Result};
@@ -60,3 +67,6 @@ pub use messages::{
     LOG_Z_RELATIVE_TOLERANCE, Posterior, Segmentation, most_probable, posterior, sample,
 };
 pub use prior::CutPrior;
+pub use semi_markov::{
+    Filtering, LabelledPosterior, LabelledSegment, LabelledSegmentation, Transitions,
+};

@@ -128,7 +128,7 @@ fn backward(graph: &SegmentGraph, log_factors: &[f64]) -> Vec<f64> {
 
 /// The forward `log Z` when it agrees with the backward one within
 /// [`LOG_Z_RELATIVE_TOLERANCE`]` · scale`.
-fn check_log_z(forward: f64, backward: f64, scale: f64) -> Result<f64> {
+pub(crate) fn check_log_z(forward: f64, backward: f64, scale: f64) -> Result<f64> {
     let tolerance = LOG_Z_RELATIVE_TOLERANCE * scale;
     if (forward - backward).abs() > tolerance {
         return Err(Error::InconsistentLogZ {
