@@ -8,6 +8,9 @@
 //! numbers; absolute error) agree to `1e-14 · S` (measured worst over 2000 random cases:
 //! `4.4e-16 · S` for `log Z`, `3.0e-16 · S` for `α`).
 
+mod common;
+
+use common::pseudo_random;
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -208,20 +211,6 @@ proptest! {
             prop_assert!(cuts.iter().all(|c| graph.cuts().interior().contains(c)));
         }
     }
-}
-
-/// Uniform pseudo-random numbers for fixed test inputs (a tiny LCG: no dependence on the code
-/// under test).
-fn pseudo_random(seed: u64, count: usize) -> Vec<f64> {
-    let mut state = seed;
-    (0..count)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        })
-        .collect()
 }
 
 #[test]

@@ -9,6 +9,9 @@
 //! of a thousand nats most labelled segmentations have probabilities far below it, and both
 //! sides round them to zero).
 
+mod common;
+
+use common::pseudo_random;
 use proptest::prelude::*;
 use segment_graph::reference::{self, LabelledEnumeration};
 use segment_graph::semi_markov::{self, filter, most_probable};
@@ -332,19 +335,6 @@ proptest! {
             }
         }
     }
-}
-
-/// Uniform pseudo-random numbers for fixed test inputs (a tiny LCG).
-fn pseudo_random(seed: u64, count: usize) -> Vec<f64> {
-    let mut state = seed;
-    (0..count)
-        .map(|_| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        })
-        .collect()
 }
 
 /// A left-to-right model of `labels` phases: START → 0 → 1 → … → K−1 → END, each phase one
