@@ -10,7 +10,7 @@
 
 mod common;
 
-use common::pseudo_random;
+use common::{graph_from_gaps, pseudo_random};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
@@ -18,18 +18,6 @@ use segment_graph::reference::{self, Enumeration};
 use segment_graph::{
     CutPrior, Cuts, Error, Segment, SegmentGraph, most_probable, posterior, sample,
 };
-
-/// A graph over a trajectory whose candidate cuts are spaced by `gaps` (each ≥ 1 sample).
-fn graph_from_gaps(gaps: &[usize], last_gap: usize, max_span: Option<usize>) -> SegmentGraph {
-    let mut interior = Vec::with_capacity(gaps.len());
-    let mut at = 0;
-    for gap in gaps {
-        at += gap;
-        interior.push(at);
-    }
-    let len = at + last_gap + 1;
-    SegmentGraph::new(Cuts::new(len, interior).unwrap(), max_span).unwrap()
-}
 
 /// Bound `S` on the magnitude of any segmentation's score (see the module doc).
 fn score_scale(graph: &SegmentGraph, log_factors: &[f64]) -> f64 {

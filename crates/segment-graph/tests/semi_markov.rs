@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::pseudo_random;
+use common::{graph_from_gaps, pseudo_random, row_scores};
 use proptest::prelude::*;
 use segment_graph::reference::{self, LabelledEnumeration};
 use segment_graph::semi_markov::{self, filter, most_probable};
@@ -20,17 +20,6 @@ use segment_graph::{
 };
 
 const NEVER: f64 = f64::NEG_INFINITY;
-
-/// A graph over a trajectory whose candidate cuts are spaced by `gaps` (each ≥ 1 sample).
-fn graph_from_gaps(gaps: &[usize], last_gap: usize, max_span: Option<usize>) -> SegmentGraph {
-    let mut interior = Vec::with_capacity(gaps.len());
-    let mut at = 0;
-    for gap in gaps {
-        at += gap;
-        interior.push(at);
-    }
-    SegmentGraph::new(Cuts::new(at + last_gap + 1, interior).unwrap(), max_span).unwrap()
-}
 
 /// `a` and `b` agree to `1e-9` relative (both may be `±∞` or zero).
 fn close(a: f64, b: f64) -> bool {
@@ -407,17 +396,7 @@ fn scores_of_minus_a_million_match_log_space_enumeration() {
     // model is far below 1e-300, yet the marginals are far from 0 and 1.
     let graph = graph_from_gaps(&[1; 8], 1, Some(4));
     let labels = 2;
-    let noise = pseudo_random(9, graph.len() * labels);
-    let log_scores: Vec<f64> = graph
-        .segments()
-        .iter()
-        .enumerate()
-        .flat_map(|(s, &segment)| {
-            let rows = graph.scored_rows(segment).len() as f64;
-            let noise = &noise;
-            (0..labels).map(move |k| -1e6 * rows - 3.0 * noise[s * labels + k])
-        })
-        .collect();
+    let log_scores = row_scores(&graph, labels, -1e6, 3.0, 9);
     let transitions =
         Transitions::new(2, vec![-0.5, -1.0, -2.0, -1.5, -0.2, -0.7, -0.1, -2.5, 0.0]).unwrap();
     let result = semi_markov::posterior(&graph, &log_scores, &transitions).unwrap();
@@ -643,17 +622,7 @@ fn long_banded_graph_is_consistent() {
         .collect();
     let graph = graph_from_gaps(&gaps, 3, Some(20));
     let labels = 4;
-    let noise = pseudo_random(12, graph.len() * labels);
-    let log_scores: Vec<f64> = graph
-        .segments()
-        .iter()
-        .enumerate()
-        .flat_map(|(s, &segment)| {
-            let rows = graph.scored_rows(segment).len() as f64;
-            let noise = &noise;
-            (0..labels).map(move |k| -10.0 * rows - 20.0 * noise[s * labels + k])
-        })
-        .collect();
+    let log_scores = row_scores(&graph, labels, -10.0, 20.0, 12);
     let table: Vec<f64> = pseudo_random(13, 25).iter().map(|u| -3.0 * u).collect();
     let transitions = Transitions::new(labels, table).unwrap();
     let result = semi_markov::posterior(&graph, &log_scores, &transitions).unwrap();
