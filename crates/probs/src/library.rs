@@ -306,23 +306,18 @@ impl Library {
         let n = scaled.nrows();
         let scorer = &self.scorer;
         let range = scorer.scored_rows(n, last);
-        let promps: Vec<&Promp> = self.primitives.iter().map(|p| &p.promp).collect();
         let log_weights: Vec<f64> = self.primitives.iter().map(|p| p.weight.ln()).collect();
-        let at_length = scorer.at_length(promps, &self.basis, n)?;
+        let at_length =
+            scorer.at_length(self.primitives.iter().map(|p| &p.promp), &self.basis, n)?;
         let mut terms = vec![0.0; self.len()];
         scorer.with_shape(scaled.as_ref(), 0, n - 1, |shape| {
             let projection = if scorer.likelihood == Likelihood::Split {
-                let projector =
-                    Projector::new(self.basis.clone(), self.ridge).map_err(|source| {
-                        Error::Promp {
-                            context: "projection".into(),
-                            source: Box::new(source),
-                        }
-                    })?;
-                let weights = projector.project(shape).map_err(|source| Error::Promp {
+                let failed = |source| Error::Promp {
                     context: "projection".into(),
                     source: Box::new(source),
-                })?;
+                };
+                let projector = Projector::new(self.basis.clone(), self.ridge).map_err(failed)?;
+                let weights = projector.project(shape).map_err(failed)?;
                 let squared = SegmentScorer::squared_residuals(
                     at_length.features(),
                     shape,

@@ -120,15 +120,15 @@ impl SegmentScorer {
     ///
     /// # Errors
     /// [`Error::Promp`] when a marginal cannot be computed.
-    pub fn at_length<'a>(
-        &'a self,
-        primitives: Vec<&'a Promp>,
+    pub fn at_length<'p>(
+        &self,
+        primitives: impl IntoIterator<Item = &'p Promp>,
         basis: &RbfBasis,
         n: usize,
-    ) -> Result<LengthScorer<'a>> {
+    ) -> Result<LengthScorer<'_>> {
         let features = promp::feature_matrix(basis, n).map_err(|e| wrap(n, e))?;
         let marginals = primitives
-            .iter()
+            .into_iter()
             .map(|p| p.marginals_with_features(features.as_ref()))
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| wrap(n, e))?;

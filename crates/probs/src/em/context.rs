@@ -80,14 +80,17 @@ impl Context {
             .collect();
         let variance = per_dimension_moments(&data).1;
         let mean_variance = variance.iter().sum::<f64>() / dims as f64;
-        let noise: Vec<f64> = variance
+        // Each dimension's variance, kept above a tiny fraction of the mean one (a constant
+        // dimension would otherwise get zero noise).
+        let floored: Vec<f64> = variance
             .iter()
-            .map(|v| params.likelihood.noise * v.max(1e-12 * mean_variance.max(1e-300)))
+            .map(|v| v.max(1e-12 * mean_variance.max(1e-300)))
             .collect();
-        let noise_floor: Vec<f64> = variance
+        let noise: Vec<f64> = floored
             .iter()
-            .map(|v| LEARNED_NOISE_FLOOR * v.max(1e-12 * mean_variance.max(1e-300)))
+            .map(|v| params.likelihood.noise * v)
             .collect();
+        let noise_floor: Vec<f64> = floored.iter().map(|v| LEARNED_NOISE_FLOOR * v).collect();
         let regularization = params.mixture.regularization * mean_variance.max(1e-300);
 
         let samples: usize = trajectories.iter().map(Trajectory::len).sum();

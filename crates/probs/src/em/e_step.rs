@@ -61,11 +61,9 @@ impl Em<'_> {
             .by_length
             .par_iter()
             .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
-                let scorer = context.scorer.at_length(
-                    mixture.promps.iter().collect(),
-                    &context.basis,
-                    *n,
-                )?;
+                let scorer = context
+                    .scorer
+                    .at_length(&mixture.promps, &context.basis, *n)?;
                 let mut out = Vec::with_capacity(members.len());
                 let mut per_k = vec![0.0; k_count];
                 let mut weights = vec![0.0; context.projections.ncols()];

@@ -49,6 +49,28 @@ pub(crate) struct Run {
     ending: Ending,
 }
 
+impl Em<'_> {
+    /// The [`Run`] of an EM that ended with `mixture` and `e`, scored by the objective the
+    /// starts and restarts are compared on (`Σ log Z` minus the library cost).
+    fn finish(
+        &self,
+        start: Start,
+        mixture: Mixture,
+        e: EStep,
+        history: Vec<Iteration>,
+        ending: Ending,
+    ) -> Run {
+        Run {
+            objective: e.total() - self.library_cost(&mixture, &e),
+            start,
+            mixture,
+            e,
+            history,
+            ending,
+        }
+    }
+}
+
 impl Params {
     /// Learns a library from `trajectories` with the candidate cuts `cuts` (one per
     /// trajectory): Algorithm 1.
@@ -233,16 +255,9 @@ fn run(
             _ => (baseline_mixture.clone(), baseline_e.clone()),
         };
         let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
-        let objective = e.total() - em.library_cost(&mixture, &e);
-        if best.as_ref().is_none_or(|b| objective > b.objective) {
-            best = Some(Run {
-                objective,
-                start,
-                mixture,
-                e,
-                history,
-                ending,
-            });
+        let run = em.finish(start, mixture, e, history, ending);
+        if best.as_ref().is_none_or(|b| run.objective > b.objective) {
+            best = Some(run);
         }
     }
     let mut best = best.expect("at least one start");

@@ -111,16 +111,9 @@ impl Em<'_> {
             progress(&record);
             let mut history = vec![baseline.clone(), record];
             let (mixture, e, ending) = self.iterate(mixture, e, &mut history, progress)?;
-            let objective = e.total() - self.library_cost(&mixture, &e);
-            if objective > best.objective {
-                *best = Run {
-                    objective,
-                    start: best.start,
-                    mixture,
-                    e,
-                    history,
-                    ending,
-                };
+            let run = self.finish(best.start, mixture, e, history, ending);
+            if run.objective > best.objective {
+                *best = run;
                 kept = Some(round);
             }
         }
