@@ -14,6 +14,12 @@
 //! - [`table_tennis`]: 16 demonstrations, 7 joints at 100 Hz, 20 forehand and 26 backhand swings
 //!   between waiting periods.
 //!
+//! Generators with an exact answer (each demonstration carries its candidate cuts, the true
+//! cuts plus random false ones inside the true segments, so a boundary F1 of 1 is reachable):
+//! - [`unordered_primitives`]: two 2-D strokes in random order;
+//! - [`ordered_phases`]: four 3-D phases in a fixed order with independently varying durations;
+//! - [`swings_with_waits`]: forehand and backhand swings between slowly drifting waits.
+//!
 //! Loaders for the real data sets in `shared/datasets` (see [`default_data_dir`]):
 //! [`character_trajectories`] (UCI letters), [`real_letter_words`] (the 27 words composed of
 //! real letters, with true cuts), [`mocap6`] (CMU exercise routines with action labels),
@@ -46,7 +52,8 @@ pub use loaders::{
     mocap6_120hz, real_letter_words, real_letter_words_with,
 };
 pub use synthetic::{
-    CHAIR_DT, TENNIS_DT, WRITING_DT, chair_assembly, table_tennis, table_tennis_swings, writing,
+    CHAIR_DT, EXACT_DT, TENNIS_DT, WRITING_DT, chair_assembly, ordered_phases, swings_with_waits,
+    table_tennis, table_tennis_swings, unordered_primitives, writing,
 };
 
 /// One recorded (or generated) demonstration: the trajectory ProbS segments, with the ground
@@ -67,6 +74,10 @@ pub struct Demonstration {
     /// One label per true segment (`true_cuts.len() + 1` of them), indices into
     /// [`Task::label_names`]. Consecutive segments may share a label (e.g. the word "aaa").
     pub segment_labels: Option<Vec<usize>>,
+    /// Candidate cuts the generator knows (for a generator with an exact answer: every true cut
+    /// plus false ones), sample indices strictly inside `(0, T-1)` and strictly increasing.
+    /// `None`: find candidates with a heuristic.
+    pub candidate_cuts: Option<Vec<usize>>,
 }
 
 impl Demonstration {

@@ -282,6 +282,7 @@ pub fn real_letter_words_with(dir: &Path, seed: u64, connect_samples: usize) -> 
             true_cuts: Some(cuts),
             true_cut_windows: None,
             segment_labels: Some(word.to_vec()),
+            candidate_cuts: None,
         });
     }
     Ok(Task {
@@ -461,6 +462,7 @@ fn mocap(dir: &Path, rate_hz: u32, task_name: &str) -> Result<Task> {
             true_cuts,
             true_cut_windows: None,
             segment_labels,
+            candidate_cuts: None,
         });
     }
     if demonstrations.is_empty() {
@@ -528,6 +530,7 @@ fn manifest_demos(
             true_cuts: label.map(|_| Vec::new()),
             true_cut_windows: None,
             segment_labels: label.map(|label| vec![label]),
+            candidate_cuts: None,
         });
     }
     Ok(demonstrations)

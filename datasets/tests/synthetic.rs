@@ -373,6 +373,7 @@ fn sample_labels_expand_segments() {
         true_cuts: Some(vec![2, 5]),
         true_cut_windows: None,
         segment_labels: Some(vec![4, 1, 4]),
+        candidate_cuts: None,
     };
     assert_eq!(demo.sample_labels().unwrap(), vec![4, 4, 1, 1, 1, 4]);
     // Without windows, every true cut is a window of one row.

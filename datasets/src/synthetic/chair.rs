@@ -271,6 +271,7 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
                 .collect(),
         ),
         segment_labels: Some(vec![0, 1, 2, 3]),
+        candidate_cuts: None,
     }
 }
 

@@ -6,10 +6,12 @@
 //! curvature and speed have several interior extrema, as natural writing and reaching do.
 
 mod chair;
+mod exact;
 mod tennis;
 mod writing;
 
 pub use chair::{CHAIR_DT, chair_assembly};
+pub use exact::{EXACT_DT, ordered_phases, swings_with_waits, unordered_primitives};
 pub use tennis::{TENNIS_DT, table_tennis, table_tennis_swings};
 pub use writing::{WRITING_DT, writing};
 

@@ -193,5 +193,6 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
         ),
         true_cut_windows: None,
         segment_labels: Some(labels),
+        candidate_cuts: None,
     }
 }

@@ -200,6 +200,7 @@ fn write_word(word: &[usize; 3], rng: &mut StdRng) -> Demonstration {
         true_cuts: Some(true_cuts),
         true_cut_windows: None,
         segment_labels: Some(word.to_vec()),
+        candidate_cuts: None,
     }
 }
 
