@@ -8,7 +8,8 @@
 //!   matching (the BP-HMM literature's convention, NPBayesHMM `calcHammingDistance`).
 //! - [`boundary_scores`] (and [`boundary_scores_in_windows`] for boundaries that are intervals):
 //!   boundary precision / recall / F1 within a tolerance, greedy one-to-one
-//!   matching.
+//!   matching; [`best_shift_boundary_scores`] after the best constant shift of the estimate
+//!   along the candidate cuts.
 //! - [`normalized_mutual_information`] (arithmetic normalisation) and [`adjusted_rand_index`].
 //!
 //! All of them follow the reference script `shared/fixtures/metrics/seg_metrics.py` (and
@@ -64,6 +65,26 @@ pub enum MetricsError {
         column: usize,
         /// The offending value.
         value: f64,
+    },
+    /// Per-trajectory lists of different lengths.
+    #[error(
+        "{truth} true, {estimate} estimated and {candidates} candidate lists: one each per trajectory"
+    )]
+    TrajectoryCountMismatch {
+        /// Number of true boundary lists.
+        truth: usize,
+        /// Number of estimated cut lists.
+        estimate: usize,
+        /// Number of candidate lists.
+        candidates: usize,
+    },
+    /// An estimated cut that is not one of its trajectory's candidates.
+    #[error("trajectory {trajectory}: estimated cut {cut} is not a candidate")]
+    NotACandidate {
+        /// Index of the trajectory.
+        trajectory: usize,
+        /// The estimated cut.
+        cut: usize,
     },
 }
 
@@ -432,6 +453,115 @@ pub fn boundary_scores_in_windows(
         recall,
         f1,
     }
+}
+
+/// [`BoundaryScores`] after the best constant shift of the estimate along the candidates (see
+/// [`best_shift_boundary_scores`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ShiftedBoundaryScores {
+    /// The scores of the shifted estimate.
+    pub scores: BoundaryScores,
+    /// The shift, in candidate positions (negative: earlier).
+    pub shift: isize,
+}
+
+/// Boundary scores ([`boundary_scores_in_windows`], pooled over trajectories) after moving
+/// every estimated cut by the same number `s` of candidate positions, `|s| ≤ max_shift`, with
+/// the `s` of the highest F1 (ties: smallest `|s|`, then negative first; `s = 0` is the strict
+/// score). For estimates whose cuts are consistently one candidate early or late (the joins of
+/// the writing task, where a letter's lead-in or exit stroke can go to either letter).
+///
+/// One entry per trajectory in `truth` (windows `(first, last)`), `estimate` (cuts, each one of
+/// the trajectory's candidates) and `candidates` (its candidate cuts). A cut shifted past the
+/// first or last candidate of its trajectory stays an estimated boundary that matches nothing.
+/// Trajectories never match each other's boundaries.
+///
+/// Errors: [`MetricsError::TrajectoryCountMismatch`], [`MetricsError::NotACandidate`].
+pub fn best_shift_boundary_scores(
+    truth: &[Vec<(usize, usize)>],
+    estimate: &[Vec<usize>],
+    candidates: &[Vec<usize>],
+    tolerance: usize,
+    max_shift: usize,
+) -> Result<ShiftedBoundaryScores> {
+    if truth.len() != estimate.len() || truth.len() != candidates.len() {
+        return Err(MetricsError::TrajectoryCountMismatch {
+            truth: truth.len(),
+            estimate: estimate.len(),
+            candidates: candidates.len(),
+        });
+    }
+    // Every estimated cut as the index of its candidate, per trajectory.
+    let mut positions = Vec::with_capacity(estimate.len());
+    for (trajectory, (cuts, options)) in estimate.iter().zip(candidates).enumerate() {
+        let mut sorted = options.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        let mut indices: Vec<usize> = cuts
+            .iter()
+            .map(|&cut| {
+                sorted
+                    .binary_search(&cut)
+                    .map_err(|_| MetricsError::NotACandidate { trajectory, cut })
+            })
+            .collect::<Result<_>>()?;
+        indices.sort_unstable();
+        indices.dedup();
+        positions.push((sorted, indices));
+    }
+    // Trajectories laid end to end, further apart than any tolerance can bridge.
+    let mut offsets = Vec::with_capacity(truth.len());
+    let mut offset = 0;
+    for (windows, (sorted, _)) in truth.iter().zip(&positions) {
+        offsets.push(offset);
+        let last = windows
+            .iter()
+            .map(|&(a, b)| a.max(b))
+            .chain(sorted.last().copied())
+            .max()
+            .unwrap_or(0);
+        offset += last + 2 * tolerance + 2;
+    }
+    let windows: Vec<(usize, usize)> = truth
+        .iter()
+        .zip(&offsets)
+        .flat_map(|(windows, &offset)| windows.iter().map(move |&(a, b)| (a + offset, b + offset)))
+        .collect();
+    let estimated = positions
+        .iter()
+        .map(|(_, indices)| indices.len())
+        .sum::<usize>();
+    let max_shift = max_shift.min(isize::MAX as usize) as isize;
+    let mut shifts: Vec<isize> = (-max_shift..=max_shift).collect();
+    shifts.sort_by_key(|&s| (s.unsigned_abs(), s > 0));
+    let mut best: Option<ShiftedBoundaryScores> = None;
+    for shift in shifts {
+        let shifted: Vec<usize> = positions
+            .iter()
+            .zip(&offsets)
+            .flat_map(|((sorted, indices), &offset)| {
+                indices.iter().filter_map(move |&index| {
+                    let moved = index.checked_add_signed(shift)?;
+                    sorted.get(moved).map(|&cut| cut + offset)
+                })
+            })
+            .collect();
+        let mut scores = boundary_scores_in_windows(&windows, &shifted, tolerance);
+        // Cuts shifted off their trajectory's candidates still count as estimated boundaries.
+        if shifted.len() < estimated {
+            scores.precision *= shifted.len() as f64 / estimated as f64;
+            let sum = scores.precision + scores.recall;
+            scores.f1 = if sum > 0.0 {
+                2.0 * scores.precision * scores.recall / sum
+            } else {
+                0.0
+            };
+        }
+        if best.is_none_or(|b| scores.f1 > b.scores.f1) {
+            best = Some(ShiftedBoundaryScores { scores, shift });
+        }
+    }
+    Ok(best.expect("the shifts include 0"))
 }
 
 /// Boundaries of a per-sample label sequence: every index `i ≥ 1` with
@@ -914,6 +1044,145 @@ mod tests {
             if !t.is_empty() && !e.is_empty() {
                 prop_assert!((s.precision * e.len() as f64 - s.recall * t.len() as f64).abs() < 1e-9);
             }
+        }
+    }
+
+    #[test]
+    fn best_shift_recovers_a_constant_shift_by_hand() {
+        // Candidates 10, 20, …, 90 in one trajectory; true cuts at 20 and 50 (windows of one
+        // row, and one of the pause 68..72).
+        let candidates = vec![(1..10).map(|k| 10 * k).collect::<Vec<usize>>()];
+        let truth = vec![vec![(20, 20), (50, 50), (68, 72)]];
+        // The estimate is one candidate late everywhere.
+        let late = vec![vec![30, 60, 80]];
+        let strict = best_shift_boundary_scores(&truth, &late, &candidates, 3, 0).unwrap();
+        assert_eq!(strict.shift, 0);
+        assert_eq!(strict.scores.f1, 0.0);
+        let windows: Vec<(usize, usize)> = truth[0].clone();
+        assert_eq!(
+            strict.scores,
+            boundary_scores_in_windows(&windows, &late[0], 3)
+        );
+        let shifted = best_shift_boundary_scores(&truth, &late, &candidates, 3, 2).unwrap();
+        assert_eq!(shifted.shift, -1);
+        assert_eq!(shifted.scores.f1, 1.0);
+        // A right estimate keeps shift 0 (ties go to the smallest shift).
+        let right = vec![vec![20, 50, 70]];
+        let kept = best_shift_boundary_scores(&truth, &right, &candidates, 3, 2).unwrap();
+        assert_eq!((kept.shift, kept.scores.f1), (0, 1.0));
+        // Shifted two late and off the end: 90 → beyond; it still counts as estimated.
+        let two_late = vec![vec![40, 70, 90]];
+        let best = best_shift_boundary_scores(&truth, &two_late, &candidates, 3, 2).unwrap();
+        assert_eq!(best.shift, -2);
+        assert_eq!(best.scores.f1, 1.0);
+        let off =
+            best_shift_boundary_scores(&truth, &[vec![70, 80, 90]], &candidates, 3, 1).unwrap();
+        // Shift 0: 70 matches the pause, P = R = 1/3. Shift −1 (60, 70, 80): the same. Shift +1
+        // (80, 90 and one off the end, still counted): nothing matches. The tie keeps 0.
+        assert_eq!(off.shift, 0);
+        assert!((off.scores.f1 - 1.0 / 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn best_shift_keeps_trajectories_apart_and_checks_inputs() {
+        // Two trajectories; the second's cut shifted back one candidate would be row 5 of the
+        // second trajectory, near the first trajectory's true cut only if they were merged.
+        let candidates = vec![vec![5, 15], vec![5, 15]];
+        let truth = vec![vec![(5, 5)], vec![(5, 5)]];
+        let estimate = vec![vec![15], vec![15]];
+        let best = best_shift_boundary_scores(&truth, &estimate, &candidates, 2, 1).unwrap();
+        assert_eq!((best.shift, best.scores.f1), (-1, 1.0));
+        let strict = best_shift_boundary_scores(&truth, &estimate, &candidates, 2, 0).unwrap();
+        assert_eq!(strict.scores.f1, 0.0);
+        assert_eq!(
+            best_shift_boundary_scores(&truth, &[vec![7], vec![]], &candidates, 2, 1),
+            Err(MetricsError::NotACandidate {
+                trajectory: 0,
+                cut: 7
+            })
+        );
+        assert!(matches!(
+            best_shift_boundary_scores(&truth, &estimate[..1], &candidates, 2, 1),
+            Err(MetricsError::TrajectoryCountMismatch { .. })
+        ));
+    }
+
+    /// Brute force: every shift applied by hand, each trajectory scored on its own and the
+    /// matches counted.
+    fn brute_force_best_f1(
+        truth: &[Vec<(usize, usize)>],
+        estimate: &[Vec<usize>],
+        candidates: &[Vec<usize>],
+        tolerance: usize,
+        max_shift: usize,
+    ) -> f64 {
+        let mut best = 0.0_f64;
+        for shift in -(max_shift as isize)..=max_shift as isize {
+            let (mut matched, mut estimated, mut total_truth) = (0.0, 0, 0);
+            for ((windows, cuts), options) in truth.iter().zip(estimate).zip(candidates) {
+                let moved: Vec<usize> = cuts
+                    .iter()
+                    .filter_map(|cut| {
+                        let index = options.iter().position(|c| c == cut).unwrap() as isize;
+                        options.get(usize::try_from(index + shift).ok()?).copied()
+                    })
+                    .collect();
+                let s = boundary_scores_in_windows(windows, &moved, tolerance);
+                matched += s.recall * windows.len() as f64;
+                estimated += cuts.len();
+                total_truth += windows.len();
+            }
+            let precision = if estimated == 0 {
+                if total_truth == 0 { 1.0 } else { 0.0 }
+            } else {
+                matched / estimated as f64
+            };
+            let recall = if total_truth == 0 {
+                1.0
+            } else {
+                matched / total_truth as f64
+            };
+            let f1 = if precision + recall > 0.0 {
+                2.0 * precision * recall / (precision + recall)
+            } else {
+                0.0
+            };
+            best = best.max(f1);
+        }
+        best
+    }
+
+    proptest! {
+        #[test]
+        fn best_shift_equals_brute_force(
+            layout in prop::collection::vec(
+                (
+                    prop::collection::btree_set(1_usize..100, 1..10),
+                    prop::collection::btree_set(1_usize..100, 1..5),
+                    prop::collection::vec(any::<prop::sample::Index>(), 0..6),
+                ),
+                1..4,
+            ),
+            tolerance in 0_usize..4,
+            max_shift in 0_usize..3,
+        ) {
+            let mut truth = Vec::new();
+            let mut estimate = Vec::new();
+            let mut candidates = Vec::new();
+            for (options, cuts, picks) in layout {
+                let options: Vec<usize> = options.into_iter().collect();
+                let mut chosen: Vec<usize> = picks.iter().map(|p| options[p.index(options.len())]).collect();
+                chosen.sort_unstable();
+                chosen.dedup();
+                truth.push(cuts.into_iter().map(|c| (c, c)).collect::<Vec<_>>());
+                estimate.push(chosen);
+                candidates.push(options);
+            }
+            let fast = best_shift_boundary_scores(&truth, &estimate, &candidates, tolerance, max_shift).unwrap();
+            let slow = brute_force_best_f1(&truth, &estimate, &candidates, tolerance, max_shift);
+            prop_assert!((fast.scores.f1 - slow).abs() < 1e-12, "{} vs {}", fast.scores.f1, slow);
+            let strict = best_shift_boundary_scores(&truth, &estimate, &candidates, tolerance, 0).unwrap();
+            prop_assert!(fast.scores.f1 >= strict.scores.f1);
         }
     }
 
