@@ -4,9 +4,10 @@
 //!   BP-AR-HMM on the built-in tasks and the real data, written up as `REPORT.md` with figures.
 //! - `sweep [--quick] [--data-dir DIR] [--out DIR]`: sensitivity of ProbS to the prior, the
 //!   regularisation and the start, written up as `SWEEP.md` with heat maps.
-//! - `score [--only NAME] [--params JSON|FILE] [--seeds N]`: ProbS with one set of settings on
-//!   every task with ground truth, one line per task (the built-in ones also over generator
-//!   seeds 1..=N).
+//! - `score [--only NAME] [--params JSON|FILE] [--seeds N] [--oracle] [--synthetic]`: ProbS
+//!   with one set of settings on every task with ground truth, one line per task (the built-in
+//!   ones also over generator seeds 1..=N); `--synthetic`: the generators with an exact answer
+//!   over seeds 1..=N (default 5) instead.
 //!
 //! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`); what they share lives in
 //! `tasks.rs` (the task table, candidate cuts, the scoring of one fit), `sensitivity.rs` (the
@@ -62,9 +63,14 @@ enum Task {
         #[arg(long)]
         oracle: bool,
         /// Also draw the built-in tasks from generator seeds 2..=N and report their mean F1
-        /// (a setting tuned on seed 1 alone is tuned on one draw).
-        #[arg(long, default_value_t = 1)]
-        seeds: u64,
+        /// (a setting tuned on seed 1 alone is tuned on one draw) [default: 1; with
+        /// --synthetic: 5, seeds 1..=N].
+        #[arg(long)]
+        seeds: Option<u64>,
+        /// Instead of the usual tasks, the generators with an exact answer (their own candidate
+        /// cuts): boundary F1, label NMI and Hamming distance, library size per seed.
+        #[arg(long)]
+        synthetic: bool,
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
@@ -97,9 +103,15 @@ fn main() -> ExitCode {
             only,
             oracle,
             seeds,
+            synthetic,
             data_dir,
-        } => score::params_from(params.as_deref())
-            .and_then(|p| score::run(data_dir, only.as_deref(), &p, oracle, seeds)),
+        } => score::params_from(params.as_deref()).and_then(|p| {
+            if synthetic {
+                score::run_synthetic(&p, oracle, seeds.unwrap_or(5))
+            } else {
+                score::run(data_dir, only.as_deref(), &p, oracle, seeds.unwrap_or(1))
+            }
+        }),
         Task::Sweep {
             quick,
             data_dir,

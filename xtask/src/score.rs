@@ -1,10 +1,16 @@
 //! `cargo xtask score`: ProbS with one set of settings on every task with ground truth, one
 //! line per task (boundary F1, cuts kept, library size, bits against EM-GMM, seconds). The
-//! quick loop for trying a setting before a full `reproduce-paper` or `sweep`.
+//! quick loop for trying a setting before a full `reproduce-paper` or `sweep`. With
+//! `--synthetic`, the generators with an exact answer instead (their own candidate cuts, so
+//! boundary F1 1 is reachable), over generator seeds, with per-sample label scores.
 
-use crate::tasks::{BUILT_IN, Cell, fit_from_truth, prepare, score, truth_tasks};
+use crate::tasks::{
+    BUILT_IN, Cell, EXACT, TOLERANCE, cell, fit_from_truth, label_scores, prepare, score,
+    truth_tasks,
+};
 use probs::Params;
 use std::path::PathBuf;
+use std::time::Instant;
 
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
 /// fields take the defaults of [`Params`].
@@ -120,4 +126,120 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// Runs ProbS with `params` on the generators with an exact answer ([`EXACT`]) for seeds
+/// `1..=seeds` and prints per task and seed: boundary F1 (tolerance [`TOLERANCE`]), cuts kept
+/// against the truth, library size against the number of true labels, per-sample label NMI and
+/// Hungarian Hamming distance, the objective `log p`; with `oracle`, also the objective of the
+/// truth and of EM started from it, and whether the answer reaches the latter. Then a mean line
+/// per task.
+pub fn run_synthetic(params: &Params, oracle: bool, seeds: u64) -> Result<(), String> {
+    if seeds == 0 {
+        return Err("--seeds: at least 1".into());
+    }
+    println!(
+        "settings: {}  (boundary tolerance {TOLERANCE} rows)",
+        serde_json::to_string(params).map_err(|e| e.to_string())?
+    );
+    for (generate, name) in EXACT {
+        let mut rows: Vec<[f64; 4]> = Vec::new();
+        let mut reached = 0;
+        for seed in 1..=seeds {
+            let task = generate(seed);
+            let (trajectories, cuts) = prepare(&task, "curvature", false)?;
+            let started = Instant::now();
+            let fit = params
+                .fit(&trajectories, &cuts)
+                .map_err(|e| format!("{name} seed {seed}: {e}"))?;
+            let Cell {
+                f1,
+                cuts: kept,
+                primitives,
+                log_likelihood,
+                seconds,
+                ..
+            } = cell(&task, &fit, started.elapsed().as_secs_f64());
+            let (nmi, hamming) = label_scores(&task, &fit)?;
+            let true_cuts = task
+                .demonstrations
+                .iter()
+                .map(|d| d.true_cuts.as_ref().map_or(0, Vec::len))
+                .sum::<usize>() as f64
+                / task.demonstrations.len() as f64;
+            let mut line = format!(
+                "{name:<21} seed {seed}: F1 {f1:.3}  cuts {kept:.2} (truth {true_cuts:.2})  K {primitives} (truth {})  NMI {nmi:.3}  Hamming {hamming:.3}  log p {log_likelihood:.5e}  {seconds:.1} s",
+                true_primitives(&task)
+            );
+            if oracle {
+                let truth = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;
+                let em = fit_from_truth(
+                    &task,
+                    &trajectories,
+                    &cuts,
+                    params,
+                    params.em.max_iterations,
+                )?;
+                let (truth, em) = (truth.probs.log_likelihood(), em.probs.log_likelihood());
+                let reaches = reaches(log_likelihood, em);
+                reached += usize::from(reaches);
+                line += &format!(
+                    "\n{:<29} truth log p {truth:.5e}  EM from truth {em:.5e}  answer {}",
+                    "",
+                    if reaches { "reaches it" } else { "BELOW it" }
+                );
+            }
+            println!("{line}");
+            rows.push([f1, nmi, hamming, primitives as f64]);
+        }
+        let mean = |column: usize| rows.iter().map(|r| r[column]).sum::<f64>() / rows.len() as f64;
+        println!(
+            "{name:<21} mean over seeds 1..={seeds}: F1 {:.3}  NMI {:.3}  Hamming {:.3}  K {:.1}{}",
+            mean(0),
+            mean(1),
+            mean(2),
+            mean(3),
+            if oracle {
+                format!("  answer reaches EM from truth {reached}/{seeds}")
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(())
+}
+
+/// Number of distinct true segment labels in the task.
+fn true_primitives(task: &datasets::Task) -> usize {
+    let labels: std::collections::BTreeSet<usize> = task
+        .demonstrations
+        .iter()
+        .flat_map(|d| d.segment_labels.iter().flatten().copied())
+        .collect();
+    labels.len()
+}
+
+/// Whether the objective `answer` reaches `target` up to a relative 1e-9 (rounding of the
+/// same segmentation's log-likelihood computed along two EM paths).
+fn reaches(answer: f64, target: f64) -> bool {
+    answer >= target - 1e-9 * target.abs().max(1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reaching_allows_rounding_only() {
+        assert!(reaches(-100.0, -100.0));
+        assert!(reaches(-100.0 - 1e-8, -100.0));
+        assert!(!reaches(-100.001, -100.0));
+        assert!(reaches(5.0, -100.0));
+    }
+
+    #[test]
+    fn true_primitives_count_distinct_labels() {
+        assert_eq!(true_primitives(&datasets::swings_with_waits(1)), 3);
+        assert_eq!(true_primitives(&datasets::ordered_phases(1)), 4);
+    }
 }

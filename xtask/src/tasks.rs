@@ -42,6 +42,14 @@ pub(crate) const BUILT_IN: [(Generator, &str, &str); 3] = [
     ),
 ];
 
+/// The generators with an exact answer (their demonstrations carry their candidate cuts), as
+/// `score --synthetic` runs them: generator and the name of the task it makes.
+pub(crate) const EXACT: [(Generator, &str); 3] = [
+    (datasets::unordered_primitives, "unordered_primitives"),
+    (datasets::ordered_phases, "ordered_phases"),
+    (datasets::swings_with_waits, "swings_with_waits"),
+];
+
 /// Every task of the evaluation: the built-in ones, then the real data under `data_dir`
 /// (with ground truth first; `fda` when `with_fda`), and a line for each that is missing.
 pub(crate) fn tasks(
@@ -119,8 +127,9 @@ pub(crate) fn fit_from_truth(
         .map_err(|e| format!("{}: from the truth: {e}", task.name))
 }
 
-/// A task's demonstrations as trajectories, with candidate cuts from `heuristic` (plus the
-/// true boundaries when `add_truth`).
+/// A task's demonstrations as trajectories, with candidate cuts: the demonstration's own
+/// (`candidate_cuts`) where it has them, otherwise from `heuristic`; plus the true boundaries
+/// when `add_truth`.
 pub(crate) fn prepare(
     task: &Task,
     heuristic: &str,
@@ -131,9 +140,13 @@ pub(crate) fn prepare(
     let finder = heuristics::Candidates::new(vec![spec]);
     let mut cuts = Vec::with_capacity(trajectories.len());
     for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
-        let mut c = finder
-            .find(t.data.as_ref(), t.dt)
-            .map_err(|e| format!("{}: {e}", t.name))?;
+        let mut c = match &demo.candidate_cuts {
+            Some(known) => Cuts::new(t.len(), known.clone()).map_err(|e| e.to_string()),
+            None => finder
+                .find(t.data.as_ref(), t.dt)
+                .map_err(|e| e.to_string()),
+        }
+        .map_err(|e| format!("{}: {e}", t.name))?;
         if add_truth && let Some(truth) = &demo.true_cuts {
             c = heuristics::merge_cuts(&c, truth).map_err(|e| format!("{}: {e}", t.name))?;
         }
@@ -223,9 +236,80 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
     }
 }
 
+/// The primitive of every row of a trajectory of `len` rows under its segmentation: segment
+/// `start ..= end` gives its primitive to rows `start .. end` (`end` is the next segment's
+/// start), the last segment also to its last row. Rows no segment covers get `usize::MAX`.
+pub(crate) fn sample_primitives(
+    segmentation: &probs::TrajectorySegmentation,
+    len: usize,
+) -> Vec<usize> {
+    let mut labels = vec![usize::MAX; len];
+    let last = segmentation.segments.len().saturating_sub(1);
+    for (index, segment) in segmentation.segments.iter().enumerate() {
+        let end = if index == last {
+            segment.end + 1
+        } else {
+            segment.end
+        };
+        for label in &mut labels[segment.start.min(len)..end.min(len)] {
+            *label = segment.primitive;
+        }
+    }
+    labels
+}
+
+/// Per-sample label agreement of a fit with the task's truth, the demonstrations pooled:
+/// (normalised mutual information, Hungarian-matched Hamming distance).
+pub(crate) fn label_scores(task: &Task, fit: &probs::Fit) -> Result<(f64, f64), String> {
+    let (mut truth, mut estimate) = (Vec::new(), Vec::new());
+    for (demo, segmentation) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
+        let labels = demo
+            .sample_labels()
+            .ok_or_else(|| format!("{}: no per-sample truth", demo.trajectory.name))?;
+        estimate.extend(sample_primitives(segmentation, labels.len()));
+        truth.extend(labels);
+    }
+    let nmi =
+        metrics::normalized_mutual_information(&truth, &estimate).map_err(|e| e.to_string())?;
+    let hamming = metrics::hamming_distance(&truth, &estimate).map_err(|e| e.to_string())?;
+    Ok((nmi, hamming))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sample_primitives_expand_segments_sharing_their_boundary_rows() {
+        let segment = |start, end, primitive| probs::AssignedSegment {
+            start,
+            end,
+            primitive,
+        };
+        let segmentation = probs::TrajectorySegmentation {
+            cuts: vec![2, 5],
+            segments: vec![segment(0, 2, 1), segment(2, 5, 0), segment(5, 7, 1)],
+            log_likelihood: 0.0,
+        };
+        assert_eq!(
+            sample_primitives(&segmentation, 8),
+            vec![1, 1, 0, 0, 0, 1, 1, 1]
+        );
+        // Rows no segment covers are marked.
+        assert_eq!(sample_primitives(&segmentation, 9)[8], usize::MAX);
+    }
+
+    #[test]
+    fn exact_generators_bring_their_candidates_to_prepare() {
+        for (generate, name) in EXACT {
+            let task = generate(1);
+            assert_eq!(task.name, name);
+            let (_, cuts) = prepare(&task, "curvature", false).unwrap();
+            for (c, demo) in cuts.iter().zip(&task.demonstrations) {
+                assert_eq!(Some(c.interior()), demo.candidate_cuts.as_deref());
+            }
+        }
+    }
 
     #[test]
     fn built_in_generators_make_the_tasks_they_are_named_for() {
