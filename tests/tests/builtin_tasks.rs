@@ -1,7 +1,7 @@
 //! ProbS with its defaults on the built-in tasks: the invariants of the EM driver on data
 //! where the library size changes.
 
-use probs::{Params, Start, Trajectory, encoding_bits};
+use probs::{Params, SegmentModel, Start, Trajectory, encoding_bits};
 use segment_graph::Cuts;
 
 fn writing() -> (Vec<Trajectory>, Vec<Cuts>) {
@@ -32,8 +32,12 @@ fn assert_not_lower(pair: &[probs::Iteration], history: &[probs::Iteration]) {
 
 #[test]
 fn objective_never_falls_and_the_library_is_more_compact_than_em_gmm() {
+    // The paper's model, whose library size G-means proposes.
     let (trajectories, cuts) = writing();
-    let fit = Params::default().fit(&trajectories, &cuts).unwrap();
+    let fit = Params::default()
+        .model(SegmentModel::Paper)
+        .fit(&trajectories, &cuts)
+        .unwrap();
     let mut changes = 0;
     for pair in fit.history.windows(2) {
         let note = pair[1].note.as_deref().unwrap_or("");
@@ -72,6 +76,7 @@ fn components_the_em_gmm_drops_are_reported() {
     // case: should the numerics change so that nothing is dropped here, find another.)
     let (trajectories, cuts) = prepared(&datasets::table_tennis_swings(1), "low-velocity");
     let fit = Params::default()
+        .model(SegmentModel::Paper)
         .start(Start::AllSegments)
         .fit(&trajectories, &cuts)
         .unwrap();

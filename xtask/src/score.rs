@@ -180,12 +180,15 @@ pub fn run_synthetic(params: &Params, oracle: bool, seeds: u64) -> Result<(), St
                     params,
                     params.em.max_iterations,
                 )?;
-                let (truth, em) = (truth.probs.log_likelihood(), em.probs.log_likelihood());
-                let reaches = reaches(log_likelihood, em);
+                // Compared by the objective the search maximises (for the semi-Markov model
+                // it includes the library's cost), not by log p.
+                let (truth, em) = (truth.objective, em.objective);
+                let reaches = reaches(fit.objective, em);
                 reached += usize::from(reaches);
                 line += &format!(
-                    "\n{:<29} truth log p {truth:.5e}  EM from truth {em:.5e}  answer {}",
+                    "\n{:<29} objective: answer {:.5e}  truth {truth:.5e}  EM from truth {em:.5e}  answer {}",
                     "",
+                    fit.objective,
                     if reaches { "reaches it" } else { "BELOW it" }
                 );
             }

@@ -39,6 +39,7 @@
 //! ```
 
 pub mod data;
+pub mod duration;
 mod em;
 pub mod error;
 pub mod io;
@@ -55,9 +56,12 @@ pub mod sequencing;
 pub mod transitions;
 
 pub use data::{Trajectory, expand_inputs, read_trajectory};
+pub use duration::Duration;
 pub use error::{Error, Result};
-pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive};
+pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov};
 pub use output::{Report, encoding_bits, segmentation_csv};
-pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, Start};
-pub use results::{AssignedSegment, Ending, Event, Fit, Iteration, Model, TrajectorySegmentation};
+pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, SegmentModel, Start};
+pub use results::{
+    AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, TrajectorySegmentation,
+};
 pub use scorer::SegmentScorer;

@@ -1,6 +1,7 @@
 //! The learned movement primitive library and its files (JSON and bincode, with a format
 //! version; loading re-checks shapes and positive-definiteness).
 
+use crate::duration::Duration;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
 use crate::scorer::{Likelihood, Projected, SegmentScorer};
@@ -12,8 +13,55 @@ use std::path::Path;
 
 /// Version of the library file format written by this crate. Files of another version are
 /// refused with a message that names both versions. Version 2 stores the segment scorer
-/// ([`Library::scorer`]), which version 1 lacked.
-pub const FORMAT_VERSION: u32 = 2;
+/// ([`Library::scorer`]), which version 1 lacked; version 3 the semi-Markov model
+/// ([`Library::semi_markov`]).
+pub const FORMAT_VERSION: u32 = 3;
+
+/// What the semi-Markov model adds to a library ([`SegmentModel::SemiMarkov`]): each
+/// primitive's duration and the transitions between primitives, as the E-step scores them.
+///
+/// [`SegmentModel::SemiMarkov`]: crate::SegmentModel::SemiMarkov
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SemiMarkov {
+    /// The transition probabilities `A`, `(K+1) × (K+1)` row-major with START row and END
+    /// column `K`: `A[k', k]` the probability that a `k'`-segment is followed by a
+    /// `k`-segment (or by the end); every row sums to one (the START → END entry is 0).
+    pub transitions: Vec<f64>,
+    /// The duration of every primitive, in library order.
+    pub durations: Vec<Duration>,
+}
+
+impl SemiMarkov {
+    /// `log A` as the semi-Markov inference takes it.
+    ///
+    /// # Errors
+    /// [`Error::Config`] naming an entry that is not a probability, [`Error::Graph`] when the
+    /// table is not `(K+1)²` entries.
+    pub fn log_transitions(&self) -> Result<segment_graph::Transitions> {
+        let labels = self.durations.len();
+        let width = labels + 1;
+        if let Some(i) = self
+            .transitions
+            .iter()
+            .position(|p| !(0.0..=1.0).contains(p))
+        {
+            return Err(Error::config(
+                "semi_markov.transitions",
+                format!(
+                    "entry [{}, {}] = {} is not a probability",
+                    i / width,
+                    i % width,
+                    self.transitions[i]
+                ),
+            ));
+        }
+        segment_graph::Transitions::new(labels, self.transitions.iter().map(|p| p.ln()).collect())
+            .map_err(|source| Error::Graph {
+                context: "semi-Markov transitions".into(),
+                source: Box::new(source),
+            })
+    }
+}
 
 /// How the data were transformed before learning: `x' = (x − offset) / scale` per dimension.
 /// Primitives live in the transformed space; [`Preprocessing::restore`] maps back.
@@ -122,6 +170,9 @@ pub struct Library {
     pub primitives: Vec<Primitive>,
     /// Transitions between primitives in the most probable segmentations of the training data.
     pub transitions: Transitions,
+    /// Durations and transition probabilities of the semi-Markov model; `None` for a library
+    /// of the paper's model.
+    pub semi_markov: Option<SemiMarkov>,
     /// Names of the training demonstrations (file paths for loaded data), for plots.
     pub training: Vec<String>,
 }
@@ -262,6 +313,38 @@ impl Library {
         }
         if (total - 1.0).abs() > 1e-6 {
             return fail(format!("mixing weights sum to {total}, not 1"));
+        }
+        if let Some(model) = &self.semi_markov {
+            let k = self.primitives.len();
+            if model.transitions.len() != (k + 1) * (k + 1) || model.durations.len() != k {
+                return fail(format!(
+                    "semi-Markov model has {} transition entries and {} durations, a library of {k} primitives needs {} and {k}",
+                    model.transitions.len(),
+                    model.durations.len(),
+                    (k + 1) * (k + 1)
+                ));
+            }
+            if let Err(e) = model.log_transitions() {
+                return fail(format!("{e}"));
+            }
+            if let Some(row) = (0..=k).find(|&row| {
+                let sum: f64 = model.transitions[row * (k + 1)..(row + 1) * (k + 1)]
+                    .iter()
+                    .sum();
+                (sum - 1.0).abs() > 1e-6
+            }) {
+                return fail(format!(
+                    "semi-Markov transitions: row {row} does not sum to 1"
+                ));
+            }
+            if let Some((index, duration)) = model.durations.iter().enumerate().find(|(_, d)| {
+                !(d.log_mean.is_finite() && d.log_std.is_finite() && d.log_std > 0.0)
+            }) {
+                return fail(format!(
+                    "primitive {index}: duration ln d ~ N({}, {}²) is not a distribution",
+                    duration.log_mean, duration.log_std
+                ));
+            }
         }
         Ok(())
     }

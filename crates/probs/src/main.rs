@@ -2,7 +2,7 @@
 //! `probs inspect` summarises a library file.
 
 use clap::{Args, Parser, Subcommand};
-use probs::{Error, Library, Likelihood, Params, Report, Start, Trajectory};
+use probs::{Error, Library, Likelihood, Params, Report, SegmentModel, Start, Trajectory};
 use segment_graph::Cuts;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -86,6 +86,11 @@ struct SegmentArgs {
     /// Width of each basis function relative to the spacing of their centres [default: 0.5].
     #[arg(long)]
     basis_width: Option<f64>,
+    /// Segmentation model: semi-markov (durations per primitive and transitions between
+    /// primitives; the library size paid for in the objective) or paper (independent segments,
+    /// the size proposed by G-means) [default: semi-markov].
+    #[arg(long, value_enum)]
+    model: Option<SegmentModel>,
     /// Segment likelihood: per-step (the paper's independent samples) or split (per-step on
     /// what the basis represents, the rest under one residual noise; for movements separated
     /// by pauses, with --prior-strength 2) [default: per-step].
@@ -237,6 +242,7 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     set(&mut params.prior.strength, args.prior_strength);
     set(&mut params.basis.count, args.basis);
     set(&mut params.basis.width, args.basis_width);
+    set(&mut params.model, args.model);
     set(&mut params.likelihood.kind, args.likelihood);
     set(&mut params.likelihood.noise, args.noise);
     set(

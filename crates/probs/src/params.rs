@@ -47,6 +47,25 @@ pub enum Start {
     Given,
 }
 
+/// The model of a segmentation ProbS fits (`docs/conventions.md`, "Semi-Markov model").
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum SegmentModel {
+    /// A hidden semi-Markov model over the candidate cuts: a segment `s` labelled `k` scores
+    /// `c · log p(s | θ_k) + log p(d_s | k) + log p(c_s)`, with a log-normal duration `d_s`
+    /// per primitive, and consecutive labels pay `log A[k', k]` (with start and end
+    /// probabilities). The forward–backward over (cut, primitive) sums over every
+    /// segmentation and labelling, and the library size is paid for in the objective
+    /// (its BIC cost).
+    #[default]
+    SemiMarkov,
+    /// The paper's model: every segment an independent draw from the mixture (Eqs. 4–6), the
+    /// library size proposed by G-means (Algorithm 1).
+    Paper,
+}
+
 /// The tempering exponents `β < 1` of [`Start::Annealed`], in the order they are run; EM runs
 /// at each (until it converges or stops, at most `max_iterations` times) before the next, and
 /// finally at `β = 1`.
@@ -273,6 +292,8 @@ impl Default for Extensions {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
+    /// The segmentation model: semi-Markov (default) or the paper's independent segments.
+    pub model: SegmentModel,
     /// The cut prior (Eq. 8).
     pub prior: PriorSettings,
     /// The basis and the projection (Eq. 1).
@@ -311,6 +332,8 @@ macro_rules! setters {
 }
 
 setters! {
+    /// Sets [`Params::model`].
+    model: SegmentModel => model,
     /// Sets [`PriorSettings::p_cut`].
     p_cut: Option<f64> => prior.p_cut,
     /// Sets [`PriorSettings::strength`].

@@ -77,6 +77,18 @@ pub enum Event {
         /// Change of `Σ log p(τ|Θ)`.
         change: f64,
     },
+    /// The semi-Markov model's search changed the library size: `action` on the converged
+    /// library, then EM, raised the objective minus the library's BIC cost by `gain`.
+    LibraryMove {
+        /// What was done.
+        action: LibraryMove,
+        /// Size before.
+        from: usize,
+        /// Size after.
+        to: usize,
+        /// Change of `Σ log p(τ|Θ)` minus the library's BIC cost.
+        gain: f64,
+    },
     /// The M-step at the current size would have lowered the objective from `from` to `to`:
     /// the previous library was kept and the run ended ([`Ending::Stopped`]).
     Stopped {
@@ -84,6 +96,25 @@ pub enum Event {
         from: f64,
         /// Objective the M-step would have reached.
         to: f64,
+    },
+}
+
+/// A move of the semi-Markov model's search over library sizes ([`Event::LibraryMove`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LibraryMove {
+    /// The primitive was split in two (2-means on its segments' weights).
+    Split(usize),
+    /// The primitive was removed (its segments re-labelled by the next E-step).
+    Remove(usize),
+    /// The primitive's segments were cut in two in time, at the candidate nearest to
+    /// `percent` % of each segment's length: the first parts keep the primitive, the second
+    /// parts make a new one (an under-segmented primitive that covers two phases).
+    Divide {
+        /// The primitive.
+        primitive: usize,
+        /// Where each segment is cut, in per cent of its length.
+        percent: u8,
     },
 }
 
@@ -136,6 +167,23 @@ impl Event {
             } => format!(
                 "library size {from} -> {to}: the weighted EM-GMM dropped {dropped} components that lost their weight; log p changed by {change:.3e}"
             ),
+            Self::LibraryMove {
+                action,
+                from,
+                to,
+                gain,
+            } => {
+                let action = match action {
+                    LibraryMove::Split(k) => format!("split primitive {k}"),
+                    LibraryMove::Remove(k) => format!("removed primitive {k}"),
+                    LibraryMove::Divide { primitive, percent } => {
+                        format!("divided primitive {primitive}'s segments in time at {percent} %")
+                    }
+                };
+                format!(
+                    "library size {from} -> {to}: {action}; log p minus the library's BIC cost rose by {gain:.3e}"
+                )
+            }
             Self::Stopped { from, to } => format!(
                 "stopped: the M-step would lower log p by {:.3e} (from {from:.9e} to {to:.9e}); kept the previous library",
                 from - to
@@ -221,6 +269,12 @@ pub struct Fit {
     pub likelihood_weight: f64,
     /// The cut prior's cost per segment in nats ([`Params::segment_cost`](crate::Params::segment_cost)).
     pub segment_cost: f64,
+    /// The objective the kept run maximised, which compares libraries of different sizes: for
+    /// the semi-Markov model the integrated completed likelihood (`Σ_τ log f` of the most
+    /// probable labelled segmentations) minus the library's BIC cost; for the paper's model
+    /// [`Model::log_likelihood`] (minus the BIC cost with
+    /// [`Extensions::library_penalty`](crate::params::Extensions::library_penalty)).
+    pub objective: f64,
     /// Total wall-clock seconds.
     pub seconds: f64,
 }

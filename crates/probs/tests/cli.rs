@@ -499,8 +499,16 @@ fn settings_file_is_read_and_flags_override_it() {
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
-    // Only iteration 0 ran.
-    assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
+    // Only iteration 0 ran, and the semi-Markov model's first library was made from it.
+    let iterations = report["iterations"].as_array().unwrap();
+    assert_eq!(iterations.len(), 2, "{iterations:?}");
+    assert!(
+        iterations[1]["note"]
+            .as_str()
+            .unwrap()
+            .starts_with("start: semi-Markov model"),
+        "{iterations:?}"
+    );
     // The calibrated likelihood weight is min(1, B/n̄) and is reported.
     let c = report["likelihood_weight"].as_f64().unwrap();
     assert!(c > 0.0 && c <= 1.0, "{c}");
@@ -531,13 +539,21 @@ fn settings_file_is_read_and_flags_override_it() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(again.join("report.json")).unwrap()).unwrap();
     assert!(report["iterations"].as_array().unwrap().len() > 1);
-    // One iteration is too few to converge here: report.json and the CLI say so.
+    // One iteration of the paper's model is too few to converge here: report.json and the
+    // CLI say so.
     let capped = dir.path().join("capped");
     let stderr = run_ok(
         segment_command(&files, &capped)
             .arg("--cuts")
             .arg(&cuts)
-            .args(["--max-iter", "1", "--gmeans-split-starts", "3"]),
+            .args([
+                "--model",
+                "paper",
+                "--max-iter",
+                "1",
+                "--gmeans-split-starts",
+                "3",
+            ]),
     );
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(capped.join("report.json")).unwrap())

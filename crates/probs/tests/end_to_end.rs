@@ -2,7 +2,7 @@
 
 mod common;
 
-use probs::{Params, Start};
+use probs::{Params, SegmentModel, Start};
 use segment_graph::Cuts;
 use std::collections::BTreeMap;
 
@@ -68,6 +68,7 @@ fn baseline_keeps_every_candidate_cut() {
     assert_eq!(fit.history[0].primitives, fit.baseline.library.len());
 }
 
+/// (The paper's model; the semi-Markov model's search is tested in `semi_markov.rs`.)
 #[test]
 fn log_likelihood_never_decreases() {
     for start in [
@@ -79,6 +80,7 @@ fn log_likelihood_never_decreases() {
         let task = common::synthetic(8, 5, 5);
         let cuts = cuts_of(&task);
         let fit = Params::default()
+            .model(SegmentModel::Paper)
             .start(start)
             .seed(2)
             .fit(&task.trajectories, &cuts)
@@ -162,7 +164,7 @@ fn library_files_round_trip_and_are_checked() {
         probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(
-        err.to_string().contains("99") && err.to_string().contains("version 2"),
+        err.to_string().contains("99") && err.to_string().contains("version 3"),
         "{err}"
     );
     // A version-1 file (before the scorer was stored) is refused the same way.
@@ -296,6 +298,7 @@ fn restarts_escape_a_start_that_merges_true_segments() {
     let task = common::synthetic(12, 5, 7);
     let cuts = cuts_of(&task);
     let alone = Params::default()
+        .model(SegmentModel::Paper)
         .start(Start::AllSegments)
         .seed(3)
         .fit(&task.trajectories, &cuts)
@@ -305,8 +308,12 @@ fn restarts_escape_a_start_that_merges_true_segments() {
         kept < 48,
         "the all-segments start alone found the true cuts"
     );
-    let (_, fit) =
-        assert_recovers_true_cuts(Params::default().start(Start::AllSegments).restarts(8));
+    let (_, fit) = assert_recovers_true_cuts(
+        Params::default()
+            .model(SegmentModel::Paper)
+            .start(Start::AllSegments)
+            .restarts(8),
+    );
     assert!(
         fit.history
             .iter()
@@ -323,6 +330,7 @@ fn annealing_escapes_the_fixed_point_of_every_other_start() {
     let cuts = cuts_of(&task);
     let fit = |start| {
         Params::default()
+            .model(SegmentModel::Paper)
             .start(start)
             .seed(3)
             .fit(&task.trajectories, &cuts)
@@ -404,6 +412,7 @@ fn split_likelihood_keeps_every_true_cut() {
     let task = common::synthetic(12, 5, 7);
     let cuts = cuts_of(&task);
     let fit = Params::default()
+        .model(SegmentModel::Paper)
         .likelihood(probs::Likelihood::Split)
         .prior_strength(2.0)
         .seed(3)
@@ -434,6 +443,7 @@ fn learned_noise_is_the_mean_squared_projection_residual() {
     let task = common::synthetic(12, 5, 7);
     let cuts = cuts_of(&task);
     let params = Params::default()
+        .model(SegmentModel::Paper)
         .learn_noise(true)
         .translation_invariant(false)
         .max_iterations(0);
@@ -486,6 +496,7 @@ fn learned_noise_is_the_mean_squared_projection_residual() {
     }
     // Without learning, the noise is the configured fraction of the data variance.
     let fixed = Params::default()
+        .model(SegmentModel::Paper)
         .translation_invariant(false)
         .max_iterations(0)
         .fit_from(&task.trajectories, &cuts, &task.true_cuts)
@@ -563,6 +574,7 @@ fn covariance_prior_pulls_every_primitive_to_the_pooled_covariance() {
     let cuts = cuts_of(&task);
     let covariances = |n0: f64| {
         let fit = Params::default()
+            .model(SegmentModel::Paper)
             .covariance_prior(n0)
             .max_iterations(0)
             .fit_from(&task.trajectories, &cuts, &task.true_cuts)

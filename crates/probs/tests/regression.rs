@@ -9,7 +9,7 @@
 
 mod common;
 
-use probs::{Fit, Likelihood, Params, Start};
+use probs::{Fit, Likelihood, Params, SegmentModel, Start};
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
@@ -21,7 +21,11 @@ fn fixture() -> PathBuf {
 
 /// The pinned settings: the defaults and every option's own branch of the driver.
 fn variants() -> Vec<(&'static str, Params)> {
-    let base = Params::default().seed(5).max_iterations(12);
+    // The pin is of the paper's model, which the semi-Markov model starts from.
+    let base = Params::default()
+        .model(SegmentModel::Paper)
+        .seed(5)
+        .max_iterations(12);
     vec![
         ("defaults", base.clone()),
         ("all-cuts", base.clone().start(Start::AllCuts)),
@@ -95,6 +99,7 @@ fn actual() -> Value {
     // A given segmentation scored without EM, and EM from it.
     for (name, iterations) in [("given-scored", 0), ("given-em", 12)] {
         let fit = Params::default()
+            .model(SegmentModel::Paper)
             .seed(5)
             .max_iterations(iterations)
             .fit_from(&task.trajectories, &cuts, &task.true_cuts)

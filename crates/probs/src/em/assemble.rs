@@ -5,7 +5,7 @@ use super::Em;
 use super::e_step::EStep;
 use super::m_step::Mixture;
 use crate::data::Trajectory;
-use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive};
+use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive, SemiMarkov};
 use crate::results::{AssignedSegment, Model, TrajectorySegmentation};
 use crate::transitions::Transitions;
 
@@ -18,10 +18,15 @@ impl Em<'_> {
         for (t, segments) in e.map.iter().enumerate() {
             let graph = &context.graphs[t];
             let mut assigned = Vec::with_capacity(segments.len());
-            for segment in segments {
+            for (i, segment) in segments.iter().enumerate() {
                 let g = context.global(t, *segment);
                 let (start, end) = graph.rows(*segment);
-                let primitive = e.best[g];
+                // The semi-Markov model labels the most probable segmentation jointly
+                // (Viterbi); the paper's model by each segment's best primitive.
+                let primitive = match &e.semi_markov {
+                    Some(step) => step.labels[t][i],
+                    None => e.best[g],
+                };
                 lengths[primitive].push(end - start + 1);
                 assigned.push(AssignedSegment {
                     start,
@@ -57,6 +62,15 @@ impl Em<'_> {
             scorer: context.scorer.clone(),
             transitions: Transitions::count(mixture.promps.len(), &segmentations)
                 .expect("primitive ids come from this mixture"),
+            semi_markov: mixture.order.as_ref().map(|order| SemiMarkov {
+                transitions: order
+                    .transitions
+                    .log_table()
+                    .iter()
+                    .map(|v| v.exp())
+                    .collect(),
+                durations: order.durations.clone(),
+            }),
             training: trajectories.iter().map(|t| t.name.clone()).collect(),
             primitives,
         };

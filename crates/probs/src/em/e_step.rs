@@ -27,6 +27,27 @@ pub(crate) struct EStep {
     pub(crate) log_score: Vec<f64>,
     /// `log Z` of every trajectory (of the tempered posterior when tempered).
     pub(crate) log_z: Vec<f64>,
+    /// `c · log p(s | θ_k)` of every global segment and primitive, `[g · K + k]`.
+    pub(crate) shape: Vec<f64>,
+    /// What the semi-Markov model adds (`None` for the paper's model).
+    pub(crate) semi_markov: Option<SemiMarkovStep>,
+}
+
+/// The semi-Markov E-step's posterior over labels.
+#[derive(Clone)]
+pub(crate) struct SemiMarkovStep {
+    /// `γ_{s,k}`: the posterior probability that segment `s` is in the segmentation with label
+    /// `k`, `[g · K + k]` (`Σ_k γ_{s,k} = α_s`).
+    pub(crate) gamma: Vec<f64>,
+    /// Expected transition counts summed over the trajectories, `(K+1) × (K+1)` with START
+    /// row and END column `K`.
+    pub(crate) transitions: Vec<f64>,
+    /// The labels of the most probable labelled segmentation, one per segment of `map`.
+    pub(crate) labels: Vec<Vec<usize>>,
+    /// `log f` of every trajectory's most probable labelled segmentation: the log joint
+    /// probability of the trajectory and that segmentation (up to the cut prior's constant;
+    /// tempered when the E-step is).
+    pub(crate) map_log_score: Vec<f64>,
 }
 
 impl EStep {
@@ -54,65 +75,22 @@ impl Em<'_> {
     /// groups of one length, so the per-step marginals of each (length, primitive) are
     /// computed once. The most probable segmentation and `log p(s|Θ)` do not depend on `β`.
     pub(crate) fn tempered_e_step(&self, mixture: &Mixture, beta: f64) -> Result<EStep> {
+        if let Some(order) = &mixture.order {
+            return self.semi_markov_e_step(mixture, order, beta);
+        }
         let context = &self.context;
         let k_count = mixture.promps.len();
-        let split = context.scorer.likelihood == Likelihood::Split;
-        let scored: Vec<Vec<(usize, f64, usize)>> = context
-            .by_length
-            .par_iter()
-            .map(|(n, members)| -> Result<Vec<(usize, f64, usize)>> {
-                let scorer = context
-                    .scorer
-                    .at_length(&mixture.promps, &context.basis, *n)?;
-                let mut out = Vec::with_capacity(members.len());
-                let mut per_k = vec![0.0; k_count];
-                let mut weights = vec![0.0; context.projections.ncols()];
-                for &g in members {
-                    let (t, k) = context.owner[g];
-                    let segment = context.graphs[t].segments()[k];
-                    let (start, end) = context.graphs[t].rows(segment);
-                    let range = context.scored(t, segment);
-                    let projected = split.then(|| {
-                        for (j, w) in weights.iter_mut().enumerate() {
-                            *w = context.projections[(g, j)];
-                        }
-                        context.residual_log_density[g]
-                    });
-                    context
-                        .scorer
-                        .with_shape(context.data[t].as_ref(), start, end, |shape| {
-                            scorer.score(
-                                shape,
-                                range,
-                                projected.map(|residual_log_density| Projected {
-                                    weights: &weights,
-                                    residual_log_density,
-                                }),
-                                &mixture.log_weights,
-                                &mut per_k,
-                            )
-                        })?;
-                    let (best, _) =
-                        per_k
-                            .iter()
-                            .enumerate()
-                            .fold(
-                                (0, f64::NEG_INFINITY),
-                                |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
-                            );
-                    out.push((g, log_sum_exp(&per_k), best));
-                }
-                Ok(out)
-            })
-            .collect::<Result<Vec<_>>>()?;
+        let shape = self.shape_scores(mixture)?;
         let total = context.lengths.len();
         let mut log_score = vec![0.0; total];
         let mut best = vec![0; total];
-        for group in scored {
-            for (g, score, b) in group {
-                log_score[g] = score;
-                best[g] = b;
+        let mut per_k = vec![0.0; k_count];
+        for g in 0..total {
+            for (k, v) in per_k.iter_mut().enumerate() {
+                *v = mixture.log_weights[k] + shape[g * k_count + k];
             }
+            log_score[g] = log_sum_exp(&per_k);
+            best[g] = argmax(&per_k);
         }
         let per_trajectory: Vec<(Vec<f64>, Vec<Segment>, f64)> = context
             .graphs
@@ -146,6 +124,78 @@ impl Em<'_> {
             best,
             log_score,
             log_z,
+            shape,
+            semi_markov: None,
         })
     }
+
+    /// `c · log p(s | θ_k)` of every global segment `s` and primitive `k` (Eq. 4's terms
+    /// without `log λ_k`, through the [`SegmentScorer`](crate::SegmentScorer)), laid out
+    /// `[g · K + k]`. The segments are scored in groups of one length, so the per-step
+    /// marginals of each (length, primitive) are computed once.
+    pub(crate) fn shape_scores(&self, mixture: &Mixture) -> Result<Vec<f64>> {
+        let context = &self.context;
+        let k_count = mixture.promps.len();
+        let split = context.scorer.likelihood == Likelihood::Split;
+        let zeros = vec![0.0; k_count];
+        let scored: Vec<Vec<(usize, Vec<f64>)>> = context
+            .by_length
+            .par_iter()
+            .map(|(n, members)| -> Result<Vec<(usize, Vec<f64>)>> {
+                let scorer = context
+                    .scorer
+                    .at_length(&mixture.promps, &context.basis, *n)?;
+                let mut out = Vec::with_capacity(members.len());
+                let mut weights = vec![0.0; context.projections.ncols()];
+                for &g in members {
+                    let (t, k) = context.owner[g];
+                    let segment = context.graphs[t].segments()[k];
+                    let (start, end) = context.graphs[t].rows(segment);
+                    let range = context.scored(t, segment);
+                    let projected = split.then(|| {
+                        for (j, w) in weights.iter_mut().enumerate() {
+                            *w = context.projections[(g, j)];
+                        }
+                        context.residual_log_density[g]
+                    });
+                    let mut per_k = vec![0.0; k_count];
+                    context
+                        .scorer
+                        .with_shape(context.data[t].as_ref(), start, end, |shape| {
+                            scorer.score(
+                                shape,
+                                range,
+                                projected.map(|residual_log_density| Projected {
+                                    weights: &weights,
+                                    residual_log_density,
+                                }),
+                                &zeros,
+                                &mut per_k,
+                            )
+                        })?;
+                    out.push((g, per_k));
+                }
+                Ok(out)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let mut shape = vec![0.0; context.lengths.len() * k_count];
+        for group in scored {
+            for (g, per_k) in group {
+                shape[g * k_count..(g + 1) * k_count].copy_from_slice(&per_k);
+            }
+        }
+        Ok(shape)
+    }
+}
+
+/// The index of the largest value (the first of equal ones).
+pub(crate) fn argmax(values: &[f64]) -> usize {
+    values
+        .iter()
+        .enumerate()
+        .fold(
+            (0, f64::NEG_INFINITY),
+            |acc, (c, &v)| if v > acc.1 { (c, v) } else { acc },
+        )
+        .0
 }

@@ -124,22 +124,38 @@ impl Em<'_> {
     }
 
     /// The BIC cost of the library, `(P/2) ln N`: `P = K (DB + DB(DB+1)/2 + 1) − 1`
-    /// parameters of `K` full-covariance primitives, `N` segments in the most probable
-    /// segmentations. Zero unless [`Extensions::library_penalty`](crate::params::Extensions::library_penalty).
+    /// parameters of `K` full-covariance primitives (semi-Markov: `K (DB + DB(DB+1)/2 + 2) +
+    /// K² + K − 1`, with the durations and transitions), `N` segments in the most probable
+    /// segmentations. Zero for the paper's model unless
+    /// [`Extensions::library_penalty`](crate::params::Extensions::library_penalty).
     pub(crate) fn library_cost(&self, mixture: &Mixture, e: &EStep) -> f64 {
-        if !self.params.extensions.library_penalty {
+        let semi_markov = mixture.order.is_some();
+        if !semi_markov && !self.params.extensions.library_penalty {
             return 0.0;
         }
         let width = self.context.projections.ncols() as f64;
         let k = mixture.promps.len() as f64;
-        let parameters = k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0;
+        let parameters = if mixture.order.is_some() {
+            // Per primitive what the likelihood can identify: the mean (DB), the per-step
+            // covariances `C_t` — per pair of dimensions a quadratic form in `φ(z)`, whose
+            // products of Gaussian basis functions span 2B − 1 functions of the phase — and a
+            // duration (μ, σ); the transitions' K rows of K free entries and the START
+            // row's K − 1 (`docs/conventions.md`, "Library cost").
+            let dims = self.context.dims() as f64;
+            let count = self.params.basis.count as f64;
+            let covariance =
+                (dims * (dims + 1.0) / 2.0 * (2.0 * count - 1.0)).min(width * (width + 1.0) / 2.0);
+            k * (width + covariance + 2.0) + k * k + k - 1.0
+        } else {
+            k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0
+        };
         let segments: usize = e.map.iter().map(Vec::len).sum();
         0.5 * parameters * (segments.max(1) as f64).ln()
     }
 }
 
 /// The history record of an iteration that ends with `mixture` and its E-step `e`.
-fn record(
+pub(crate) fn record(
     iteration: usize,
     mixture: &Mixture,
     e: &EStep,

@@ -6,6 +6,7 @@
 //! [`Extensions`]: crate::params::Extensions
 
 use super::Em;
+use super::semi_markov::Order;
 use crate::error::{Error, Result};
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
@@ -29,6 +30,8 @@ pub(crate) struct Mixture {
     pub(crate) proposed: usize,
     /// Components the weighted EM-GMM dropped from that start because they lost their weight.
     pub(crate) dropped: usize,
+    /// Durations and transitions of the semi-Markov model (`None`: the paper's model).
+    pub(crate) order: Option<Order>,
 }
 
 impl Em<'_> {
@@ -131,6 +134,7 @@ impl Em<'_> {
             gmm,
             proposed,
             dropped,
+            order: None,
         })
     }
 

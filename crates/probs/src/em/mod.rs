@@ -9,9 +9,13 @@
 //! | `m_step.rs` | the M-step: G-means and the weighted EM-GMM on `W` (Eqs. 20–22) |
 //! | `iterate.rs` | the loop, its library-size rules and typed [`Event`](crate::Event)s |
 //! | `starts.rs` | the starts beyond the paper: weighted segments, annealing, restarts |
+//! | `semi_markov.rs` | the semi-Markov model's E- and M-steps: durations, transitions, `γ` |
+//! | `moves.rs` | the semi-Markov model's EM at a fixed size and its search over sizes (split, divide, remove) by the penalised objective |
 //! | `assemble.rs` | the [`Library`](crate::Library) and segmentations of a result |
 //!
-//! Every segment is scored by the one [`SegmentScorer`](crate::SegmentScorer).
+//! Every segment is scored by the one [`SegmentScorer`](crate::SegmentScorer). With the
+//! semi-Markov model (the default) the paper model's EM from each start is followed by the
+//! semi-Markov EM from its library; the best start's is then searched over library sizes.
 
 mod assemble;
 mod context;
@@ -19,11 +23,13 @@ mod e_step;
 mod input;
 mod iterate;
 mod m_step;
+mod moves;
+mod semi_markov;
 mod starts;
 
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
-use crate::params::{Params, Start};
+use crate::params::{Params, SegmentModel, Start};
 use crate::results::{Ending, Fit, Iteration};
 use context::{Context, all_cuts_segmentation};
 use e_step::EStep;
@@ -61,13 +67,42 @@ impl Em<'_> {
         ending: Ending,
     ) -> Run {
         Run {
-            objective: e.total() - self.library_cost(&mixture, &e),
+            objective: self.penalised(&mixture, &e),
             start,
             mixture,
             e,
             history,
             ending,
         }
+    }
+}
+
+impl Em<'_> {
+    /// After the paper model's EM from one start: with the semi-Markov model, its first
+    /// library from the paper model's (`Em::semi_markov_start`) and its EM at that size;
+    /// otherwise the paper model's result unchanged.
+    fn staged(
+        &self,
+        mixture: Mixture,
+        e: EStep,
+        ending: Ending,
+        history: &mut Vec<Iteration>,
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<(Mixture, EStep, Ending)> {
+        if self.params.model != SegmentModel::SemiMarkov {
+            return Ok((mixture, e, ending));
+        }
+        let started = Instant::now();
+        let first = self.semi_markov_start(&mixture, &e, history.len())?;
+        let first_e = self.e_step(&first)?;
+        let mut record = iterate::record(history.len(), &first, &first_e, started, Vec::new());
+        record.note = Some(
+            "start: semi-Markov model (durations and transitions) from the paper model's library"
+                .into(),
+        );
+        progress(&record);
+        history.push(record);
+        self.semi_markov_iterate(first, first_e, history, progress)
     }
 }
 
@@ -255,6 +290,7 @@ fn run(
             _ => (baseline_mixture.clone(), baseline_e.clone()),
         };
         let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
+        let (mixture, e, ending) = em.staged(mixture, e, ending, &mut history, progress)?;
         let run = em.finish(start, mixture, e, history, ending);
         if best.as_ref().is_none_or(|b| run.objective > b.objective) {
             best = Some(run);
@@ -270,11 +306,17 @@ fn run(
         start,
         mixture,
         e,
-        history,
+        mut history,
         ending,
         ..
     } = best;
+    let (mixture, e, ending) = if params.model == SegmentModel::SemiMarkov {
+        em.semi_markov_search(mixture, e, ending, &mut history, progress)?
+    } else {
+        (mixture, e, ending)
+    };
     let probs = em.model(trajectories, &mixture, &e);
+    let objective = em.penalised(&mixture, &e);
     Ok(Fit {
         probs,
         baseline,
@@ -285,9 +327,12 @@ fn run(
         ending,
         likelihood_weight: context.scorer.weight,
         segment_cost: context.segment_cost,
+        objective,
         seconds: clock.elapsed().as_secs_f64(),
     })
 }
 
+#[cfg(test)]
+mod semi_markov_tests;
 #[cfg(test)]
 mod tests;

@@ -111,6 +111,7 @@ impl Em<'_> {
             progress(&record);
             let mut history = vec![baseline.clone(), record];
             let (mixture, e, ending) = self.iterate(mixture, e, &mut history, progress)?;
+            let (mixture, e, ending) = self.staged(mixture, e, ending, &mut history, progress)?;
             let run = self.finish(best.start, mixture, e, history, ending);
             if run.objective > best.objective {
                 *best = run;

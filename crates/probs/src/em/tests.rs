@@ -16,7 +16,7 @@ use rand::rngs::StdRng;
 use segment_graph::{Cuts, Segment, SegmentGraph};
 
 /// Every segmentation of a graph, by brute force over the subsets of its candidate cuts.
-fn all_segmentations(graph: &SegmentGraph) -> Vec<Vec<Segment>> {
+pub(super) fn all_segmentations(graph: &SegmentGraph) -> Vec<Vec<Segment>> {
     let m = graph.cuts().count();
     (0..1usize << m)
         .filter_map(|mask| {
@@ -40,7 +40,7 @@ fn all_segmentations(graph: &SegmentGraph) -> Vec<Vec<Segment>> {
 
 /// Three smooth 2-D trajectories of 60 rows with 2–4 candidate cuts each, prepared with
 /// `params`.
-fn small_problem(params: &Params) -> Em<'_> {
+pub(super) fn small_problem(params: &Params) -> Em<'_> {
     let (trajectories, cuts) = small_trajectories();
     Em {
         params,
@@ -49,7 +49,7 @@ fn small_problem(params: &Params) -> Em<'_> {
 }
 
 /// The library of the all-cuts segmentation.
-fn all_cuts_mixture(em: &Em<'_>) -> Mixture {
+pub(super) fn all_cuts_mixture(em: &Em<'_>) -> Mixture {
     let all: Vec<Vec<Segment>> = em
         .context
         .graphs
@@ -120,6 +120,7 @@ fn a_component_without_weight_is_dropped_and_reported() {
         gmm,
         proposed: k + 1,
         dropped: 0,
+        order: None,
     };
     let next = em.m_step(&e.alpha, &e.map, Some(&padded), true, 1).unwrap();
     assert_eq!(
