@@ -49,6 +49,7 @@ pub mod output;
 pub mod params;
 #[cfg(feature = "plots")]
 pub mod plots;
+pub mod recognition;
 pub mod results;
 pub mod scorer;
 pub mod segmentation;
@@ -61,6 +62,7 @@ pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov};
 pub use output::{Report, encoding_bits, segmentation_csv};
 pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, SegmentModel, Start};
+pub use recognition::Segmented;
 pub use results::{
     AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, TrajectorySegmentation,
 };

@@ -29,6 +29,9 @@ pub struct SemiMarkov {
     pub transitions: Vec<f64>,
     /// The duration of every primitive, in library order.
     pub durations: Vec<Duration>,
+    /// The cut prior's cost per segment in nats that training used
+    /// ([`Params::segment_cost`](crate::Params::segment_cost)).
+    pub segment_cost: f64,
 }
 
 impl SemiMarkov {
@@ -324,6 +327,12 @@ impl Library {
                     (k + 1) * (k + 1)
                 ));
             }
+            if !model.segment_cost.is_finite() {
+                return fail(format!(
+                    "semi-Markov cost per segment {} is not finite",
+                    model.segment_cost
+                ));
+            }
             if let Err(e) = model.log_transitions() {
                 return fail(format!("{e}"));
             }
@@ -350,13 +359,10 @@ impl Library {
     }
 
     /// `log p(s | Θ) = logsumexp_k(log λ_k + c · log p(s | θ_k))` (Eq. 4) of the rows
-    /// `start ..= end` of a trajectory in data units, scored by the library's
-    /// [`SegmentScorer`] exactly as in training (`last` marks the trajectory's final segment,
-    /// whose end row is its own).
+    /// `start ..= end` of a trajectory in data units ([`Library::segment_log_likelihoods`]).
     ///
     /// # Errors
-    /// [`Error::Trajectory`] for a wrong number of columns or rows out of range, and
-    /// [`Error::Promp`] when the likelihood cannot be computed.
+    /// As [`Library::segment_log_likelihoods`].
     pub fn segment_log_likelihood(
         &self,
         data: faer::MatRef<'_, f64>,
@@ -364,6 +370,31 @@ impl Library {
         end: usize,
         last: bool,
     ) -> Result<f64> {
+        let terms = self.segment_log_likelihoods(data, start, end, last)?;
+        let weighted: Vec<f64> = self
+            .primitives
+            .iter()
+            .zip(&terms)
+            .map(|(p, t)| p.weight.ln() + t)
+            .collect();
+        Ok(log_sum_exp(&weighted))
+    }
+
+    /// `c · log p(s | θ_k)` of every primitive `k` (Eq. 3, weighted by `c`) for the rows
+    /// `start ..= end` of a trajectory in data units, scored by the library's
+    /// [`SegmentScorer`] exactly as in training (`last` marks the trajectory's final segment,
+    /// whose end row is its own).
+    ///
+    /// # Errors
+    /// [`Error::Trajectory`] for a wrong number of columns or rows out of range, and
+    /// [`Error::Promp`] when the likelihood cannot be computed.
+    pub fn segment_log_likelihoods(
+        &self,
+        data: faer::MatRef<'_, f64>,
+        start: usize,
+        end: usize,
+        last: bool,
+    ) -> Result<Vec<f64>> {
         let bad = |message: String| Error::Trajectory {
             index: 0,
             name: "segment".into(),
@@ -389,7 +420,7 @@ impl Library {
         let n = scaled.nrows();
         let scorer = &self.scorer;
         let range = scorer.scored_rows(n, last);
-        let log_weights: Vec<f64> = self.primitives.iter().map(|p| p.weight.ln()).collect();
+        let zeros = vec![0.0; self.len()];
         let at_length =
             scorer.at_length(self.primitives.iter().map(|p| &p.promp), &self.basis, n)?;
         let mut terms = vec![0.0; self.len()];
@@ -419,11 +450,11 @@ impl Library {
                     weights,
                     residual_log_density: *density,
                 }),
-                &log_weights,
+                &zeros,
                 &mut terms,
             )
         })?;
-        Ok(log_sum_exp(&terms))
+        Ok(terms)
     }
 
     /// Serialises to pretty JSON.

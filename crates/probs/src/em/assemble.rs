@@ -70,6 +70,7 @@ impl Em<'_> {
                     .map(|v| v.exp())
                     .collect(),
                 durations: order.durations.clone(),
+                segment_cost: context.segment_cost,
             }),
             training: trajectories.iter().map(|t| t.name.clone()).collect(),
             primitives,
