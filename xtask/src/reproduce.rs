@@ -304,10 +304,10 @@ fn evaluate(
             params,
             crate::tasks::cell(task, &fit, seconds),
         )?;
-        let (found, true_one) = (draw.defaults.log_likelihood, draw.truth.objective);
+        let (found, true_one) = (draw.defaults.objective, draw.truth.objective);
         let _ = write!(
             text,
-            " Under ProbS's objective `Σ log p(τ|Θ)`, the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
+            " Under the objective ProbS maximises (`Fit::objective`), the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
             draw.truth_primitives,
             if true_one > found {
                 "the objective prefers the truth, so the search missed it."
@@ -316,7 +316,7 @@ fn evaluate(
             }
         );
         let annealed = &draw.annealed;
-        let annealed_objective = annealed.log_likelihood;
+        let annealed_objective = annealed.objective;
         let _ = write!(
             text,
             " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {:.1} cuts per demonstration and {} primitives{}.",

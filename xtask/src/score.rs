@@ -67,10 +67,11 @@ pub fn run(
             primitives,
             bits_ratio,
             log_likelihood,
+            objective,
             seconds,
         } = score(&task, &trajectories, &cuts, params)?;
         println!(
-            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  {seconds:.1} s",
+            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
             task.name
         );
         // The same task drawn from the other generator seeds.
@@ -107,9 +108,10 @@ pub fn run(
                 let kept = fit.probs.mean_cuts();
                 let log_p = fit.probs.log_likelihood();
                 println!(
-                    "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}",
+                    "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}  objective {:.4e}",
                     "",
-                    fit.probs.library.len()
+                    fit.probs.library.len(),
+                    fit.objective
                 );
             }
         }

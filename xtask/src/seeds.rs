@@ -20,7 +20,7 @@ pub(crate) struct Scored {
 impl Scored {
     fn of(task: &Task, fit: &Fit) -> Self {
         Self {
-            objective: fit.probs.log_likelihood(),
+            objective: fit.objective,
             f1: boundary_scores(task, fit.probs.segmentations.iter().map(|s| &s.cuts)).f1,
         }
     }
@@ -84,7 +84,7 @@ pub(crate) fn seed_table(
     text.push_str(&"---|".repeat(SEEDS.len() + 1));
     text.push('\n');
     let mut objectives = String::from(
-        "Under ProbS's objective `Σ log p(τ|Θ)`, on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
+        "Under the objective ProbS maximises (`Fit::objective`: for the semi-Markov model the log-probability of the most probable labelled segmentations minus the library's BIC cost), on every draw: the true segmentation (cuts snapped to the nearest candidate, a library that G-means sizes from its segments, no EM), EM started from it, and the answers of the defaults and of the annealed start, each with the boundary F1 of its most probable segmentation in brackets. Where an answer below F1 0.95 scores above both columns from the truth, a better search would not find the truth: the objective prefers something else.\n\n| task | seed | truth | EM from the truth | defaults | annealed | highest |\n|---|---|---|---|---|---|---|\n",
     );
     for (generate, heuristic, _) in BUILT_IN {
         let mut draws = Vec::with_capacity(SEEDS.len());
@@ -136,9 +136,9 @@ pub(crate) fn seed_table(
         for (seed, (name, draw, after)) in SEEDS.iter().zip(&draws) {
             let (defaults, annealed) = (&draw.defaults, &draw.annealed);
             let truth_best = draw.truth.objective.max(after.objective);
-            let highest = if truth_best >= defaults.log_likelihood.max(annealed.log_likelihood) {
+            let highest = if truth_best >= defaults.objective.max(annealed.objective) {
                 "from the truth"
-            } else if defaults.log_likelihood >= annealed.log_likelihood {
+            } else if defaults.objective >= annealed.objective {
                 "defaults"
             } else {
                 "annealed"
@@ -150,9 +150,9 @@ pub(crate) fn seed_table(
                 draw.truth.f1,
                 after.objective,
                 after.f1,
-                defaults.log_likelihood,
+                defaults.objective,
                 defaults.f1,
-                annealed.log_likelihood,
+                annealed.objective,
                 annealed.f1
             );
         }

@@ -186,6 +186,8 @@ pub(crate) struct Cell {
     pub primitives: usize,
     pub bits_ratio: f64,
     pub log_likelihood: f64,
+    /// The objective the run maximised (`Fit::objective`), which compares answers.
+    pub objective: f64,
     pub seconds: f64,
 }
 
@@ -232,6 +234,7 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         primitives: fit.probs.library.len(),
         bits_ratio: bits(&fit.probs) / bits(&fit.baseline).max(1.0),
         log_likelihood: fit.probs.log_likelihood(),
+        objective: fit.objective,
         seconds,
     }
 }
