@@ -124,8 +124,9 @@ impl Em<'_> {
     }
 
     /// The BIC cost of the library, `(P/2) ln N`: `P = K (DB + DB(DB+1)/2 + 1) − 1`
-    /// parameters of `K` full-covariance primitives (semi-Markov: `K (DB + DB(DB+1)/2 + 2) +
-    /// K² + K − 1`, with the durations and transitions), `N` segments in the most probable
+    /// parameters of `K` full-covariance primitives (semi-Markov: `K (DB + D(D+1)/2 · (2B − 1)
+    /// + 2) + K² + K − 1`, what the per-step likelihood identifies, with the durations and
+    /// transitions; `docs/conventions.md`, "Library cost"), `N` segments in the most probable
     /// segmentations. Zero for the paper's model unless
     /// [`Extensions::library_penalty`](crate::params::Extensions::library_penalty).
     pub(crate) fn library_cost(&self, mixture: &Mixture, e: &EStep) -> f64 {

@@ -1,8 +1,9 @@
 //! The semi-Markov model's loop and its search over library sizes: EM at a fixed size until
-//! it converges, then moves — split a primitive in two, remove one — each followed by EM, and
-//! the move that raises the objective minus the library's BIC cost most is taken, until none
-//! does. G-means only proposes the first size (through the paper-model start); the objective
-//! decides every change.
+//! it converges, then moves — split a primitive in two, divide its segments in time, remove
+//! one — each screened by an EM iteration; the best runs EM to the end and is taken if it
+//! raises the objective (ICL minus the library's BIC cost), until none does. G-means only
+//! proposes the first size (through the paper-model start); the objective decides every
+//! change.
 
 use super::Em;
 use super::e_step::EStep;
@@ -126,9 +127,10 @@ impl Em<'_> {
         Ok((mixture, e, Ending::IterationCap))
     }
 
-    /// From a converged semi-Markov `(mixture, e)`: try every split and every removal of a
-    /// primitive, each followed by [`Em::semi_markov_iterate`]; take the best if it raises
-    /// [`Em::penalised`], and repeat until no move does. Deterministic: moves are tried in a
+    /// From a converged semi-Markov `(mixture, e)`: try every move (split, divide in time,
+    /// remove a primitive), each screened by [`SCREENING_ITERATIONS`] EM iterations; the best
+    /// by [`Em::penalised`] then runs [`Em::semi_markov_iterate`] to the end and is taken if
+    /// it raises the objective; repeat until no move does. Deterministic: moves are tried in a
     /// fixed order and ties keep the earlier one. The accepted move's iterations join
     /// `history`, its first record carrying [`Event::LibraryMove`].
     pub(crate) fn semi_markov_search(
