@@ -5,7 +5,7 @@
 use crate::tasks::{prepare, score};
 use datasets::Task;
 use plotters::prelude::*;
-use probs::{Params, Start, Trajectory};
+use probs::{Params, SegmentModel, Start, Trajectory};
 use segment_graph::Cuts;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -80,6 +80,11 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
     let defaults = Params::default();
     let mut rows: Vec<(&'static str, Params, bool)> = vec![
         ("defaults", defaults.clone(), true),
+        (
+            "the paper's model (independent segments, G-means sizes the library)",
+            defaults.clone().model(SegmentModel::Paper),
+            true,
+        ),
         (
             "the paper taken literally (p_c 0.5, c = 1, width 1, absolute, all-cuts start)",
             defaults
