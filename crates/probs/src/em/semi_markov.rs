@@ -174,8 +174,15 @@ impl Em<'_> {
         let context = &self.context;
         let total = context.lengths.len();
         let width = context.projections.ncols();
+        // A primitive's mass counts only the segments the M-step uses (`γ` above the floor),
+        // so a kept primitive always has segments to be estimated from.
         let mass: Vec<f64> = (0..labels)
-            .map(|k| (0..total).map(|g| gamma[g * labels + k]).sum())
+            .map(|k| {
+                (0..total)
+                    .map(|g| gamma[g * labels + k])
+                    .filter(|&w| w > ALPHA_FLOOR)
+                    .sum()
+            })
             .collect();
         let kept: Vec<usize> = (0..labels).filter(|&k| mass[k] > ALPHA_FLOOR).collect();
         if kept.is_empty() {
