@@ -23,28 +23,46 @@ impl Transitions {
     /// # Errors
     /// [`Error::Config`] when a segmentation names a primitive outside the library.
     pub fn count(primitives: usize, segmentations: &[TrajectorySegmentation]) -> Result<Self> {
-        let size = primitives + 1;
-        let mut counts = vec![0.0; size * size];
+        let mut table = Self::empty(primitives);
         for (t, segmentation) in segmentations.iter().enumerate() {
-            let mut from = primitives;
-            for segment in &segmentation.segments {
-                if segment.primitive >= primitives {
-                    return Err(Error::config(
-                        "segmentation",
-                        format!(
-                            "trajectory {t} uses primitive {} of a library of {primitives}",
-                            segment.primitive
-                        ),
-                    ));
-                }
-                counts[from * size + segment.primitive] += 1.0;
-                from = segment.primitive;
+            if let Some(segment) = segmentation
+                .segments
+                .iter()
+                .find(|s| s.primitive >= primitives)
+            {
+                return Err(Error::config(
+                    "segmentation",
+                    format!(
+                        "trajectory {t} uses primitive {} of a library of {primitives}",
+                        segment.primitive
+                    ),
+                ));
             }
-            if !segmentation.segments.is_empty() {
-                counts[from * size + primitives] += 1.0;
-            }
+            table.add_sequence(segmentation.segments.iter().map(|s| s.primitive));
         }
-        Ok(Self { primitives, counts })
+        Ok(table)
+    }
+
+    /// A table of `primitives` primitives without counts.
+    pub(crate) fn empty(primitives: usize) -> Self {
+        Self {
+            primitives,
+            counts: vec![0.0; (primitives + 1) * (primitives + 1)],
+        }
+    }
+
+    /// Counts one sequence of primitives (each `< K`) from the start state to the end state;
+    /// an empty sequence counts nothing.
+    pub(crate) fn add_sequence(&mut self, sequence: impl IntoIterator<Item = usize>) {
+        let size = self.primitives + 1;
+        let mut from = self.primitives;
+        for to in sequence {
+            self.counts[from * size + to] += 1.0;
+            from = to;
+        }
+        if from != self.primitives {
+            self.counts[from * size + self.primitives] += 1.0;
+        }
     }
 
     /// The count of `from → to` (`from = K` is the start, `to = K` the end).

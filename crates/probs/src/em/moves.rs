@@ -10,6 +10,7 @@ use super::e_step::EStep;
 use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
 use crate::results::{Ending, Event, Iteration, LibraryMove};
+use crate::transitions::Transitions;
 use faer::Mat;
 use mixture::KMeans;
 use segment_graph::Segment;
@@ -285,23 +286,19 @@ impl Em<'_> {
                         side[g] = 1;
                     }
                 }
-                let new_width = labels + 1;
-                let mut counts = vec![0.0; new_width * new_width];
+                let mut counts = Transitions::empty(labels);
                 for (t, segments) in e.map.iter().enumerate() {
-                    let mut from = labels;
-                    for (segment, &label) in segments.iter().zip(&step.labels[t]) {
-                        let g = context.global(t, *segment);
-                        let to = if label == k && side[g] == 1 {
-                            k_count
-                        } else {
-                            label
-                        };
-                        counts[from * new_width + to] += 1.0;
-                        from = to;
-                    }
-                    counts[from * new_width + labels] += 1.0;
+                    counts.add_sequence(segments.iter().zip(&step.labels[t]).map(
+                        |(segment, &label)| {
+                            if label == k && side[context.global(t, *segment)] == 1 {
+                                k_count
+                            } else {
+                                label
+                            }
+                        },
+                    ));
                 }
-                self.semi_markov_m_step(&gamma, &counts, labels, iteration)
+                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration)
                     .map(Some)
             }
             LibraryMove::Divide { primitive, percent } => {
@@ -309,8 +306,7 @@ impl Em<'_> {
                 // at its candidate nearest to `percent` %, then the M-step on them.
                 let labels = k_count + 1;
                 let mut gamma = vec![0.0; total * labels];
-                let new_width = labels + 1;
-                let mut counts = vec![0.0; new_width * new_width];
+                let mut counts = Transitions::empty(labels);
                 let mut divided = false;
                 for (t, segments) in e.map.iter().enumerate() {
                     let graph = &context.graphs[t];
@@ -335,22 +331,19 @@ impl Em<'_> {
                         labelled.push((Segment::new(middle, segment.end), k_count));
                         divided = true;
                     }
-                    let mut from = labels;
-                    for (segment, label) in labelled {
+                    for &(segment, label) in &labelled {
                         let g = context.offsets[t]
                             + graph
                                 .index(segment)
                                 .expect("a part of a segment is a segment");
                         gamma[g * labels + label] += 1.0;
-                        counts[from * new_width + label] += 1.0;
-                        from = label;
                     }
-                    counts[from * new_width + labels] += 1.0;
+                    counts.add_sequence(labelled.iter().map(|&(_, label)| label));
                 }
                 if !divided {
                     return Ok(None);
                 }
-                self.semi_markov_m_step(&gamma, &counts, labels, iteration)
+                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration)
                     .map(Some)
             }
         }

@@ -36,17 +36,15 @@ impl Order {
     /// `log A` from expected counts `(K+1) × (K+1)` plus [`TRANSITION_PSEUDO_COUNT`]: every
     /// row normalised over the labels and END, the START row over the labels.
     pub(crate) fn transitions_from(labels: usize, counts: &[f64]) -> Result<Transitions> {
-        let width = labels + 1;
-        let mut table = vec![f64::NEG_INFINITY; width * width];
-        for from in 0..width {
-            let targets = if from == labels { labels } else { width };
-            let total: f64 = (0..targets)
-                .map(|to| counts[from * width + to] + TRANSITION_PSEUDO_COUNT)
-                .sum();
-            for to in 0..targets {
-                table[from * width + to] =
-                    ((counts[from * width + to] + TRANSITION_PSEUDO_COUNT) / total).ln();
-            }
+        // The library's table smooths and normalises its rows by the same rule.
+        let smoothed = crate::transitions::Transitions {
+            primitives: labels,
+            counts: counts.to_vec(),
+        };
+        let mut table = Vec::with_capacity(counts.len());
+        for from in 0..=labels {
+            let row = smoothed.probabilities(from, TRANSITION_PSEUDO_COUNT)?;
+            table.extend(row.iter().map(|p| p.ln()));
         }
         Transitions::new(labels, table).map_err(|source| Error::Graph {
             context: "transitions".into(),
@@ -303,17 +301,14 @@ impl Em<'_> {
                 gamma[g * k_count + k] = e.alpha[g] * (per_k[k] - norm).exp();
             }
         }
-        let width = k_count + 1;
-        let mut counts = vec![0.0; width * width];
+        let mut counts = crate::transitions::Transitions::empty(k_count);
         for (t, segments) in e.map.iter().enumerate() {
-            let mut from = k_count;
-            for segment in segments {
-                let k = e.best[self.context.global(t, *segment)];
-                counts[from * width + k] += 1.0;
-                from = k;
-            }
-            counts[from * width + k_count] += 1.0;
+            counts.add_sequence(
+                segments
+                    .iter()
+                    .map(|segment| e.best[self.context.global(t, *segment)]),
+            );
         }
-        self.semi_markov_m_step(&gamma, &counts, k_count, iteration)
+        self.semi_markov_m_step(&gamma, &counts.counts, k_count, iteration)
     }
 }
