@@ -85,6 +85,7 @@ fn fit_json(fit: &Fit) -> Value {
         "ending": serde_json::to_value(fit.ending).unwrap(),
         "likelihood_weight": fit.likelihood_weight,
         "segment_cost": fit.segment_cost,
+        "objective": fit.objective,
     })
 }
 
@@ -93,6 +94,21 @@ fn actual() -> Value {
     let cuts = task.cuts();
     let mut out = serde_json::Map::new();
     for (name, params) in variants() {
+        let fit = params.fit(&task.trajectories, &cuts).unwrap();
+        out.insert(name.into(), fit_json(&fit));
+    }
+    // The semi-Markov defaults (EM, then the search over library sizes), and a restart.
+    for (name, params) in [
+        ("semi-markov", Params::default().seed(5).max_iterations(12)),
+        (
+            "semi-markov-restarts",
+            Params::default()
+                .seed(5)
+                .max_iterations(12)
+                .restarts(1)
+                .start(Start::AllCuts),
+        ),
+    ] {
         let fit = params.fit(&task.trajectories, &cuts).unwrap();
         out.insert(name.into(), fit_json(&fit));
     }
