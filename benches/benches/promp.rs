@@ -7,7 +7,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use faer::Mat;
-use promp::{FitOptions, ProjectionOperator, Projector, Promp, RbfBasis, feature_matrix};
+use promp::{
+    FitOptions, ProjectionOperator, Projector, Promp, RbfBasis, StepFeatures, feature_matrix,
+};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -149,9 +151,15 @@ fn marginals(c: &mut Criterion) {
         group.bench_function(format!("d{dims}_b{basis}_n{steps}"), |b| {
             b.iter(|| black_box(primitive.marginals(black_box(steps)).unwrap()))
         });
-        // The E-step's path: one feature matrix per length, shared by all primitives.
-        let features = feature_matrix(primitive.basis(), steps).unwrap();
+        // The E-step's path: one set of features per length, shared by all primitives (the
+        // basis' own features, 2B − 1 products).
+        let own = StepFeatures::new(primitive.basis(), steps).unwrap();
         group.bench_function(format!("d{dims}_b{basis}_n{steps}_shared_features"), |b| {
+            b.iter(|| black_box(primitive.marginals_at(black_box(&own)).unwrap()))
+        });
+        // Any features: all B(B+1)/2 products.
+        let features = feature_matrix(primitive.basis(), steps).unwrap();
+        group.bench_function(format!("d{dims}_b{basis}_n{steps}_any_features"), |b| {
             b.iter(|| {
                 black_box(
                     primitive

@@ -11,7 +11,7 @@
 
 use crate::error::{Error, Result};
 use faer::{Mat, MatRef};
-use promp::{Promp, RbfBasis, StepMarginals};
+use promp::{Promp, RbfBasis, StepFeatures, StepMarginals};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
@@ -126,10 +126,10 @@ impl SegmentScorer {
         basis: &RbfBasis,
         n: usize,
     ) -> Result<LengthScorer<'_>> {
-        let features = promp::feature_matrix(basis, n).map_err(|e| wrap(n, e))?;
+        let features = StepFeatures::new(basis, n).map_err(|e| wrap(n, e))?;
         let marginals = primitives
             .into_iter()
-            .map(|p| p.marginals_with_features(features.as_ref()))
+            .map(|p| p.marginals_at(&features))
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| wrap(n, e))?;
         Ok(LengthScorer {
@@ -143,7 +143,7 @@ impl SegmentScorer {
 /// [`SegmentScorer`] prepared for one segment length and one library.
 pub struct LengthScorer<'a> {
     scorer: &'a SegmentScorer,
-    features: Mat<f64>,
+    features: StepFeatures,
     /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
 }
@@ -161,7 +161,7 @@ pub struct Projected<'a> {
 impl LengthScorer<'_> {
     /// The `n × B` features of this length.
     pub fn features(&self) -> MatRef<'_, f64> {
-        self.features.as_ref()
+        self.features.features()
     }
 
     /// `out[k] = log λ_k + c · log p(s | θ_k)` for every primitive `k` (Eq. 4's terms; their
@@ -193,7 +193,7 @@ impl LengthScorer<'_> {
                         "the split likelihood scores a segment from its projection",
                     ));
                 };
-                let features = self.features.as_ref();
+                let features = self.features.features();
                 let represented = Mat::from_fn(features.nrows(), shape.ncols(), |i, d| {
                     fitted(features, projected.weights, i, d)
                 });

@@ -174,6 +174,48 @@ impl Basis for RbfBasis {
     }
 }
 
+/// The features of an `n`-step segment under one [`RbfBasis`]: [`feature_matrix`] together
+/// with the basis it was computed from, so that [`Promp::marginals_at`](crate::Promp::marginals_at)
+/// can rely on the structure of that basis (and refuse the features of another).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StepFeatures {
+    basis: RbfBasis,
+    features: Mat<f64>,
+}
+
+impl StepFeatures {
+    /// The `n × B` features of `basis` at the phases `z_t = t / (n − 1)`.
+    ///
+    /// # Errors
+    /// [`Error::TooShort`] if `n < 2`.
+    pub fn new(basis: &RbfBasis, n: usize) -> Result<StepFeatures> {
+        Ok(StepFeatures {
+            basis: basis.clone(),
+            features: feature_matrix(basis, n)?,
+        })
+    }
+
+    /// The basis the features are of.
+    pub fn basis(&self) -> &RbfBasis {
+        &self.basis
+    }
+
+    /// The `n × B` feature matrix, row `t` is `φ(z_t)ᵀ`.
+    pub fn features(&self) -> faer::MatRef<'_, f64> {
+        self.features.as_ref()
+    }
+
+    /// Number of steps `n`.
+    pub fn len(&self) -> usize {
+        self.features.nrows()
+    }
+
+    /// Always `false`: features cover at least two steps.
+    pub fn is_empty(&self) -> bool {
+        self.features.nrows() == 0
+    }
+}
+
 /// Phase of time step `t` of `n`: `z_t = t / (n - 1)`.
 #[inline]
 pub fn phase(t: usize, n: usize) -> f64 {

@@ -108,6 +108,17 @@ pub enum Error {
         /// The rejected phase.
         phase: f64,
     },
+    /// Features of one basis given to a primitive of another.
+    #[error(
+        "features of a basis of {} functions of width {} given to a primitive whose basis has {} of width {}",
+        features.0, features.1, primitive.0, primitive.1
+    )]
+    BasisMismatch {
+        /// The primitive's basis: count and width.
+        primitive: (usize, f64),
+        /// The features' basis: count and width.
+        features: (usize, f64),
+    },
     /// A scored row range that does not lie inside the segment.
     #[error("scored range {start}..{end} is not inside 0..{rows}")]
     InvalidRange {

@@ -58,8 +58,8 @@ mod promp;
 pub mod serde_mat;
 
 pub use basis::{
-    Basis, DEFAULT_BASIS_COUNT, DEFAULT_BASIS_WIDTH, NORMALISER_EPSILON, RbfBasis, feature_matrix,
-    phase,
+    Basis, DEFAULT_BASIS_COUNT, DEFAULT_BASIS_WIDTH, NORMALISER_EPSILON, RbfBasis, StepFeatures,
+    feature_matrix, phase,
 };
 pub use error::{Error, Result};
 pub use joint::JointMarginal;

@@ -3,14 +3,19 @@
 use std::ops::Range;
 
 use crate::error::{Error, Result, check_finite_matrix};
-use crate::linalg::cholesky_in_place;
 use faer::MatRef;
 
 /// `ln(2π)`.
-const LN_2PI: f64 = 1.837_877_066_409_345_5;
+pub(crate) const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
 /// Dimensions up to which [`StepMarginals::log_likelihood`] works in a stack buffer.
 const STACK_DIMS: usize = 64;
+
+/// Steps per tile of the factorisation (and of `Promp`'s step moments).
+pub(crate) const TILE: usize = 8;
+
+/// A tile of values, one per step.
+pub(crate) type Lanes = [f64; TILE];
 
 /// Everything the per-step likelihood needs for one `(n, primitive)` pair:
 /// `p(s_t | θ) = N(s_t | Φ_tᵀ μ, C_t)` with `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (paper, section "Movement
@@ -32,52 +37,51 @@ pub struct StepMarginals {
 }
 
 impl StepMarginals {
+    /// A builder that factorises the step covariances [`TILE`] steps at a time.
+    pub(crate) fn build(dims: usize, len: usize) -> Builder {
+        Builder {
+            marginals: StepMarginals {
+                dims,
+                len,
+                means: Vec::with_capacity(len * dims),
+                cholesky: vec![0.0; len * dims * dims],
+                inverse_diagonals: Vec::with_capacity(len * dims),
+                log_normalisers: Vec::with_capacity(len),
+            },
+            factor: vec![[0.0; TILE]; dims * (dims + 1) / 2],
+            inverse: vec![[0.0; TILE]; dims],
+        }
+    }
+
     /// Builds from per-step means (`len × dims`, row-major) and covariances `C_t` (`len` blocks
-    /// `dims × dims`, row-major, symmetric), factorising each in place, `C_t = L_t L_tᵀ`
-    /// (Cholesky–Banachiewicz).
+    /// `dims × dims`, row-major, symmetric) through [`StepMarginals::build`].
     ///
     /// # Errors
     /// The index of the first step whose covariance is not (numerically) positive definite.
+    #[cfg(test)]
     pub(crate) fn from_covariances(
         dims: usize,
         len: usize,
         means: Vec<f64>,
-        mut cholesky: Vec<f64>,
+        covariances: Vec<f64>,
     ) -> std::result::Result<StepMarginals, usize> {
-        debug_assert_eq!(means.len(), len * dims);
-        debug_assert_eq!(cholesky.len(), len * dims * dims);
-        for (t, block) in cholesky.chunks_exact_mut(dims * dims).enumerate() {
-            if !cholesky_in_place(block, dims) {
-                return Err(t);
-            }
-        }
-        // A separate pass: independent steps, so the logarithms and divisions overlap.
-        let mut inverse_diagonals = Vec::with_capacity(len * dims);
-        let mut log_normalisers = Vec::with_capacity(len);
-        let constant = -0.5 * dims as f64 * LN_2PI;
-        for block in cholesky.chunks_exact(dims * dims) {
-            // ½ ln det C_t = Σ_i ln (L_t)_ii, as one logarithm of the product when that is a
-            // normal number (no overflow or underflow), else term by term.
-            let mut product = 1.0;
-            for diagonal in block.iter().step_by(dims + 1) {
-                product *= diagonal;
-                inverse_diagonals.push(1.0 / diagonal);
-            }
-            let half_log_det = if product.is_normal() {
-                product.ln()
-            } else {
-                block.iter().step_by(dims + 1).map(|d| d.ln()).sum()
+        let mut builder = StepMarginals::build(dims, len);
+        for start in (0..len).step_by(TILE) {
+            let count = TILE.min(len - start);
+            let lane = |f: &dyn Fn(usize) -> f64| -> Lanes {
+                std::array::from_fn(|i| if i < count { f(start + i) } else { 1.0 })
             };
-            log_normalisers.push(constant - half_log_det);
+            let tile_means: Vec<Lanes> =
+                (0..dims).map(|d| lane(&|t| means[t * dims + d])).collect();
+            let mut tile_covariances = Vec::new();
+            for d in 0..dims {
+                for e in 0..=d {
+                    tile_covariances.push(lane(&|t| covariances[t * dims * dims + d * dims + e]));
+                }
+            }
+            builder.push(start, count, &tile_means, &tile_covariances)?;
         }
-        Ok(StepMarginals {
-            dims,
-            len,
-            means,
-            cholesky,
-            inverse_diagonals,
-            log_normalisers,
-        })
+        Ok(builder.finish())
     }
 
     /// Number of time steps `n`.
@@ -199,5 +203,105 @@ impl StepMarginals {
         }
         check_finite_matrix("segment", segment)?;
         Ok(self.log_likelihood(segment, scored))
+    }
+}
+
+/// [`StepMarginals`] under construction, a tile of [`TILE`] steps at a time.
+pub(crate) struct Builder {
+    marginals: StepMarginals,
+    /// The factor of the current tile, `L[q(d, e)][i]` for `e ≤ d`, `q(d, e) = d(d+1)/2 + e`.
+    factor: Vec<Lanes>,
+    /// `1 / L[q(d, d)]` of the current tile.
+    inverse: Vec<Lanes>,
+}
+
+impl Builder {
+    /// Factorises the steps `start .. start + len` (`len ≤ TILE`, tiles in order) from their
+    /// means `means[d][i]` and covariances `covariances[q(d, e)][i]`: `C_t = L_t L_tᵀ` by
+    /// Cholesky–Banachiewicz on every lane at once, `1 / (L_t)_ii` and the log-normaliser
+    /// `−½ (D ln 2π + ln det C_t)`, `ln det C_t = 2 Σ_i ln (L_t)_ii`. Lanes past `len` are
+    /// ignored.
+    ///
+    /// # Errors
+    /// The first step of the tile whose covariance is not (numerically) positive definite.
+    pub(crate) fn push(
+        &mut self,
+        start: usize,
+        len: usize,
+        means: &[Lanes],
+        covariances: &[Lanes],
+    ) -> std::result::Result<(), usize> {
+        let dims = self.marginals.dims;
+        let (factor, inverse) = (&mut self.factor, &mut self.inverse);
+        let mut bad = [false; TILE];
+        for j in 0..dims {
+            let jj = j * (j + 1) / 2;
+            let mut diagonal = covariances[jj + j];
+            for k in 0..j {
+                for (value, &l) in diagonal.iter_mut().zip(&factor[jj + k]) {
+                    *value -= l * l;
+                }
+            }
+            for (value, bad) in diagonal.iter_mut().zip(bad.iter_mut()) {
+                *bad |= !(*value > 0.0 && value.is_finite());
+                *value = value.sqrt();
+            }
+            for (inv, &pivot) in inverse[j].iter_mut().zip(&diagonal) {
+                *inv = 1.0 / pivot;
+            }
+            factor[jj + j] = diagonal;
+            for r in (j + 1)..dims {
+                let rr = r * (r + 1) / 2;
+                let mut value = covariances[rr + j];
+                for k in 0..j {
+                    let (row, column) = (&factor[rr + k], &factor[jj + k]);
+                    for ((v, &a), &b) in value.iter_mut().zip(row).zip(column) {
+                        *v -= a * b;
+                    }
+                }
+                for (v, &pivot) in value.iter_mut().zip(&diagonal) {
+                    *v /= pivot;
+                }
+                factor[rr + j] = value;
+            }
+        }
+        if let Some(i) = bad[..len].iter().position(|&b| b) {
+            return Err(start + i);
+        }
+        let out = &mut self.marginals;
+        let constant = -0.5 * dims as f64 * LN_2PI;
+        for i in 0..len {
+            let t = start + i;
+            out.means.extend(means.iter().map(|lanes| lanes[i]));
+            let block = &mut out.cholesky[t * dims * dims..(t + 1) * dims * dims];
+            let mut product = 1.0;
+            for d in 0..dims {
+                let dd = d * (d + 1) / 2;
+                block[d * dims..d * dims + d + 1]
+                    .iter_mut()
+                    .zip(&factor[dd..=dd + d])
+                    .for_each(|(slot, lanes)| *slot = lanes[i]);
+                product *= factor[dd + d][i];
+                out.inverse_diagonals.push(inverse[d][i]);
+            }
+            // ½ ln det C_t as one logarithm of the product when that is a normal number (no
+            // overflow or underflow), else term by term.
+            let half_log_det = if product.is_normal() {
+                product.ln()
+            } else {
+                (0..dims).map(|d| factor[d * (d + 1) / 2 + d][i].ln()).sum()
+            };
+            out.log_normalisers.push(constant - half_log_det);
+        }
+        Ok(())
+    }
+
+    /// The marginals, once every step is pushed.
+    pub(crate) fn finish(self) -> StepMarginals {
+        debug_assert_eq!(
+            self.marginals.means.len(),
+            self.marginals.len * self.marginals.dims
+        );
+        self.marginals
     }
 }

@@ -8,13 +8,16 @@ use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, MatRef, Par};
 use serde::{Deserialize, Serialize};
 
-use crate::basis::{RbfBasis, feature_matrix};
+use crate::basis::{RbfBasis, StepFeatures, feature_matrix};
 use crate::error::{Error, Result, check_finite_matrix, check_finite_slice};
 use crate::gaussian::{check_symmetric, cholesky_lower, symmetrised};
 use crate::marginals::StepMarginals;
 
 mod conditioning;
+mod moments;
 mod sampling;
+
+use moments::{Products, packed_blocks, pair_blocks};
 
 pub use conditioning::{ViaKind, ViaPoint};
 
@@ -47,6 +50,8 @@ pub struct Promp {
     /// `covariance` as packed blocks for the step covariances, see [`packed_blocks`]:
     /// `B(B+1)/2 × D(D+1)/2`, one column per `(d, e ≤ d)`.
     step_blocks: Mat<f64>,
+    /// `step_blocks` folded onto the `2B − 1` products of the basis, see [`pair_blocks`].
+    pair_blocks: Mat<f64>,
 }
 
 /// The serialized form of a [`Promp`].
@@ -133,37 +138,6 @@ fn check_noise(noise: &[f64], dims: usize) -> Result<()> {
     Ok(())
 }
 
-/// The `B × B` blocks `Σ_{de}` (rows of dimension `d`, columns of dimension `e`) of a symmetric
-/// `D·B × D·B` covariance for `e ≤ d`, in the order `(0,0), (1,0), (1,1), (2,0), …`, each
-/// folded onto its packed upper triangle: `P[b,b] = Σ_{de}[b,b]` and
-/// `P[b,c] = Σ_{de}[b,c] + Σ_{de}[c,b]` for `b < c` (row by row), so that
-/// `φᵀ Σ_{de} φ = Σ_{b ≤ c} P[b,c] φ_b φ_c`. One column per block: `B(B+1)/2 × D(D+1)/2`.
-fn packed_blocks(covariance: MatRef<'_, f64>, dims: usize, size: usize) -> Mat<f64> {
-    let triangle = size * (size + 1) / 2;
-    let mut blocks = Mat::<f64>::zeros(triangle, dims * (dims + 1) / 2);
-    let mut q = 0;
-    for d in 0..dims {
-        for e in 0..=d {
-            let column = blocks.col_as_slice_mut(q);
-            let mut k = 0;
-            for b in 0..size {
-                column[k] = covariance[(d * size + b, e * size + b)];
-                k += 1;
-                for c in (b + 1)..size {
-                    column[k] = covariance[(d * size + b, e * size + c)]
-                        + covariance[(d * size + c, e * size + b)];
-                    k += 1;
-                }
-            }
-            q += 1;
-        }
-    }
-    blocks
-}
-
-/// Steps per tile of `Promp::step_moments`.
-const TILE: usize = 8;
-
 fn check_len(n: usize) -> Result<()> {
     if n < 2 {
         Err(Error::TooShort {
@@ -211,6 +185,7 @@ impl Promp {
             index: None,
         })?;
         let step_blocks = packed_blocks(covariance.as_ref(), dims, basis.count());
+        let pair_blocks = pair_blocks(step_blocks.as_ref(), &basis);
         Ok(Promp {
             basis,
             dims,
@@ -219,6 +194,7 @@ impl Promp {
             cholesky,
             noise,
             step_blocks,
+            pair_blocks,
         })
     }
 
@@ -356,93 +332,6 @@ impl Promp {
         Mat::from_fn(n, dims, |t, d| means[t * dims + d])
     }
 
-    /// Per-step means `Φ_tᵀ μ` (`n × D`, row-major) and, if `with_covariances`, covariances
-    /// `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (`n` blocks `D × D`, row-major; else empty) from the `n × B`
-    /// features.
-    ///
-    /// Entry `(d, e)` of `C_t` is `φ_tᵀ Σ_{de} φ_t = ⟨P_{de}, u_t⟩` with
-    /// `u_t = (φ_b φ_c)_{b ≤ c}` the packed upper triangle of the outer product and `P_{de}` the
-    /// cached packed block (see [`packed_blocks`]), only for `e ≤ d` (the rest by symmetry).
-    /// The steps are processed in tiles of [`TILE`]: the inner loops run over the steps of a
-    /// tile (contiguous, fixed length, so they vectorise) with the scalar `P_{de}[k]` or `μ_d[b]`
-    /// broadcast.
-    fn step_moments(
-        &self,
-        features: MatRef<'_, f64>,
-        with_covariances: bool,
-    ) -> (Vec<f64>, Vec<f64>) {
-        let (n, size, dims) = (features.nrows(), self.basis.count(), self.dims);
-        let triangle = size * (size + 1) / 2;
-        let block_stride = dims * dims;
-        let mut means = vec![0.0; n * dims];
-        let (covariance_len, outer_len) = if with_covariances {
-            (n * block_stride, triangle)
-        } else {
-            (0, 0)
-        };
-        let mut covariances = vec![0.0; covariance_len];
-        let mut phi = vec![[0.0f64; TILE]; size];
-        let mut outer = vec![[0.0f64; TILE]; outer_len];
-        for start in (0..n).step_by(TILE) {
-            let len = TILE.min(n - start);
-            for (b, tile) in phi.iter_mut().enumerate() {
-                let column = features.col(b);
-                for (i, slot) in tile.iter_mut().enumerate() {
-                    *slot = if i < len { column[start + i] } else { 0.0 };
-                }
-            }
-            let means = &mut means[start * dims..(start + len) * dims];
-            for (d, weights) in self.mean.chunks_exact(size).enumerate() {
-                let mut acc = [0.0f64; TILE];
-                for (&weight, tile) in weights.iter().zip(&phi) {
-                    for (a, &p) in acc.iter_mut().zip(tile) {
-                        *a += weight * p;
-                    }
-                }
-                for (step, &value) in means.chunks_exact_mut(dims).zip(&acc) {
-                    step[d] = value;
-                }
-            }
-            if !with_covariances {
-                continue;
-            }
-            let mut slots = outer.iter_mut();
-            for (b, tile_b) in phi.iter().enumerate() {
-                // `phi[b..]` first: zip stops on it without consuming an extra slot.
-                for (tile_c, slot) in phi[b..].iter().zip(slots.by_ref()) {
-                    for ((o, &x), &y) in slot.iter_mut().zip(tile_b).zip(tile_c) {
-                        *o = x * y;
-                    }
-                }
-            }
-            let covariances = &mut covariances[start * block_stride..(start + len) * block_stride];
-            let mut q = 0;
-            for d in 0..dims {
-                for e in 0..=d {
-                    let block = self.step_blocks.col_as_slice(q);
-                    let mut acc = [0.0f64; TILE];
-                    for (&weight, tile) in block.iter().zip(&outer) {
-                        for (a, &u) in acc.iter_mut().zip(tile) {
-                            *a += weight * u;
-                        }
-                    }
-                    if d == e {
-                        let noise = self.noise[d];
-                        for a in acc.iter_mut() {
-                            *a += noise;
-                        }
-                    }
-                    for (step, &value) in covariances.chunks_exact_mut(block_stride).zip(&acc) {
-                        step[d * dims + e] = value;
-                        step[e * dims + d] = value;
-                    }
-                    q += 1;
-                }
-            }
-        }
-        (means, covariances)
-    }
-
     /// The per-step covariances `Φ_tᵀ Σ Φ_t + Σ_y` (each `D × D`) for `n` steps.
     ///
     /// # Errors
@@ -461,27 +350,50 @@ impl Promp {
     /// log-determinants); compute once per `(n, primitive)` and score many segments with
     /// [`StepMarginals::log_likelihood`].
     ///
-    /// Computes [`feature_matrix`]`(self.basis(), n)` and calls
-    /// [`Self::marginals_with_features`]; when scoring one length under several primitives
-    /// with the same basis, compute the features once and call that instead.
+    /// Computes the [`StepFeatures`] of `n` steps and calls [`Self::marginals_at`]; when
+    /// scoring one length under several primitives with the same basis, compute the features
+    /// once and call that instead.
     ///
     /// # Errors
     /// [`Error::TooShort`] if `n < 2`, [`Error::NotPositiveDefinite`] (with the step index) if
     /// round-off made a step covariance indefinite.
     pub fn marginals(&self, n: usize) -> Result<StepMarginals> {
         check_len(n)?;
-        let features = feature_matrix(&self.basis, n)?;
-        self.marginals_with_features(features.as_ref())
+        self.marginals_at(&StepFeatures::new(&self.basis, n)?)
     }
 
-    /// [`Self::marginals`] for `n = features.nrows()` steps from a precomputed feature matrix
-    /// `features = `[`feature_matrix`]`(self.basis(), n)` (`n × B`, row `t` is `φ(z_t)ᵀ`), so
-    /// that one feature matrix serves every primitive sharing the basis (the E-step scores each
-    /// segment length under all primitives). Per step `t`: mean `Φ_tᵀ μ` and the Cholesky
-    /// factor of `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (the per-step likelihood, the unnumbered product before the paper's Eq. 3, with `Σ_y`).
+    /// [`Self::marginals`] for the `n` steps of precomputed [`StepFeatures`] of this
+    /// primitive's basis, so that one feature matrix serves every primitive sharing the basis
+    /// (the E-step scores each segment length under all primitives). Per step `t`: mean
+    /// `Φ_tᵀ μ` and the Cholesky factor of `C_t = Φ_tᵀ Σ Φ_t + Σ_y` (the per-step likelihood,
+    /// the unnumbered product before the paper's Eq. 3, with `Σ_y`). Because the features are
+    /// known to be the basis' own, `C_t` is evaluated from `2B − 1` products of basis functions
+    /// instead of `B(B+1)/2` (`promp/moments.rs`); [`Self::marginals_with_features`] gives the
+    /// same to round-off.
     ///
+    /// # Errors
+    /// [`Error::BasisMismatch`] if the features are of another basis,
+    /// [`Error::NotPositiveDefinite`] (with the step index) if round-off made a step covariance
+    /// indefinite.
+    pub fn marginals_at(&self, features: &StepFeatures) -> Result<StepMarginals> {
+        if features.basis() != &self.basis {
+            return Err(Error::BasisMismatch {
+                primitive: (self.basis.count(), self.basis.width()),
+                features: (features.basis().count(), features.basis().width()),
+            });
+        }
+        self.step_marginals(features.features(), Products::Pairs)
+            .map_err(|t| Error::NotPositiveDefinite {
+                what: "step covariance",
+                index: Some(t),
+            })
+    }
+
+    /// [`Self::marginals`] for `n = features.nrows()` steps from any `n × B` feature matrix
+    /// (row `t` is `φ(z_t)ᵀ`), evaluating `C_t` from all `B(B+1)/2` products of the features.
     /// The features are used as given: passing a matrix that is not this basis' feature matrix
-    /// gives the marginals of that other feature matrix.
+    /// gives the marginals of that other feature matrix. For the basis' own features
+    /// [`Self::marginals_at`] is faster.
     ///
     /// # Errors
     /// [`Error::DimensionMismatch`] if `features.ncols()` is not the basis count `B`,
@@ -504,16 +416,15 @@ impl Promp {
                 rows: n,
             });
         }
-        let (means, covariances) = self.step_moments(features, true);
-        // A NaN or infinite feature makes the means of its step non-finite (`0 · ∞` is NaN):
-        // only then scan the features for its location.
-        if means.iter().any(|m| !m.is_finite()) {
-            check_finite_matrix("features", features)?;
-        }
-        StepMarginals::from_covariances(self.dims, n, means, covariances).map_err(|t| {
-            Error::NotPositiveDefinite {
-                what: "step covariance",
-                index: Some(t),
+        // A NaN or infinite feature makes its step's covariance non-finite, so the
+        // factorisation fails there: only then scan the features for its location.
+        self.step_marginals(features, Products::Outer).map_err(|t| {
+            match check_finite_matrix("features", features) {
+                Err(non_finite) => non_finite,
+                Ok(()) => Error::NotPositiveDefinite {
+                    what: "step covariance",
+                    index: Some(t),
+                },
             }
         })
     }
@@ -563,6 +474,7 @@ impl Promp {
             });
         }
         let step_blocks = packed_blocks(covariance.as_ref(), self.dims, self.basis.count());
+        let pair_blocks = pair_blocks(step_blocks.as_ref(), &self.basis);
         Ok(Promp {
             basis: self.basis.clone(),
             dims: self.dims,
@@ -571,6 +483,7 @@ impl Promp {
             cholesky,
             noise: self.noise.clone(),
             step_blocks,
+            pair_blocks,
         })
     }
 }

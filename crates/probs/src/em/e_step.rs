@@ -8,9 +8,11 @@ use super::Em;
 use super::m_step::Mixture;
 use crate::error::{Error, Result};
 use crate::scorer::{Likelihood, Projected};
-use promp::log_sum_exp;
+use promp::{Promp, log_sum_exp};
 use rayon::prelude::*;
 use segment_graph::Segment;
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
 
 /// The result of one E-step.
 #[derive(Clone)]
@@ -131,20 +133,53 @@ impl Em<'_> {
 
     /// `c · log p(s | θ_k)` of every global segment `s` and primitive `k` (Eq. 4's terms
     /// without `log λ_k`, through the [`SegmentScorer`](crate::SegmentScorer)), laid out
-    /// `[g · K + k]`. The segments are scored in groups of one length, so the per-step
-    /// marginals of each (length, primitive) are computed once.
+    /// `[g · K + k]`. A primitive's scores depend on nothing else of the library, so those of
+    /// a primitive this EM has scored before come from its [`ShapeCache`] (the search's moves
+    /// share every primitive they do not touch); the others are scored in groups of one
+    /// length, so the per-step marginals of each (length, primitive) are computed once.
     pub(crate) fn shape_scores(&self, mixture: &Mixture) -> Result<Vec<f64>> {
-        let context = &self.context;
         let k_count = mixture.promps.len();
+        let total = self.context.lengths.len();
+        let mut columns: Vec<Option<Arc<Vec<f64>>>> = mixture
+            .promps
+            .iter()
+            .map(|promp| self.shapes.get(promp))
+            .collect();
+        let missing: Vec<usize> = (0..k_count).filter(|&k| columns[k].is_none()).collect();
+        if !missing.is_empty() {
+            let promps: Vec<&Promp> = missing.iter().map(|&k| &mixture.promps[k]).collect();
+            let scored = self.score_shapes(&promps)?;
+            for (i, &k) in missing.iter().enumerate() {
+                let column: Vec<f64> = (0..total).map(|g| scored[g * missing.len() + i]).collect();
+                let column = Arc::new(column);
+                self.shapes.insert(&mixture.promps[k], Arc::clone(&column));
+                columns[k] = Some(column);
+            }
+        }
+        let mut shape = vec![0.0; total * k_count];
+        for (k, column) in columns.iter().enumerate() {
+            let column = column.as_ref().expect("every primitive is scored");
+            for (g, &value) in column.iter().enumerate() {
+                shape[g * k_count + k] = value;
+            }
+        }
+        Ok(shape)
+    }
+
+    /// `c · log p(s | θ)` of every global segment under each of `promps`, `[g · P + p]`.
+    fn score_shapes(&self, promps: &[&Promp]) -> Result<Vec<f64>> {
+        let context = &self.context;
+        let k_count = promps.len();
         let split = context.scorer.likelihood == Likelihood::Split;
         let zeros = vec![0.0; k_count];
         let scored: Vec<Vec<(usize, Vec<f64>)>> = context
             .by_length
             .par_iter()
             .map(|(n, members)| -> Result<Vec<(usize, Vec<f64>)>> {
-                let scorer = context
-                    .scorer
-                    .at_length(&mixture.promps, &context.basis, *n)?;
+                let scorer =
+                    context
+                        .scorer
+                        .at_length(promps.iter().copied(), &context.basis, *n)?;
                 let mut out = Vec::with_capacity(members.len());
                 let mut weights = vec![0.0; context.projections.ncols()];
                 for &g in members {
@@ -185,6 +220,48 @@ impl Em<'_> {
             }
         }
         Ok(shape)
+    }
+}
+
+/// Scores of every segment under the primitives an EM has scored most recently, so that a
+/// primitive met again (unchanged by a search move, or by a screening M-step from the same
+/// posterior) is not scored again. Looked up by equality of the whole primitive, so a hit is
+/// exactly what scoring would give. Holds at most [`ShapeCache::BUDGET`] scores in all.
+#[derive(Default)]
+pub(crate) struct ShapeCache {
+    entries: Mutex<VecDeque<(Promp, Arc<Vec<f64>>)>>,
+}
+
+impl ShapeCache {
+    /// Scores the cache may hold (8 bytes each): 64 MB.
+    const BUDGET: usize = 8 << 20;
+
+    /// The scores of `promp`, if it is cached.
+    fn get(&self, promp: &Promp) -> Option<Arc<Vec<f64>>> {
+        let entries = self
+            .entries
+            .lock()
+            .expect("the cache lock is never poisoned");
+        entries
+            .iter()
+            .find(|(cached, _)| cached == promp)
+            .map(|(_, column)| Arc::clone(column))
+    }
+
+    /// Caches the scores of `promp`, dropping the oldest entries past the budget.
+    fn insert(&self, promp: &Promp, column: Arc<Vec<f64>>) {
+        let capacity = Self::BUDGET / column.len().max(1);
+        if capacity == 0 {
+            return;
+        }
+        let mut entries = self
+            .entries
+            .lock()
+            .expect("the cache lock is never poisoned");
+        while entries.len() >= capacity {
+            entries.pop_front();
+        }
+        entries.push_back((promp.clone(), column));
     }
 }
 

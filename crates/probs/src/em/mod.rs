@@ -42,6 +42,8 @@ use std::time::Instant;
 pub(crate) struct Em<'a> {
     params: &'a Params,
     context: Context,
+    /// Segment scores of the primitives met most recently.
+    shapes: e_step::ShapeCache,
 }
 
 /// One EM run: its objective (minus the library cost), where it started, its library, last
@@ -203,6 +205,7 @@ fn run(
     let em = Em {
         params,
         context: Context::prepare(params, trajectories, cuts)?,
+        shapes: Default::default(),
     };
     let context = &em.context;
     let max_iterations = params.em.max_iterations;

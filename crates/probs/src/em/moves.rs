@@ -132,7 +132,7 @@ impl Em<'_> {
     /// remove a primitive), each screened by [`SCREENING_ITERATIONS`] EM iterations; the best
     /// by [`Em::penalised`] then runs [`Em::semi_markov_iterate`] to the end and is taken if
     /// it raises the objective; repeat until no move does. Deterministic: moves are tried in a
-    /// fixed order and ties keep the earlier one. The accepted move's iterations join
+    /// fixed order and ties (to a relative 1e-9) keep the earlier one. The accepted move's iterations join
     /// `history`, its first record carrying [`Event::LibraryMove`].
     pub(crate) fn semi_markov_search(
         &self,
@@ -180,7 +180,12 @@ impl Em<'_> {
                     &mut |_| {},
                 )?;
                 let score = self.penalised(&m, &e2);
-                if best.as_ref().is_none_or(|b| score > b.1) {
+                // Moves that reach the same library (up to its labels) tie to round-off: the
+                // earlier one is kept unless the later is better by more than that.
+                if best
+                    .as_ref()
+                    .is_none_or(|b| score > b.1 + 1e-9 * b.1.abs().max(1.0))
+                {
                     best = Some((action, score, m, e2, trial));
                 }
             }

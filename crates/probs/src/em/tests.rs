@@ -45,6 +45,7 @@ pub(super) fn small_problem(params: &Params) -> Em<'_> {
     Em {
         params,
         context: Context::prepare(params, &trajectories, &cuts).unwrap(),
+        shapes: Default::default(),
     }
 }
 

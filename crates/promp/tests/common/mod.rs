@@ -123,8 +123,13 @@ pub fn random_spd(rng: &mut StdRng, size: usize, shift: f64) -> Mat<f64> {
 
 /// A random primitive with `dims` dimensions and `count` basis functions.
 pub fn random_promp(seed: u64, dims: usize, count: usize) -> Promp {
+    random_promp_of_width(seed, dims, count, 0.5)
+}
+
+/// [`random_promp`] over a basis of `count` functions of `width` (in centre spacings).
+pub fn random_promp_of_width(seed: u64, dims: usize, count: usize, width: f64) -> Promp {
     let mut rng = StdRng::seed_from_u64(seed);
-    let basis = RbfBasis::new(count, 0.5).unwrap();
+    let basis = RbfBasis::new(count, width).unwrap();
     let size = dims * count;
     let mean: Vec<f64> = (0..size).map(|_| StandardNormal.sample(&mut rng)).collect();
     let covariance = random_spd(&mut rng, size, 0.05);
