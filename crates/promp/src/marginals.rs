@@ -3,6 +3,7 @@
 use std::ops::Range;
 
 use crate::error::{Error, Result, check_finite_matrix};
+use crate::promp::multiply_add;
 use faer::MatRef;
 
 /// `ln(2π)`.
@@ -79,7 +80,7 @@ impl StepMarginals {
                     tile_covariances.push(lane(&|t| covariances[t * dims * dims + d * dims + e]));
                 }
             }
-            builder.push(start, count, &tile_means, &tile_covariances)?;
+            builder.push::<false>(start, count, &tile_means, &tile_covariances)?;
         }
         Ok(builder.finish())
     }
@@ -224,7 +225,8 @@ impl Builder {
     ///
     /// # Errors
     /// The first step of the tile whose covariance is not (numerically) positive definite.
-    pub(crate) fn push(
+    #[inline(always)]
+    pub(crate) fn push<const FUSED: bool>(
         &mut self,
         start: usize,
         len: usize,
@@ -239,7 +241,7 @@ impl Builder {
             let mut diagonal = covariances[jj + j];
             for k in 0..j {
                 for (value, &l) in diagonal.iter_mut().zip(&factor[jj + k]) {
-                    *value -= l * l;
+                    *value = multiply_add::<FUSED>(-l, l, *value);
                 }
             }
             for (value, bad) in diagonal.iter_mut().zip(bad.iter_mut()) {
@@ -256,7 +258,7 @@ impl Builder {
                 for k in 0..j {
                     let (row, column) = (&factor[rr + k], &factor[jj + k]);
                     for ((v, &a), &b) in value.iter_mut().zip(row).zip(column) {
-                        *v -= a * b;
+                        *v = multiply_add::<FUSED>(-a, b, *v);
                     }
                 }
                 for (v, &pivot) in value.iter_mut().zip(&diagonal) {

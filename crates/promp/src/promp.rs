@@ -17,6 +17,7 @@ mod conditioning;
 mod moments;
 mod sampling;
 
+pub(crate) use moments::multiply_add;
 use moments::{Products, packed_blocks, pair_blocks};
 
 pub use conditioning::{ViaKind, ViaPoint};

@@ -92,7 +92,8 @@ impl Promp {
     /// `n × B` `features`: `means[d][i] = (Φ_tᵀ μ)_d` and, with `products`,
     /// `covariances[q(d, e)][i] = (C_t)_{de}` for `e ≤ d`, `q(d, e) = d(d+1)/2 + e`, for the
     /// steps `t = start + i`, `i < len` (lanes past `len` hold zero features).
-    fn for_each_tile(
+    #[inline(always)]
+    fn for_each_tile<const FUSED: bool>(
         &self,
         features: MatRef<'_, f64>,
         products: Option<Products>,
@@ -121,7 +122,7 @@ impl Promp {
                 let mut acc = [0.0f64; TILE];
                 for (&weight, tile) in weights.iter().zip(&phi) {
                     for (a, &p) in acc.iter_mut().zip(tile) {
-                        *a += weight * p;
+                        *a = multiply_add::<FUSED>(weight, p, *a);
                     }
                 }
                 *slot = acc;
@@ -155,7 +156,7 @@ impl Promp {
                         let mut acc = [0.0f64; TILE];
                         for (&weight, tile) in blocks.col(q).iter().zip(&terms) {
                             for (a, &u) in acc.iter_mut().zip(tile) {
-                                *a += weight * u;
+                                *a = multiply_add::<FUSED>(weight, u, *a);
                             }
                         }
                         if d == e {
@@ -185,7 +186,7 @@ impl Promp {
         let mut means = vec![0.0; n * dims];
         let mut covariances = vec![0.0; if with_covariances { n * dims * dims } else { 0 }];
         let products = with_covariances.then_some(Products::Outer);
-        self.for_each_tile(
+        self.for_each_tile::<false>(
             features,
             products,
             |start, len, tile_means, tile_covariances| {
@@ -212,8 +213,9 @@ impl Promp {
     }
 
     /// The [`StepMarginals`] of the `n × B` `features` ([`StepMarginals::build`] factorises
-    /// the covariances a tile at a time). [`Products::Pairs`] only for features of the
-    /// primitive's own basis.
+    /// the covariances a tile at a time), with fused multiply-adds and the widest vectors the
+    /// CPU has (AVX2 and FMA on x86-64, through `pulp`'s dispatch), else portable code.
+    /// [`Products::Pairs`] only for features of the primitive's own basis.
     ///
     /// # Errors
     /// The first step whose covariance is not (numerically) positive definite.
@@ -222,14 +224,28 @@ impl Promp {
         features: MatRef<'_, f64>,
         products: Products,
     ) -> std::result::Result<StepMarginals, usize> {
+        pulp::Arch::new().dispatch(Kernel {
+            promp: self,
+            features,
+            products,
+        })
+    }
+
+    /// [`Self::step_marginals`] with (`FUSED`) or without fused multiply-adds.
+    #[inline(always)]
+    fn step_marginals_with<const FUSED: bool>(
+        &self,
+        features: MatRef<'_, f64>,
+        products: Products,
+    ) -> std::result::Result<StepMarginals, usize> {
         let mut builder = StepMarginals::build(self.dims, features.nrows());
         let mut failed: Option<usize> = None;
-        self.for_each_tile(
+        self.for_each_tile::<FUSED>(
             features,
             Some(products),
             |start, len, means, covariances| {
                 if failed.is_none() {
-                    failed = builder.push(start, len, means, covariances).err();
+                    failed = builder.push::<FUSED>(start, len, means, covariances).err();
                 }
             },
         );
@@ -238,4 +254,33 @@ impl Promp {
             None => Ok(builder.finish()),
         }
     }
+}
+
+/// [`Promp::step_marginals`] as an operation `pulp` compiles once per instruction set.
+struct Kernel<'a> {
+    promp: &'a Promp,
+    features: MatRef<'a, f64>,
+    products: Products,
+}
+
+impl pulp::WithSimd for Kernel<'_> {
+    type Output = std::result::Result<StepMarginals, usize>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Self::Output {
+        // Every vector instruction set pulp dispatches to has fused multiply-add.
+        if S::IS_SCALAR {
+            self.promp
+                .step_marginals_with::<false>(self.features, self.products)
+        } else {
+            self.promp
+                .step_marginals_with::<true>(self.features, self.products)
+        }
+    }
+}
+
+/// `w · u + a`, rounded once when `FUSED`.
+#[inline(always)]
+pub(crate) fn multiply_add<const FUSED: bool>(w: f64, u: f64, a: f64) -> f64 {
+    if FUSED { w.mul_add(u, a) } else { a + w * u }
 }
