@@ -9,17 +9,42 @@ use std::path::Path;
 /// per `file` value, its indices sorted and without duplicates.
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be opened, [`Error::Csv`] (with the line) for a missing
+/// [`Error::Io`] when the file cannot be opened or is not a regular file, [`Error::Csv`] (with the line) for a missing
 /// or wrong header, a row without two fields or an index that is not a non-negative integer.
 pub fn read_cuts_csv(path: &Path) -> Result<BTreeMap<String, Vec<usize>>> {
-    let file = std::fs::File::open(path).map_err(|error| Error::Io {
+    let io_error = |message: String| Error::Io {
         path: path.to_owned(),
-        message: error.to_string(),
-    })?;
+        message,
+    };
+    // Only a regular file: opening a FIFO would block, a device would never end.
+    let metadata = std::fs::metadata(path).map_err(|error| io_error(error.to_string()))?;
+    if !metadata.is_file() {
+        return Err(io_error(
+            "not a regular file (a FIFO, device or folder); only regular files are read".into(),
+        ));
+    }
+    if metadata.len() > MAX_CUTS_BYTES {
+        return Err(io_error(format!(
+            "{} bytes, more than the limit {MAX_CUTS_BYTES} for a cuts file",
+            metadata.len()
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|error| io_error(error.to_string()))?;
+    parse_cuts_csv(&bytes, path)
+}
+
+/// The largest cuts file read: 1 GiB.
+pub const MAX_CUTS_BYTES: u64 = 1 << 30;
+
+/// Parses the bytes of a cuts file ([`read_cuts_csv`]); `path` names it in messages.
+///
+/// # Errors
+/// [`Error::Csv`] (with the line) as for [`read_cuts_csv`].
+pub fn parse_cuts_csv(bytes: &[u8], path: &Path) -> Result<BTreeMap<String, Vec<usize>>> {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
-        .from_reader(file);
+        .from_reader(bytes);
     let csv_error = |line: u64, message: String| Error::Csv {
         path: path.to_owned(),
         line,

@@ -76,4 +76,4 @@ pub use candidates::{Candidates, enforce_min_gap, merge_cuts};
 pub use derivative::{Smoothing, derivative};
 pub use error::{Error, Result};
 pub use heuristic::{ExtremaKind, HEURISTIC_NAMES, Heuristic};
-pub use io::read_cuts_csv;
+pub use io::{MAX_CUTS_BYTES, parse_cuts_csv, read_cuts_csv};

@@ -52,10 +52,17 @@ impl Trajectory {
     /// Keeps only the named columns, in the given order.
     ///
     /// # Errors
-    /// [`Error::Parse`] naming the first column that does not exist.
+    /// [`Error::Parse`] naming the first column that does not exist or is named twice.
     pub fn select_columns(&self, names: &[String]) -> Result<Self> {
         let mut indices = Vec::with_capacity(names.len());
-        for name in names {
+        for (i, name) in names.iter().enumerate() {
+            if names[..i].contains(name) {
+                return Err(Error::parse(
+                    &self.name,
+                    None,
+                    format!("column `{name}` is selected twice"),
+                ));
+            }
             match self.columns.iter().position(|c| c == name) {
                 Some(i) => indices.push(i),
                 None => {
@@ -80,12 +87,39 @@ impl Trajectory {
     }
 }
 
-/// Expands the inputs: files are kept as given, directories are replaced by their `.csv` and
-/// `.npy` files sorted by name. Returns the paths in order.
+/// Values of larger magnitude are refused: their squares (variances, distances) would
+/// overflow to infinity.
+pub const MAX_MAGNITUDE: f64 = 1e100;
+
+/// The smallest sampling interval accepted (a time column's or `--dt`).
+pub const MIN_DT: f64 = 1e-9;
+
+/// The largest sampling interval accepted.
+pub const MAX_DT: f64 = 1e9;
+
+/// Checks a sampling interval given by the user (`what` names it in the message).
 ///
 /// # Errors
-/// [`Error::Io`] for a path that does not exist or a directory that cannot be listed, and
-/// [`Error::Parse`] for a directory without data files.
+/// [`Error::Config`] unless `MIN_DT ≤ dt ≤ MAX_DT`.
+pub fn check_dt(dt: f64, what: &'static str) -> Result<f64> {
+    if dt.is_finite() && (MIN_DT..=MAX_DT).contains(&dt) {
+        Ok(dt)
+    } else {
+        Err(Error::config(
+            what,
+            format!("{dt}: the sampling interval must be between {MIN_DT} and {MAX_DT}"),
+        ))
+    }
+}
+
+/// Expands the inputs: files are kept as given, directories are replaced by their `.csv` and
+/// `.npy` entries sorted by name (special files among them are kept, to be refused by name
+/// when read). Returns the paths in order.
+///
+/// # Errors
+/// [`Error::Io`] for a path that does not exist or a directory that cannot be listed,
+/// [`Error::Parse`] for a directory without data files and for a file given twice (under
+/// any name: the same file would count twice).
 pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
     let mut files = Vec::new();
     for input in inputs {
@@ -95,7 +129,7 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
                 .map_err(|e| Error::io(input, e))?
                 .filter_map(|entry| entry.ok().map(|e| e.path()))
                 .filter(|p| {
-                    p.is_file() && matches!(extension(p).as_deref(), Some("csv") | Some("npy"))
+                    !p.is_dir() && matches!(extension(p).as_deref(), Some("csv") | Some("npy"))
                 })
                 .collect();
             if found.is_empty() {
@@ -111,6 +145,20 @@ pub fn expand_inputs(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
             files.push(input.clone());
         }
     }
+    let mut seen: std::collections::BTreeMap<PathBuf, &PathBuf> = Default::default();
+    for file in &files {
+        let key = file.canonicalize().unwrap_or_else(|_| file.clone());
+        if let Some(first) = seen.insert(key, file) {
+            return Err(Error::parse(
+                file,
+                None,
+                format!(
+                    "given twice (also as {}): each demonstration must be given once",
+                    first.display()
+                ),
+            ));
+        }
+    }
     Ok(files)
 }
 
@@ -119,42 +167,115 @@ fn extension(path: &Path) -> Option<String> {
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
 }
 
-/// Reads one demonstration from a `.csv` or `.npy` file (by extension).
+/// Reads one demonstration from a `.csv` or `.npy` file (by extension), with `dt = 1` for
+/// data without a time column ([`read_trajectory_with`]).
 ///
 /// # Errors
-/// [`Error::Io`] when the file cannot be read, [`Error::Parse`] naming the row or column when
-/// it is malformed (non-numeric or non-finite values, ragged rows, fewer than two rows, no data
-/// column, a non-uniform time column).
+/// As [`read_trajectory_with`].
 pub fn read_trajectory(path: &Path) -> Result<Trajectory> {
-    match extension(path).as_deref() {
-        Some("npy") => read_npy(path),
-        Some("csv") => read_csv(path),
-        _ => Err(Error::parse(
+    read_trajectory_with(path, None)
+}
+
+/// Reads one demonstration from a `.csv` or `.npy` file (by extension). `dt` is the sampling
+/// interval of data without a time column (`.npy` files, CSV files without `t`/`time`;
+/// default 1); a CSV time column must agree with it within 1 %.
+///
+/// # Errors
+/// [`Error::NotRegularFile`] for a FIFO, device or directory, [`Error::Io`] when the file
+/// cannot be read, [`Error::TooLarge`] for a file beyond [`crate::io::MAX_INPUT_BYTES`], and
+/// [`Error::Parse`] naming the row and column when it is malformed (see [`parse_csv`],
+/// [`parse_npy`]).
+pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> {
+    let kind = extension(path);
+    if !matches!(kind.as_deref(), Some("npy") | Some("csv")) {
+        return Err(Error::parse(
             path,
             None,
             "unknown file type: expected .csv or .npy",
-        )),
+        ));
+    }
+    let bytes = crate::io::read_regular_file(path, crate::io::MAX_INPUT_BYTES)?;
+    match kind.as_deref() {
+        Some("npy") => parse_npy(&bytes, path, dt),
+        _ => parse_csv(&bytes, path, dt),
     }
 }
 
-fn read_csv(path: &Path) -> Result<Trajectory> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+/// Parses the bytes of a CSV demonstration; `path` names it in messages and becomes its name.
+///
+/// One header row of distinct, non-empty column names (a first row of numbers is refused as a
+/// missing header); every column is a dimension except one named `t` or `time` (any case),
+/// which must be strictly increasing and uniform within 1 % and gives `dt`. Values must be
+/// finite numbers of magnitude at most [`MAX_MAGNITUDE`]; at least two rows.
+///
+/// # Errors
+/// [`Error::Parse`] naming the row (1-based line, header = 1) and the column.
+pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajectory> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
+        Error::parse(path, Some(line), "not UTF-8 text")
+    })?;
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
         .from_reader(text.as_bytes());
     let header: Vec<String> = reader
         .headers()
-        .map_err(|e| Error::parse(path, Some(1), e.to_string()))?
+        .map_err(|e| Error::parse(path, Some(1), csv_message(&e)))?
         .iter()
         .map(str::to_string)
         .collect();
     if header.is_empty() || header.iter().all(|h| h.is_empty()) {
         return Err(Error::parse(path, Some(1), "empty header row"));
     }
-    let time_column = header
-        .iter()
-        .position(|h| h.eq_ignore_ascii_case("t") || h.eq_ignore_ascii_case("time"));
+    if header.iter().all(|h| h.parse::<f64>().is_ok()) {
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!(
+                "the first row `{}` holds numbers, not column names: the file needs a header row",
+                abbreviate(&header.join(","), 60)
+            ),
+        ));
+    }
+    for (i, name) in header.iter().enumerate() {
+        if name.is_empty() {
+            return Err(Error::parse(
+                path,
+                Some(1),
+                format!("column {} has an empty name", i + 1),
+            ));
+        }
+        if let Some(j) = header[..i].iter().position(|h| h == name) {
+            return Err(Error::parse(
+                path,
+                Some(1),
+                format!(
+                    "column name `{}` appears twice (columns {} and {})",
+                    abbreviate(name, 40),
+                    j + 1,
+                    i + 1
+                ),
+            ));
+        }
+    }
+    let is_time = |h: &String| h.eq_ignore_ascii_case("t") || h.eq_ignore_ascii_case("time");
+    let time_columns: Vec<usize> = (0..header.len()).filter(|&i| is_time(&header[i])).collect();
+    if time_columns.len() > 1 {
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!(
+                "two time columns, `{}` and `{}`: keep one",
+                header[time_columns[0]], header[time_columns[1]]
+            ),
+        ));
+    }
+    let time_column = time_columns.first().copied();
     let columns: Vec<String> = header
         .iter()
         .enumerate()
@@ -170,9 +291,13 @@ fn read_csv(path: &Path) -> Result<Trajectory> {
     }
     let mut values = Vec::new();
     let mut times = Vec::new();
-    for (k, record) in reader.records().enumerate() {
-        let line = k + 2;
-        let record = record.map_err(|e| Error::parse(path, Some(line), e.to_string()))?;
+    let mut lines = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(|e| {
+            let line = e.position().map(|p| p.line() as usize);
+            Error::parse(path, line, csv_message(&e))
+        })?;
+        let line = record.position().map_or(0, |p| p.line() as usize);
         if record.len() != header.len() {
             return Err(Error::parse(
                 path,
@@ -189,7 +314,11 @@ fn read_csv(path: &Path) -> Result<Trajectory> {
                 Error::parse(
                     path,
                     Some(line),
-                    format!("column `{}`: `{field}` is not a number", header[i]),
+                    format!(
+                        "column `{}`: `{}` is not a number",
+                        header[i],
+                        abbreviate(field, 40)
+                    ),
                 )
             })?;
             if !value.is_finite() {
@@ -199,12 +328,23 @@ fn read_csv(path: &Path) -> Result<Trajectory> {
                     format!("column `{}`: non-finite value {field}", header[i]),
                 ));
             }
+            if value.abs() > MAX_MAGNITUDE {
+                return Err(Error::parse(
+                    path,
+                    Some(line),
+                    format!(
+                        "column `{}`: {value:e} is beyond ±{MAX_MAGNITUDE:e} (rescale the data)",
+                        header[i]
+                    ),
+                ));
+            }
             if Some(i) == time_column {
                 times.push(value);
             } else {
                 values.push(value);
             }
         }
+        lines.push(line);
     }
     let rows = values.len() / columns.len();
     if rows < 2 {
@@ -214,10 +354,22 @@ fn read_csv(path: &Path) -> Result<Trajectory> {
             format!("{rows} data rows: a demonstration needs at least 2"),
         ));
     }
-    let dt = match time_column {
-        Some(_) => sampling_interval(&times)
-            .map_err(|(row, message)| Error::parse(path, Some(row + 2), message))?,
-        None => 1.0,
+    let dt = match (time_column, dt) {
+        (Some(_), given) => {
+            let found = sampling_interval(&times)
+                .map_err(|(row, message)| Error::parse(path, Some(lines[row]), message))?;
+            if let Some(given) = given
+                && (found - given).abs() > 0.01 * given
+            {
+                return Err(Error::parse(
+                    path,
+                    None,
+                    format!("the time column's step {found} differs from --dt {given}"),
+                ));
+            }
+            found
+        }
+        (None, given) => given.unwrap_or(1.0),
     };
     let dims = columns.len();
     let data = Mat::from_fn(rows, dims, |t, d| values[t * dims + d]);
@@ -229,8 +381,32 @@ fn read_csv(path: &Path) -> Result<Trajectory> {
     })
 }
 
-/// The sampling interval of a time column: strictly increasing and uniform within 1 %.
-/// On failure returns the 0-based data row and a message.
+/// The csv crate's message without its own position (ours names the row).
+fn csv_message(error: &csv::Error) -> String {
+    match error.kind() {
+        csv::ErrorKind::Utf8 { .. } => "not UTF-8 text".into(),
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!("{len} fields, but the header has {expected_len}"),
+        _ => error.to_string(),
+    }
+}
+
+/// At most `limit` characters of `text`, with `…` when cut.
+fn abbreviate(text: &str, limit: usize) -> String {
+    let one_line: String = text
+        .chars()
+        .map(|c| if c.is_control() { ' ' } else { c })
+        .collect();
+    if one_line.chars().count() <= limit {
+        one_line
+    } else {
+        format!("{}…", one_line.chars().take(limit).collect::<String>())
+    }
+}
+
+/// The sampling interval of a time column: strictly increasing, uniform within 1 %, and
+/// between [`MIN_DT`] and [`MAX_DT`]. On failure returns the 0-based data row and a message.
 fn sampling_interval(times: &[f64]) -> std::result::Result<f64, (usize, String)> {
     for k in 1..times.len() {
         if times[k] <= times[k - 1] {
@@ -245,6 +421,14 @@ fn sampling_interval(times: &[f64]) -> std::result::Result<f64, (usize, String)>
         }
     }
     let dt = (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64;
+    if !(MIN_DT..=MAX_DT).contains(&dt) {
+        return Err((
+            1,
+            format!(
+                "time column step {dt}: the sampling interval must be between {MIN_DT} and {MAX_DT}"
+            ),
+        ));
+    }
     for k in 1..times.len() {
         let step = times[k] - times[k - 1];
         if (step - dt).abs() > 0.01 * dt {
@@ -259,76 +443,262 @@ fn sampling_interval(times: &[f64]) -> std::result::Result<f64, (usize, String)>
     Ok(dt)
 }
 
-fn read_npy(path: &Path) -> Result<Trajectory> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let npy = npyz::NpyFile::new(&bytes[..])
-        .map_err(|e| Error::parse(path, None, format!("not a .npy file: {e}")))?;
-    let shape = npy.shape().to_vec();
-    if shape.len() != 2 {
-        return Err(Error::parse(
-            path,
-            None,
-            format!("expected a 2-D array (time × dimensions), got shape {shape:?}"),
-        ));
+/// The element types a `.npy` demonstration may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Element {
+    Float,
+    Int,
+    Uint,
+}
+
+/// What a `.npy` header says.
+#[derive(Debug)]
+struct NpyHeader {
+    element: Element,
+    size: usize,
+    little_endian: bool,
+    fortran: bool,
+    shape: Vec<u64>,
+}
+
+/// Parses the bytes of a `.npy` demonstration (format versions 1–3); `path` names it in
+/// messages and becomes its name. A 2-D array, rows are time, C or Fortran order, of
+/// `float64`/`float32` or of integers (`int8`–`int64`, `uint8`–`uint64`, converted to `f64`;
+/// beyond 2⁵³ the nearest `f64`). The shape is checked against the bytes present before
+/// anything is allocated; missing and trailing bytes are errors. `dt` is the sampling interval
+/// (default 1).
+///
+/// # Errors
+/// [`Error::Parse`] saying what is wrong (magic, header, dtype, shape, length), naming the row
+/// and column of a non-finite or too large value.
+pub fn parse_npy(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajectory> {
+    let bad = |message: String| Error::parse(path, None, message);
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err(bad("not a .npy file (no \\x93NUMPY magic)".into()));
     }
-    let (rows, dims) = (shape[0] as usize, shape[1] as usize);
-    if rows < 2 || dims == 0 {
-        return Err(Error::parse(
-            path,
-            None,
-            format!("shape {shape:?}: need at least 2 rows and 1 column"),
-        ));
-    }
-    let fortran = matches!(npy.order(), npyz::Order::Fortran);
-    let flat: Vec<f64> = match npy.try_data::<f64>() {
-        Ok(reader) => reader
-            .collect::<std::io::Result<Vec<f64>>>()
-            .map_err(|e| Error::parse(path, None, e.to_string()))?,
-        Err(npy) => match npy.try_data::<f32>() {
-            Ok(reader) => reader
-                .collect::<std::io::Result<Vec<f32>>>()
-                .map_err(|e| Error::parse(path, None, e.to_string()))?
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-            Err(npy) => {
-                return Err(Error::parse(
-                    path,
-                    None,
-                    format!(
-                        "unsupported dtype {:?}: expected float64 or float32",
-                        npy.dtype()
-                    ),
-                ));
-            }
-        },
-    };
-    let at = |t: usize, d: usize| {
-        if fortran {
-            flat[d * rows + t]
-        } else {
-            flat[t * dims + d]
+    let (length_bytes, header_length) = match bytes[6] {
+        1 => (2, u16::from_le_bytes([bytes[8], bytes[9]]) as usize),
+        2 | 3 if bytes.len() >= 12 => (
+            4,
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+        ),
+        version => {
+            return Err(bad(format!(
+                ".npy format version {version}.{} is not supported (1, 2 or 3)",
+                bytes[7]
+            )));
         }
     };
+    let data_offset = 8 + length_bytes + header_length;
+    if data_offset > bytes.len() {
+        return Err(bad(format!(
+            "truncated .npy header: it declares {header_length} bytes, the file has {} after the preamble",
+            bytes.len() - 8 - length_bytes
+        )));
+    }
+    let header = String::from_utf8_lossy(&bytes[8 + length_bytes..data_offset]);
+    let header = parse_npy_header(&header).map_err(|reason| {
+        bad(format!(
+            "malformed .npy header `{}`: {reason}",
+            abbreviate(header.trim(), 80)
+        ))
+    })?;
+    if header.shape.len() != 2 {
+        return Err(bad(format!(
+            "expected a 2-D array (time × dimensions), got shape {:?}",
+            header.shape
+        )));
+    }
+    let (rows, dims) = (header.shape[0], header.shape[1]);
+    if rows < 2 || dims == 0 {
+        return Err(bad(format!(
+            "shape ({rows}, {dims}): need at least 2 rows and 1 column"
+        )));
+    }
+    let data = &bytes[data_offset..];
+    let needed = rows
+        .checked_mul(dims)
+        .and_then(|n| n.checked_mul(header.size as u64));
+    match needed {
+        Some(needed) if needed == data.len() as u64 => {}
+        Some(needed) if needed > data.len() as u64 => {
+            return Err(bad(format!(
+                "truncated: shape ({rows}, {dims}) needs {needed} bytes of data, the file holds {}",
+                data.len()
+            )));
+        }
+        Some(needed) => {
+            return Err(bad(format!(
+                "{} trailing bytes after the data of shape ({rows}, {dims})",
+                data.len() as u64 - needed
+            )));
+        }
+        None => {
+            return Err(bad(format!(
+                "shape ({rows}, {dims}) is larger than any file: the file holds {} bytes of data",
+                data.len()
+            )));
+        }
+    }
+    // The shape fits in the bytes present, so these are sizes of memory we already hold.
+    let (rows, dims) = (rows as usize, dims as usize);
+    let value = |index: usize| -> f64 {
+        let chunk = &data[index * header.size..(index + 1) * header.size];
+        let mut buffer = [0u8; 8];
+        if header.little_endian {
+            buffer[..header.size].copy_from_slice(chunk);
+        } else {
+            for (b, c) in buffer[..header.size].iter_mut().zip(chunk.iter().rev()) {
+                *b = *c;
+            }
+        }
+        let raw = u64::from_le_bytes(buffer);
+        match (header.element, header.size) {
+            (Element::Float, 4) => f64::from(f32::from_bits(raw as u32)),
+            (Element::Float, _) => f64::from_bits(raw),
+            (Element::Uint, _) => raw as f64,
+            (Element::Int, size) => {
+                // Sign-extend from `size` bytes.
+                let shift = 64 - 8 * size as u32;
+                (((raw << shift) as i64) >> shift) as f64
+            }
+        }
+    };
+    let index = |t: usize, d: usize| {
+        if header.fortran {
+            d * rows + t
+        } else {
+            t * dims + d
+        }
+    };
+    let mut values = Vec::with_capacity(rows * dims);
     for t in 0..rows {
         for d in 0..dims {
-            if !at(t, d).is_finite() {
-                return Err(Error::parse(
-                    path,
-                    Some(t),
-                    format!("non-finite value at row {t}, column {d} (0-based)"),
-                ));
+            let v = value(index(t, d));
+            if !v.is_finite() || v.abs() > MAX_MAGNITUDE {
+                return Err(bad(format!(
+                    "row {t}, column {d} (0-based): {v:e} is not a finite value within ±{MAX_MAGNITUDE:e}"
+                )));
             }
+            values.push(v);
         }
     }
-    let data = Mat::from_fn(rows, dims, at);
+    let data = Mat::from_fn(rows, dims, |t, d| values[t * dims + d]);
     let columns = (0..dims).map(|d| format!("x{d}")).collect();
     Ok(Trajectory {
         name: path.display().to_string(),
         columns,
         data,
-        dt: 1.0,
+        dt: dt.unwrap_or(1.0),
     })
+}
+
+/// Parses the Python dict literal of a `.npy` header: `descr`, `fortran_order`, `shape`.
+fn parse_npy_header(text: &str) -> std::result::Result<NpyHeader, String> {
+    let body = text.trim_end_matches(['\n', ' ', '\0']).trim();
+    let body = body
+        .strip_prefix('{')
+        .and_then(|b| b.strip_suffix('}'))
+        .ok_or("not a {…} dictionary")?;
+    let mut cursor = body.trim_start();
+    let (mut descr, mut fortran, mut shape) = (None, None, None);
+    while !cursor.is_empty() {
+        let (key, rest) = python_string(cursor).ok_or("expected a quoted key")?;
+        let rest = rest
+            .trim_start()
+            .strip_prefix(':')
+            .ok_or_else(|| format!("expected `:` after '{key}'"))?
+            .trim_start();
+        cursor = match key.as_str() {
+            "descr" => {
+                let (value, rest) = python_string(rest).ok_or(
+                    "descr is not a quoted type string (structured dtypes are not supported)",
+                )?;
+                descr = Some(value);
+                rest
+            }
+            "fortran_order" => {
+                let (value, rest) = if let Some(rest) = rest.strip_prefix("True") {
+                    (true, rest)
+                } else if let Some(rest) = rest.strip_prefix("False") {
+                    (false, rest)
+                } else {
+                    return Err("fortran_order is not True or False".into());
+                };
+                fortran = Some(value);
+                rest
+            }
+            "shape" => {
+                let inner = rest.strip_prefix('(').ok_or("shape is not a tuple")?;
+                let close = inner.find(')').ok_or("shape tuple is not closed")?;
+                let mut dims = Vec::new();
+                for part in inner[..close].split(',') {
+                    let part = part.trim();
+                    if part.is_empty() {
+                        continue;
+                    }
+                    let n = part.trim_end_matches('L').parse::<u64>().map_err(|_| {
+                        format!("shape entry `{}` is not a size", abbreviate(part, 24))
+                    })?;
+                    dims.push(n);
+                }
+                shape = Some(dims);
+                &inner[close + 1..]
+            }
+            other => return Err(format!("unknown key '{}'", abbreviate(other, 24))),
+        };
+        cursor = cursor.trim_start();
+        match cursor.strip_prefix(',') {
+            Some(rest) => cursor = rest.trim_start(),
+            None if cursor.is_empty() => {}
+            None => return Err(format!("unexpected `{}`", abbreviate(cursor, 24))),
+        }
+    }
+    let descr = descr.ok_or("no descr")?;
+    let fortran = fortran.ok_or("no fortran_order")?;
+    let shape = shape.ok_or("no shape")?;
+    let unsupported = || {
+        format!(
+            "dtype '{}' is not supported: expected float64, float32 or an integer type",
+            abbreviate(&descr, 16)
+        )
+    };
+    let mut chars = descr.chars();
+    let little_endian = match chars.next() {
+        Some('<') | Some('|') => true,
+        Some('=') => cfg!(target_endian = "little"),
+        Some('>') => false,
+        _ => return Err(unsupported()),
+    };
+    let element = match chars.next() {
+        Some('f') => Element::Float,
+        Some('i') => Element::Int,
+        Some('u') => Element::Uint,
+        _ => return Err(unsupported()),
+    };
+    let size: usize = chars.as_str().parse().map_err(|_| unsupported())?;
+    let valid = match element {
+        Element::Float => matches!(size, 4 | 8),
+        Element::Int | Element::Uint => matches!(size, 1 | 2 | 4 | 8),
+    };
+    if !valid {
+        return Err(unsupported());
+    }
+    Ok(NpyHeader {
+        element,
+        size,
+        little_endian,
+        fortran,
+        shape,
+    })
+}
+
+/// A Python string literal (`'…'` or `"…"`, no escapes) at the start of `text`, and the rest.
+fn python_string(text: &str) -> Option<(String, &str)> {
+    let quote = text.chars().next().filter(|c| *c == '\'' || *c == '"')?;
+    let rest = &text[1..];
+    let end = rest.find(quote)?;
+    Some((rest[..end].to_string(), &rest[end + 1..]))
 }
 
 #[cfg(test)]

@@ -35,6 +35,52 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// An input is not a regular file (a FIFO, a device, a socket, a directory where a file
+    /// is expected): reading it could block or never end.
+    #[error("{path}: {kind}, not a regular file; only regular files are read")]
+    NotRegularFile {
+        /// The path.
+        path: PathBuf,
+        /// What it is instead.
+        kind: &'static str,
+    },
+    /// The output folder cannot be replaced by a result folder.
+    #[error("--out {path}: {reason}")]
+    OutputFolder {
+        /// The folder.
+        path: PathBuf,
+        /// Why not.
+        reason: String,
+    },
+    /// A size taken from the input (a shape, a length, a count) is beyond what is allocated.
+    #[error("{what}: {requested} is more than the limit {limit} {remedy}")]
+    TooLarge {
+        /// What was asked for, naming the file, field or flag.
+        what: String,
+        /// The size asked for.
+        requested: u128,
+        /// The limit.
+        limit: u128,
+        /// The unit and what changes the limit or the request.
+        remedy: String,
+    },
+    /// The EM's estimated memory is beyond the budget ([`crate::limits`]).
+    #[error(
+        "{segments} segments would need about {} of memory, more than the budget of {}{}; set --max-span to limit the segments, or raise --memory-limit",
+        crate::limits::human_bytes(*estimate),
+        crate::limits::human_bytes(*budget),
+        suggestion.map(|s| format!(" (--max-span {s} fits)")).unwrap_or_default()
+    )]
+    Memory {
+        /// Number of segments of all segment graphs.
+        segments: u128,
+        /// Estimated peak bytes.
+        estimate: u128,
+        /// The budget in bytes.
+        budget: u128,
+        /// The largest `--max-span` whose estimate fits, if any does.
+        suggestion: Option<usize>,
+    },
     /// No trajectories were given.
     #[error("no trajectories given")]
     NoTrajectories,
@@ -119,6 +165,20 @@ impl Error {
             path: path.into(),
             row,
             message: message.into(),
+        }
+    }
+
+    pub(crate) fn too_large(
+        what: impl Into<String>,
+        requested: impl Into<u128>,
+        limit: impl Into<u128>,
+        remedy: impl Into<String>,
+    ) -> Self {
+        Self::TooLarge {
+            what: what.into(),
+            requested: requested.into(),
+            limit: limit.into(),
+            remedy: remedy.into(),
         }
     }
 

@@ -44,6 +44,7 @@ mod em;
 pub mod error;
 pub mod io;
 pub mod library;
+pub mod limits;
 pub mod orientation;
 pub mod output;
 pub mod params;
@@ -56,7 +57,7 @@ pub mod segmentation;
 pub mod sequencing;
 pub mod transitions;
 
-pub use data::{Trajectory, expand_inputs, read_trajectory};
+pub use data::{Trajectory, expand_inputs, read_trajectory, read_trajectory_with};
 pub use duration::Duration;
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov};

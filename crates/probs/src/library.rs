@@ -17,6 +17,10 @@ use std::path::Path;
 /// ([`Library::semi_markov`]).
 pub const FORMAT_VERSION: u32 = 3;
 
+/// The largest library file read: 1 GiB (a library of 100 primitives over 1,000 weights each
+/// takes about 0.2 GB as JSON).
+pub const MAX_LIBRARY_BYTES: u64 = 1 << 30;
+
 /// What the semi-Markov model adds to a library ([`SegmentModel::SemiMarkov`]): each
 /// primitive's duration and the transitions between primitives, as the E-step scores them.
 ///
@@ -301,9 +305,11 @@ impl Library {
             || self.transitions.counts.len() != size * size
         {
             return fail(format!(
-                "transition table is for {} primitives, the library has {}",
+                "transition table is for {} primitives with {} counts; the library has {} primitives, which need {} counts",
                 self.transitions.primitives,
-                self.primitives.len()
+                self.transitions.counts.len(),
+                self.primitives.len(),
+                size * size
             ));
         }
         if self
@@ -481,12 +487,14 @@ impl Library {
         }
     }
 
-    /// Reads and validates a library file (bincode for `.bin`/`.bincode`, JSON otherwise).
+    /// Reads and validates a library file (bincode for `.bin`/`.bincode`, JSON otherwise) of
+    /// at most [`MAX_LIBRARY_BYTES`].
     ///
     /// # Errors
-    /// [`Error::Io`] when unreadable, [`Error::Library`] when malformed or invalid.
+    /// [`Error::Io`] when unreadable, [`Error::NotRegularFile`] for a FIFO or device,
+    /// [`Error::TooLarge`] beyond the size limit, [`Error::Library`] when malformed or invalid.
     pub fn load(path: &Path) -> Result<Self> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::io::read_regular_file(path, MAX_LIBRARY_BYTES)?;
         let library = if is_bincode(path) {
             Self::from_bincode(&bytes, path)?
         } else {
@@ -506,25 +514,27 @@ impl Library {
                 path: path.to_path_buf(),
                 message: format!("not JSON: {e}"),
             })?;
-        match value
-            .get("format_version")
-            .and_then(serde_json::Value::as_u64)
-        {
-            Some(v) if v == u64::from(FORMAT_VERSION) => {}
-            Some(v) => {
-                return Err(Error::Library {
-                    path: path.to_path_buf(),
-                    message: format!(
-                        "format version {v} is not supported (this build reads version {FORMAT_VERSION})"
-                    ),
-                });
+        let refuse = |message: String| Error::Library {
+            path: path.to_path_buf(),
+            message,
+        };
+        match value.get("format_version") {
+            Some(serde_json::Value::Number(v)) if v.as_u64() == Some(u64::from(FORMAT_VERSION)) => {
             }
-            None => {
-                return Err(Error::Library {
-                    path: path.to_path_buf(),
-                    message: "no format_version field".into(),
-                });
+            Some(serde_json::Value::Number(v)) => {
+                return Err(refuse(format!(
+                    "format version {v} is not supported (this build reads version {FORMAT_VERSION})"
+                )));
             }
+            Some(other) => {
+                return Err(refuse(format!(
+                    "format_version is {other}, not a number (this build reads version {FORMAT_VERSION})"
+                )));
+            }
+            None if !value.is_object() => {
+                return Err(refuse("not a library: the JSON is not an object".into()));
+            }
+            None => return Err(refuse("no format_version field".into())),
         }
         let library: Self = serde_json::from_value(value).map_err(|e| Error::Library {
             path: path.to_path_buf(),
@@ -539,16 +549,54 @@ impl Library {
     /// # Errors
     /// [`Error::Library`] when malformed or invalid.
     pub fn from_bincode(bytes: &[u8], path: &Path) -> Result<Self> {
-        let (library, _): (Self, usize) =
-            bincode::serde::decode_from_slice(bytes, bincode::config::standard()).map_err(|e| {
-                Error::Library {
-                    path: path.to_path_buf(),
-                    message: format!("not a bincode library: {e}"),
-                }
-            })?;
+        let refuse = |message: String| Error::Library {
+            path: path.to_path_buf(),
+            message,
+        };
+        let (library, used): (Self, usize) =
+            decode_bounded(bytes).map_err(|e| refuse(format!("not a bincode library: {e}")))?;
+        if used != bytes.len() {
+            return Err(refuse(format!(
+                "{} trailing bytes after the library's {used}",
+                bytes.len() - used
+            )));
+        }
         library.validate(path)?;
         Ok(library)
     }
+}
+
+/// Decodes bincode with a byte limit proportional to the input: every length in the file is
+/// checked against it before anything is allocated, so a few bytes claiming a string of 2⁶⁰
+/// bytes get an error, not an allocation. The limit is the first of 4 KiB · 16ⁱ at least 64
+/// times the input (a decoded value takes at most 8 bytes of memory per encoded byte, plus
+/// the containers' own size); beyond 16 GiB the input is refused.
+fn decode_bounded<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+) -> std::result::Result<(T, usize), String> {
+    use bincode::config::standard;
+    use bincode::serde::decode_from_slice;
+    let need = (bytes.len() as u128).saturating_mul(64);
+    macro_rules! ladder {
+        ($($limit:literal),*) => {
+            $(
+                if need <= $limit {
+                    return decode_from_slice(bytes, standard().with_limit::<$limit>())
+                        .map_err(|e| e.to_string());
+                }
+            )*
+        };
+    }
+    ladder!(
+        4096,
+        65536,
+        1048576,
+        16777216,
+        268435456,
+        4294967296,
+        68719476736
+    );
+    Err(format!("{} bytes are too many for a library", bytes.len()))
 }
 
 fn is_bincode(path: &Path) -> bool {

@@ -22,8 +22,10 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Segment demonstrations and learn a movement primitive library.
+    #[command(allow_negative_numbers = true)]
     Segment(Box<SegmentArgs>),
     /// Generate new trajectories with a learned library.
+    #[command(allow_negative_numbers = true)]
     Sample(SampleArgs),
     /// Print a readable summary of a library file.
     Inspect {
@@ -37,9 +39,18 @@ struct SegmentArgs {
     /// CSV or .npy files, or directories of them (sorted by name).
     #[arg(required = true)]
     inputs: Vec<PathBuf>,
-    /// Output directory (created if missing).
+    /// Output directory, replaced whole when the run succeeds (it must be new, empty, or an
+    /// earlier result folder; it may not contain an input).
     #[arg(long)]
     out: PathBuf,
+    /// Sampling interval of inputs without a time column (.npy files, CSV files without
+    /// `t`/`time`) [default: 1].
+    #[arg(long, value_parser = parse_dt)]
+    dt: Option<f64>,
+    /// Memory budget of the EM, e.g. 2G or 500M; runs whose estimate exceeds it are refused
+    /// with a --max-span that fits [default: half the machine's memory].
+    #[arg(long, allow_hyphen_values = true, value_parser = probs::limits::parse_size)]
+    memory_limit: Option<u64>,
     /// Use only these columns (comma-separated names).
     #[arg(long, value_delimiter = ',')]
     columns: Option<Vec<String>>,
@@ -76,15 +87,15 @@ struct SegmentArgs {
     params: Option<PathBuf>,
     /// Prior probability p_c that a candidate cut is a true cut (Eq. 8) [default: automatic,
     /// from the prior strength].
-    #[arg(long = "p-cut")]
+    #[arg(long = "p-cut", value_parser = parse_p_cut)]
     p_cut: Option<f64>,
     /// Without --p-cut, each segment costs κ·(D·B/2)·ln(n̄) nats, the BIC of its weights: κ this
     /// value, D data columns, B basis functions, n̄ the mean length of the segments between
     /// consecutive candidate cuts; 0 gives the paper's neutral p_c = 0.5 [default: 1].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative_f64)]
     prior_strength: Option<f64>,
     /// Width of each basis function relative to the spacing of their centres [default: 0.5].
-    #[arg(long)]
+    #[arg(long, value_parser = positive_f64)]
     basis_width: Option<f64>,
     /// Segmentation model: semi-markov (durations per primitive and transitions between
     /// primitives; the library size paid for in the objective) or paper (independent segments,
@@ -104,24 +115,24 @@ struct SegmentArgs {
     /// Perturbation restarts after the starts converge: EM from the best segmentation with
     /// each candidate cut flipped with probability search.restart_flip (0.25 unless set by
     /// --params), kept when the objective rises [default: 0].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative_usize)]
     restarts: Option<usize>,
     /// Pseudo-segments n0 of a prior pulling every primitive's covariance towards that of all
     /// segments, (N_k Σ_k + n0 Σ̄)/(N_k + n0); 0 turns it off [default: 0].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative_f64)]
     covariance_prior: Option<f64>,
     /// Extra k-means++ starts of the 2-means in G-means' split test, the lowest-inertia split
     /// tested; 0 is the paper's principal-component start alone [default: 0].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative_usize)]
     gmeans_split_starts: Option<usize>,
     /// Basis functions per dimension [default: 8].
-    #[arg(long)]
+    #[arg(long, value_parser = positive_usize)]
     basis: Option<usize>,
     /// Covariance regularisation, as a fraction of the data's variance [default: 0.001].
-    #[arg(long)]
+    #[arg(long, value_parser = non_negative_f64)]
     regularization: Option<f64>,
     /// Observation noise, as a fraction of each dimension's variance [default: 0.001].
-    #[arg(long)]
+    #[arg(long, value_parser = positive_f64)]
     noise: Option<f64>,
     /// Express each segment relative to its first sample: true or false [default: true].
     #[arg(long, value_name = "BOOL")]
@@ -133,13 +144,14 @@ struct SegmentArgs {
     /// and memory grow with the number of segments, about N·L for N candidates instead of
     /// N²/2: with thousands of candidates per trajectory, set L to a few times the number of
     /// candidates a primitive spans.
-    #[arg(long)]
-    max_span: Option<usize>,
+    /// `auto`: the largest L within --memory-limit (announced; no limit when everything fits).
+    #[arg(long, value_name = "L|auto", value_parser = parse_max_span)]
+    max_span: Option<MaxSpan>,
     /// Maximum number of ProbS iterations [default: 30].
-    #[arg(long = "max-iter")]
+    #[arg(long = "max-iter", value_parser = non_negative_usize)]
     max_iter: Option<usize>,
     /// Relative tolerance on the log-likelihood [default: 1e-6].
-    #[arg(long)]
+    #[arg(long, value_parser = positive_f64)]
     tol: Option<f64>,
     /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, best (those
     /// three, keeping the highest objective), or annealed (deterministic annealing from
@@ -147,10 +159,10 @@ struct SegmentArgs {
     #[arg(long, value_enum)]
     start: Option<Start>,
     /// Seed of all random choices [default: 0].
-    #[arg(long)]
+    #[arg(long, value_parser = parse_seed)]
     seed: Option<u64>,
     /// Worker threads (results do not depend on it).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_usize)]
     threads: Option<usize>,
     /// Stop after iteration 0 and report the EM-GMM baseline (all candidate cuts active).
     #[arg(long)]
@@ -165,11 +177,12 @@ struct SampleArgs {
     /// The library (`library.json`).
     #[arg(long)]
     library: PathBuf,
-    /// Output directory (created if missing).
+    /// Output directory, replaced whole when the run succeeds (it must be new, empty, or an
+    /// earlier sample folder).
     #[arg(long)]
     out: PathBuf,
-    /// How many trajectories.
-    #[arg(long, default_value_t = 1)]
+    /// How many trajectories (at most 1000: one file each).
+    #[arg(long, default_value_t = 1, value_parser = parse_count)]
     count: usize,
     /// Primitive ids to execute in order (otherwise sampled from the transition table).
     #[arg(long, value_delimiter = ',')]
@@ -180,34 +193,149 @@ struct SampleArgs {
     #[arg(long = "via")]
     vias: Vec<String>,
     /// Standard deviation of the via points (data units; 0 = exact).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = non_negative_f64)]
     via_std: f64,
     /// Multiply the primitives' covariances by this factor before conditioning.
-    #[arg(long = "scale-cov", default_value_t = 1.0)]
+    #[arg(long = "scale-cov", default_value_t = 1.0, value_parser = positive_f64)]
     scale_cov: f64,
     /// Execute the conditioned means instead of samples.
     #[arg(long)]
     mean: bool,
     /// Additive smoothing of the transition table when sampling sequences.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = non_negative_f64)]
     smoothing: f64,
     /// Longest sampled sequence.
-    #[arg(long, default_value_t = 12)]
+    #[arg(long, default_value_t = 12, value_parser = positive_usize)]
     max_length: usize,
     /// Sampling interval of the output (default: the training data's); each primitive keeps
     /// its duration in time.
-    #[arg(long)]
+    #[arg(long, value_parser = parse_dt)]
     dt: Option<f64>,
     /// Rows per primitive (default: the primitive's mean duration).
-    #[arg(long)]
+    #[arg(long, value_parser = positive_usize)]
     rows: Option<usize>,
     /// Seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = parse_seed)]
     seed: u64,
 }
 
+/// `--max-span`: a number of candidate cuts, or the largest within the memory budget.
+#[derive(Clone, Copy, Debug)]
+enum MaxSpan {
+    Cuts(usize),
+    Auto,
+}
+
+/// The most `probs sample --count` writes (one file each).
+const MAX_SAMPLE_COUNT: usize = 1000;
+
+/// A number as the user typed it, with a message naming what is expected.
+fn number(text: &str, expected: &str) -> Result<f64, String> {
+    let value: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not a number; expected {expected}"))?;
+    if !value.is_finite() {
+        return Err(format!("`{text}` is not finite; expected {expected}"));
+    }
+    if value != 0.0 && !value.is_normal() {
+        return Err(format!(
+            "`{text}` is below the smallest normal number ({:e}); expected {expected}",
+            f64::MIN_POSITIVE
+        ));
+    }
+    Ok(value)
+}
+
+fn positive_f64(text: &str) -> Result<f64, String> {
+    let expected = "a positive number";
+    match number(text, expected)? {
+        v if v > 0.0 => Ok(v),
+        v => Err(format!("{v} is not positive; expected {expected}")),
+    }
+}
+
+fn non_negative_f64(text: &str) -> Result<f64, String> {
+    let expected = "a number of at least 0";
+    match number(text, expected)? {
+        v if v >= 0.0 => Ok(v),
+        v => Err(format!("{v} is negative; expected {expected}")),
+    }
+}
+
+fn parse_p_cut(text: &str) -> Result<f64, String> {
+    let expected = "a probability strictly between 0 and 1";
+    match number(text, expected)? {
+        v if v > 0.0 && v < 1.0 && 1.0 - v >= f64::EPSILON => Ok(v),
+        v => Err(format!("{v} is not {expected}")),
+    }
+}
+
+fn parse_dt(text: &str) -> Result<f64, String> {
+    let dt = positive_f64(text)?;
+    probs::data::check_dt(dt, "dt").map_err(|_| {
+        format!(
+            "{dt} is outside [{}, {}] (seconds per row)",
+            probs::data::MIN_DT,
+            probs::data::MAX_DT
+        )
+    })
+}
+
+/// An integer of at least `min`, with a message naming the range.
+fn integer(text: &str, min: u64, max: u64) -> Result<u64, String> {
+    let range = if max == u64::MAX {
+        format!("an integer of at least {min}")
+    } else {
+        format!("an integer from {min} to {max}")
+    };
+    let value: i128 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{text}` is not an integer; expected {range}"))?;
+    if value < i128::from(min) || value > i128::from(max) {
+        return Err(format!("{value} is out of range; expected {range}"));
+    }
+    Ok(value as u64)
+}
+
+fn non_negative_usize(text: &str) -> Result<usize, String> {
+    integer(text, 0, usize::MAX as u64).map(|v| v as usize)
+}
+
+fn positive_usize(text: &str) -> Result<usize, String> {
+    integer(text, 1, usize::MAX as u64).map(|v| v as usize)
+}
+
+fn parse_seed(text: &str) -> Result<u64, String> {
+    integer(text, 0, u64::MAX)
+}
+
+fn parse_count(text: &str) -> Result<usize, String> {
+    integer(text, 1, MAX_SAMPLE_COUNT as u64).map(|v| v as usize)
+}
+
+fn parse_max_span(text: &str) -> Result<MaxSpan, String> {
+    if text.trim() == "auto" {
+        return Ok(MaxSpan::Auto);
+    }
+    non_negative_usize(text)
+        .map(MaxSpan::Cuts)
+        .map_err(|e| format!("{e}, or `auto`"))
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        // Help and version go to stdout as clap prints them; usage errors become one line.
+        Err(error) if !error.use_stderr() => error.exit(),
+        Err(error) => {
+            let text = error.to_string();
+            let line = text.lines().next().unwrap_or_default();
+            eprintln!("probs: {line}");
+            return ExitCode::from(2);
+        }
+    };
     let result = match cli.command {
         Command::Segment(args) => segment(&args),
         Command::Sample(args) => sample(&args),
@@ -254,7 +382,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     set(&mut params.em.max_iterations, args.max_iter);
     set(&mut params.em.tolerance, args.tol);
     set(&mut params.search.start, args.start);
-    set(&mut params.search.max_span, args.max_span.map(Some));
+    if let Some(MaxSpan::Cuts(span)) = args.max_span {
+        params.search.max_span = Some(span);
+    }
     set(&mut params.search.restarts, args.restarts);
     set(
         &mut params.extensions.covariance_prior,
@@ -299,6 +429,8 @@ fn option_message(error: &Error) -> String {
                 "em.max_iterations" => "--max-iter",
                 "em.tolerance" => "--tol",
                 "search.restarts" => "--restarts",
+                "search.max_span" => "--max-span",
+                "seed" => "--seed",
                 "extensions.covariance_prior" => "--covariance-prior",
                 "threads" => "--threads",
                 _ => name,
@@ -313,7 +445,8 @@ fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
     let files = probs::expand_inputs(&args.inputs).map_err(|e| e.to_string())?;
     let mut trajectories = Vec::with_capacity(files.len());
     for file in &files {
-        let mut trajectory = probs::read_trajectory(file).map_err(|e| e.to_string())?;
+        let mut trajectory =
+            probs::read_trajectory_with(file, args.dt).map_err(|e| e.to_string())?;
         if let Some(columns) = &args.columns {
             let columns: Vec<String> = columns.iter().map(|c| c.trim().to_string()).collect();
             trajectory = trajectory
@@ -469,8 +602,66 @@ fn candidates(
 /// Used when neither `--heuristic` nor `--cuts` is given.
 const DEFAULT_HEURISTIC: &str = "velocity-extrema";
 
+/// Refuses an output folder that is, or contains, one of the files the run reads: the result
+/// folder is replaced whole.
+fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<(), String> {
+    for input in inputs {
+        if probs::io::is_within(input, out) {
+            return Err(format!(
+                "--out {}: it contains the input {}, and the result folder is replaced whole; choose another folder",
+                out.display(),
+                input.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Checks the EM's memory estimate against `--memory-limit` and applies `--max-span auto`.
+fn check_memory(
+    args: &SegmentArgs,
+    params: &mut Params,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+) -> Result<(), String> {
+    use probs::limits;
+    let dims = trajectories.first().map_or(0, Trajectory::dims);
+    limits::check_width(dims, params.basis.count).map_err(|e| e.to_string())?;
+    let budget = u128::from(args.memory_limit.unwrap_or_else(limits::default_budget));
+    if let Some(MaxSpan::Auto) = args.max_span {
+        let most = cuts.iter().map(|c| c.interior().len()).max().unwrap_or(0);
+        let span = limits::largest_span_within(params, dims, cuts, budget);
+        match span {
+            Some(span) if span >= most => params.search.max_span = None,
+            Some(span) => {
+                params.search.max_span = Some(span);
+                let found = limits::estimate(params, dims, cuts, Some(span));
+                if !args.quiet {
+                    eprintln!(
+                        "probs: --max-span auto: {span} (segments skip at most {span} of up to {most} candidate cuts; {} segments, about {} of the {} budget)",
+                        found.segments,
+                        limits::human_bytes(found.bytes),
+                        limits::human_bytes(budget)
+                    );
+                }
+            }
+            None => {}
+        }
+    }
+    limits::check_memory(params, dims, cuts, budget).map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 fn segment(args: &SegmentArgs) -> Result<(), String> {
-    let params = params(args)?;
+    let mut params = params(args)?;
+    let mut read: Vec<&Path> = args.inputs.iter().map(PathBuf::as_path).collect();
+    read.extend(
+        [&args.cuts, &args.initial_cuts, &args.params]
+            .into_iter()
+            .flatten()
+            .map(PathBuf::as_path),
+    );
+    check_out_spares_inputs(&args.out, &read)?;
     let trajectories = load(args)?;
     let initial = args
         .initial_cuts
@@ -478,6 +669,8 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .map(|path| cuts_file("--initial-cuts", path, &trajectories))
         .transpose()?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
+    check_memory(args, &mut params, &trajectories, &cuts)?;
+    let params = params;
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -567,6 +760,11 @@ fn write_outputs(
     params: &Params,
     baseline_only: bool,
 ) -> Result<(), String> {
+    // Everything is written into a fresh folder beside `out`, then moved into place at once.
+    let folder = probs::io::ResultFolder::new(out, &["report.json", "library.json"])
+        .map_err(|e| e.to_string())?;
+    let staging = folder.path().to_path_buf();
+    let out = staging.as_path();
     let plots = out.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
     let model = if baseline_only {
@@ -616,7 +814,7 @@ fn write_outputs(
         plots.join("iterations.svg"),
         probs::plots::history_svg(history).as_bytes(),
     )?;
-    Ok(())
+    folder.commit().map_err(|e| e.to_string())
 }
 
 fn inspect(path: &Path) -> Result<(), String> {
@@ -712,7 +910,9 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
         samples.push(executed);
         sequences.push(sequence);
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    check_out_spares_inputs(&args.out, &[args.library.as_path()])?;
+    let folder =
+        probs::io::ResultFolder::new(&args.out, &["samples.svg"]).map_err(|e| e.to_string())?;
     for (i, (executed, sequence)) in samples.iter().zip(&sequences).enumerate() {
         let mut text = format!("t,{}\n", library.columns.join(","));
         for t in 0..executed.trajectory.nrows() {
@@ -722,10 +922,15 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
             }
             text.push('\n');
         }
-        let path = args.out.join(format!("sample_{i:03}.csv"));
-        probs::io::write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string())?;
+        let name = format!("sample_{i:03}.csv");
+        probs::io::write_atomic(&folder.path().join(&name), text.as_bytes())
+            .map_err(|e| e.to_string())?;
         let ids: Vec<String> = sequence.iter().map(usize::to_string).collect();
-        eprintln!("{}: primitives {}", path.display(), ids.join(","));
+        eprintln!(
+            "{}: primitives {}",
+            args.out.join(&name).display(),
+            ids.join(",")
+        );
     }
     // The training demonstrations, where they can still be read, as grey context.
     let demonstrations: Vec<Trajectory> = library
@@ -735,7 +940,7 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
         .filter_map(|t| t.select_columns(&library.columns).ok())
         .collect();
     let svg = probs::plots::samples_svg(&demonstrations, &samples, &sequences, library.dt);
-    probs::io::write_atomic(&args.out.join("samples.svg"), svg.as_bytes())
+    probs::io::write_atomic(&folder.path().join("samples.svg"), svg.as_bytes())
         .map_err(|e| e.to_string())?;
-    Ok(())
+    folder.commit().map_err(|e| e.to_string())
 }

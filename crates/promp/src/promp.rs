@@ -194,7 +194,8 @@ impl Promp {
         if dims == 0 {
             return Err(Error::ZeroDimensions { what: "primitive" });
         }
-        let size = dims * basis.count();
+        // Saturating: sizes read from a file may be absurd; no mean has usize::MAX entries.
+        let size = dims.saturating_mul(basis.count());
         if mean.len() != size {
             return Err(Error::DimensionMismatch {
                 what: "mean",
