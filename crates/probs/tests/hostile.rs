@@ -616,3 +616,83 @@ fn a_failed_write_leaves_the_old_folder_and_no_temporary() {
     command.arg(&cuts_path);
     scene.refuses(&mut command, &["trajectory_000_ddd"], 120);
 }
+
+/// A small valid library, learned from the synthetic task.
+fn small_library() -> probs::Library {
+    let task = common::synthetic(6, 4, 3);
+    probs::Params::default()
+        .max_iterations(1)
+        .fit(&task.trajectories, &task.cuts())
+        .unwrap()
+        .probs
+        .library
+}
+
+#[test]
+fn library_files_that_lie_are_refused_with_the_field() {
+    let library = small_library();
+    let path = Path::new("lib.json");
+    let refuse = |bytes: &[u8], needle: &str| {
+        let error = probs::Library::from_json(bytes, path).unwrap_err();
+        assert!(matches!(error, probs::Error::Library { .. }), "{error}");
+        let message = error.to_string();
+        assert!(
+            message.contains(needle),
+            "`{needle}` missing from: {message}"
+        );
+    };
+    let value: serde_json::Value = serde_json::from_str(&library.to_json()).unwrap();
+    let with = |key: &str, v: serde_json::Value| {
+        let mut changed = value.clone();
+        changed[key] = v;
+        changed.to_string().into_bytes()
+    };
+    refuse(
+        &with("format_version", serde_json::json!("1")),
+        "format_version is \"1\", not a number",
+    );
+    refuse(
+        &with("ridge", serde_json::json!(-1)),
+        "ridge -1 is negative",
+    );
+    let mut transitions = value.clone();
+    transitions["transitions"]["counts"]
+        .as_array_mut()
+        .unwrap()
+        .pop();
+    let k = library.len();
+    refuse(
+        transitions.to_string().as_bytes(),
+        &format!("which need {} counts", (k + 1) * (k + 1)),
+    );
+    refuse(b"[1, 2]", "not an object");
+
+    // Bincode: trailing bytes, and a 13-byte file claiming a string of 2^60 bytes.
+    let bytes = library.to_bincode();
+    assert!(probs::Library::from_bincode(&bytes, Path::new("lib.bin")).is_ok());
+    let mut longer = bytes.clone();
+    longer.extend_from_slice(b"xyz");
+    let message = probs::Library::from_bincode(&longer, Path::new("lib.bin"))
+        .unwrap_err()
+        .to_string();
+    assert!(message.contains("3 trailing bytes"), "{message}");
+    let mut lie = vec![3u8, 1, 0xfd];
+    lie.extend_from_slice(&(1u64 << 60).to_le_bytes());
+    lie.extend_from_slice(&[0, 0]);
+    assert_eq!(lie.len(), 13);
+    let message = probs::Library::from_bincode(&lie, Path::new("lie.bin"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        message.contains("lie.bin") && message.contains("not a bincode library"),
+        "{message}"
+    );
+    // The same through `probs inspect`, with the folder unchanged.
+    let scene = Scene::new();
+    let file = scene.write("lie.bin", &lie);
+    scene.refuses(
+        probs().arg("inspect").arg(&file),
+        &["lie.bin", "not a bincode library"],
+        10,
+    );
+}
