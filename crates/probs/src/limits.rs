@@ -30,7 +30,9 @@ pub const FIXED_BYTES: u128 = 64 << 20;
 /// responsibilities and the semi-Markov messages.
 pub fn bytes_per_segment(dims: usize, basis: usize) -> u128 {
     let width = dims as u128 * basis as u128;
-    let fixed = 256;
+    // Calibrated on noisy 2-D data (D·B = 16): about 1.2 KB per segment measured at 8·10⁴
+    // segments, 1.9 KB at 3·10⁶ (issue 19); the estimate is 1.8 KB there.
+    let fixed = 512;
     let per_primitive = 8 * 8;
     fixed + 16 * width + per_primitive * ASSUMED_PRIMITIVES
 }

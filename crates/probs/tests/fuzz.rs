@@ -177,17 +177,20 @@ fn mutate_json(rng: &mut Rng, value: &mut serde_json::Value) {
     visit(value, index, &mut counter, rng);
 }
 
+/// The function under test: called with every mutated input.
+type Run<'a> = Box<dyn Fn(&[u8]) + 'a>;
+
 /// One target: its name, seeds, dictionary and the function under test.
 struct Target<'a> {
     name: &'static str,
     seeds: Vec<Vec<u8>>,
     tokens: Vec<&'static [u8]>,
-    run: Box<dyn Fn(&[u8]) + 'a>,
+    run: Run<'a>,
 }
 
 /// Runs `runs` mutated inputs through `target`; returns the executions and the panics.
 fn fuzz(target: &Target<'_>, runs: usize, seed: u64) -> (usize, usize) {
-    let mut rng = Rng(seed ^ target.name.len() as u64 * 0x1000_0001);
+    let mut rng = Rng(seed ^ (target.name.len() as u64 * 0x1000_0001));
     let mut panics = 0;
     let crashes = Path::new(env!("CARGO_TARGET_TMPDIR")).join("../fuzz-crashes");
     for _ in 0..runs {
@@ -222,7 +225,7 @@ fn npy_seed(descr: &str, fortran: bool, rows: usize, cols: usize, item: usize) -
         if fortran { "True" } else { "False" }
     );
     let mut header = header.into_bytes();
-    while (10 + header.len() + 1) % 64 != 0 {
+    while !(10 + header.len() + 1).is_multiple_of(64) {
         header.push(b' ');
     }
     header.push(b'\n');

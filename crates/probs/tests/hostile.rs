@@ -168,7 +168,7 @@ fn run_with_timeout(command: &mut Command, limit: Duration) -> Output {
 /// A version-1 `.npy` file: `header` is the dict literal, `data` the raw bytes after it.
 fn npy(header: &str, data: &[u8]) -> Vec<u8> {
     let mut header = header.as_bytes().to_vec();
-    while (10 + header.len() + 1) % 64 != 0 {
+    while !(10 + header.len() + 1).is_multiple_of(64) {
         header.push(b' ');
     }
     header.push(b'\n');
