@@ -64,11 +64,11 @@ pub enum Error {
         /// The unit and what changes the limit or the request.
         remedy: String,
     },
-    /// The EM's estimated memory is beyond the budget ([`crate::limits`]).
+    /// The EM's estimated memory is beyond the budget (checked by `limits::check_memory`).
     #[error(
         "{segments} segments would need about {} of memory, more than the budget of {}{}; set --max-span to limit the segments, or raise --memory-limit",
-        crate::limits::human_bytes(*estimate),
-        crate::limits::human_bytes(*budget),
+        human_bytes(*estimate),
+        human_bytes(*budget),
         suggestion.map(|s| format!(" (--max-span {s} fits)")).unwrap_or_default()
     )]
     Memory {
@@ -187,5 +187,23 @@ impl Error {
             name,
             message: message.into(),
         }
+    }
+}
+
+/// A byte count for messages (also `limits::human_bytes`): `1.5 GiB`, `12 MiB`, `800 B`.
+pub(crate) fn human_bytes(bytes: u128) -> String {
+    const UNITS: [&str; 7] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    let mut value = bytes as f64;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < UNITS.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{bytes} B")
+    } else if value >= 100.0 {
+        format!("{value:.0} {}", UNITS[unit])
+    } else {
+        format!("{value:.1} {}", UNITS[unit])
     }
 }

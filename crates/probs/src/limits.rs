@@ -206,20 +206,44 @@ pub fn parse_size(text: &str) -> std::result::Result<u64, String> {
 
 /// A byte count for messages: `1.5 GiB`, `12 MiB`, `800 B`.
 pub fn human_bytes(bytes: u128) -> String {
-    const UNITS: [&str; 7] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
-    let mut value = bytes as f64;
-    let mut unit = 0;
-    while value >= 1024.0 && unit + 1 < UNITS.len() {
-        value /= 1024.0;
-        unit += 1;
+    crate::error::human_bytes(bytes)
+}
+
+/// Checks `D·B` ([`check_width`]) and the memory estimate against `budget` bytes before the
+/// EM. With `auto`, sets `params.search.max_span` to the largest span that fits (`None` when
+/// every segment fits) and returns a sentence announcing it when a limit was applied.
+///
+/// # Errors
+/// [`Error::TooLarge`] from [`check_width`], [`Error::Memory`] from [`check_memory`].
+pub fn fit_in_memory(
+    params: &mut Params,
+    dims: usize,
+    cuts: &[Cuts],
+    budget: u64,
+    auto: bool,
+) -> Result<Option<String>> {
+    check_width(dims, params.basis.count)?;
+    let budget = u128::from(budget);
+    let mut announcement = None;
+    if auto {
+        let most = cuts.iter().map(|c| c.interior().len()).max().unwrap_or(0);
+        match largest_span_within(params, dims, cuts, budget) {
+            Some(span) if span >= most => params.search.max_span = None,
+            Some(span) => {
+                params.search.max_span = Some(span);
+                let found = estimate(params, dims, cuts, Some(span));
+                announcement = Some(format!(
+                    "--max-span auto: {span} (segments skip at most {span} of up to {most} candidate cuts; {} segments, about {} of the {} budget)",
+                    found.segments,
+                    human_bytes(found.bytes),
+                    human_bytes(budget)
+                ));
+            }
+            None => {}
+        }
     }
-    if unit == 0 {
-        format!("{bytes} B")
-    } else if value >= 100.0 {
-        format!("{value:.0} {}", UNITS[unit])
-    } else {
-        format!("{value:.1} {}", UNITS[unit])
-    }
+    check_memory(params, dims, cuts, budget)?;
+    Ok(announcement)
 }
 
 #[cfg(test)]

@@ -8,6 +8,9 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod cli_values;
+use cli_values::*;
+
 #[derive(Parser)]
 #[command(
     name = "probs",
@@ -217,111 +220,6 @@ struct SampleArgs {
     /// Seed.
     #[arg(long, default_value_t = 0, value_parser = parse_seed)]
     seed: u64,
-}
-
-/// `--max-span`: a number of candidate cuts, or the largest within the memory budget.
-#[derive(Clone, Copy, Debug)]
-enum MaxSpan {
-    Cuts(usize),
-    Auto,
-}
-
-/// The most `probs sample --count` writes (one file each).
-const MAX_SAMPLE_COUNT: usize = 1000;
-
-/// A number as the user typed it, with a message naming what is expected.
-fn number(text: &str, expected: &str) -> Result<f64, String> {
-    let value: f64 = text
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{text}` is not a number; expected {expected}"))?;
-    if !value.is_finite() {
-        return Err(format!("`{text}` is not finite; expected {expected}"));
-    }
-    if value != 0.0 && !value.is_normal() {
-        return Err(format!(
-            "`{text}` is below the smallest normal number ({:e}); expected {expected}",
-            f64::MIN_POSITIVE
-        ));
-    }
-    Ok(value)
-}
-
-fn positive_f64(text: &str) -> Result<f64, String> {
-    let expected = "a positive number";
-    match number(text, expected)? {
-        v if v > 0.0 => Ok(v),
-        v => Err(format!("{v} is not positive; expected {expected}")),
-    }
-}
-
-fn non_negative_f64(text: &str) -> Result<f64, String> {
-    let expected = "a number of at least 0";
-    match number(text, expected)? {
-        v if v >= 0.0 => Ok(v),
-        v => Err(format!("{v} is negative; expected {expected}")),
-    }
-}
-
-fn parse_p_cut(text: &str) -> Result<f64, String> {
-    let expected = "a probability strictly between 0 and 1";
-    match number(text, expected)? {
-        v if v > 0.0 && v < 1.0 && 1.0 - v >= f64::EPSILON => Ok(v),
-        v => Err(format!("{v} is not {expected}")),
-    }
-}
-
-fn parse_dt(text: &str) -> Result<f64, String> {
-    let dt = positive_f64(text)?;
-    probs::data::check_dt(dt, "dt").map_err(|_| {
-        format!(
-            "{dt} is outside [{}, {}] (seconds per row)",
-            probs::data::MIN_DT,
-            probs::data::MAX_DT
-        )
-    })
-}
-
-/// An integer of at least `min`, with a message naming the range.
-fn integer(text: &str, min: u64, max: u64) -> Result<u64, String> {
-    let range = if max == u64::MAX {
-        format!("an integer of at least {min}")
-    } else {
-        format!("an integer from {min} to {max}")
-    };
-    let value: i128 = text
-        .trim()
-        .parse()
-        .map_err(|_| format!("`{text}` is not an integer; expected {range}"))?;
-    if value < i128::from(min) || value > i128::from(max) {
-        return Err(format!("{value} is out of range; expected {range}"));
-    }
-    Ok(value as u64)
-}
-
-fn non_negative_usize(text: &str) -> Result<usize, String> {
-    integer(text, 0, usize::MAX as u64).map(|v| v as usize)
-}
-
-fn positive_usize(text: &str) -> Result<usize, String> {
-    integer(text, 1, usize::MAX as u64).map(|v| v as usize)
-}
-
-fn parse_seed(text: &str) -> Result<u64, String> {
-    integer(text, 0, u64::MAX)
-}
-
-fn parse_count(text: &str) -> Result<usize, String> {
-    integer(text, 1, MAX_SAMPLE_COUNT as u64).map(|v| v as usize)
-}
-
-fn parse_max_span(text: &str) -> Result<MaxSpan, String> {
-    if text.trim() == "auto" {
-        return Ok(MaxSpan::Auto);
-    }
-    non_negative_usize(text)
-        .map(MaxSpan::Cuts)
-        .map_err(|e| format!("{e}, or `auto`"))
 }
 
 fn main() -> ExitCode {
@@ -602,65 +500,15 @@ fn candidates(
 /// Used when neither `--heuristic` nor `--cuts` is given.
 const DEFAULT_HEURISTIC: &str = "velocity-extrema";
 
-/// Refuses an output folder that is, or contains, one of the files the run reads: the result
-/// folder is replaced whole.
-fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<(), String> {
-    for input in inputs {
-        if probs::io::is_within(input, out) {
-            return Err(format!(
-                "--out {}: it contains the input {}, and the result folder is replaced whole; choose another folder",
-                out.display(),
-                input.display()
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Checks the EM's memory estimate against `--memory-limit` and applies `--max-span auto`.
-fn check_memory(
-    args: &SegmentArgs,
-    params: &mut Params,
-    trajectories: &[Trajectory],
-    cuts: &[Cuts],
-) -> Result<(), String> {
-    use probs::limits;
-    let dims = trajectories.first().map_or(0, Trajectory::dims);
-    limits::check_width(dims, params.basis.count).map_err(|e| e.to_string())?;
-    let budget = u128::from(args.memory_limit.unwrap_or_else(limits::default_budget));
-    if let Some(MaxSpan::Auto) = args.max_span {
-        let most = cuts.iter().map(|c| c.interior().len()).max().unwrap_or(0);
-        let span = limits::largest_span_within(params, dims, cuts, budget);
-        match span {
-            Some(span) if span >= most => params.search.max_span = None,
-            Some(span) => {
-                params.search.max_span = Some(span);
-                let found = limits::estimate(params, dims, cuts, Some(span));
-                if !args.quiet {
-                    eprintln!(
-                        "probs: --max-span auto: {span} (segments skip at most {span} of up to {most} candidate cuts; {} segments, about {} of the {} budget)",
-                        found.segments,
-                        limits::human_bytes(found.bytes),
-                        limits::human_bytes(budget)
-                    );
-                }
-            }
-            None => {}
-        }
-    }
-    limits::check_memory(params, dims, cuts, budget).map_err(|e| e.to_string())?;
-    Ok(())
-}
-
 fn segment(args: &SegmentArgs) -> Result<(), String> {
     let mut params = params(args)?;
-    let mut read: Vec<&Path> = args.inputs.iter().map(PathBuf::as_path).collect();
-    read.extend(
-        [&args.cuts, &args.initial_cuts, &args.params]
-            .into_iter()
-            .flatten()
-            .map(PathBuf::as_path),
-    );
+    let files = [&args.cuts, &args.initial_cuts, &args.params];
+    let read: Vec<&Path> = args
+        .inputs
+        .iter()
+        .chain(files.into_iter().flatten())
+        .map(PathBuf::as_path)
+        .collect();
     check_out_spares_inputs(&args.out, &read)?;
     let trajectories = load(args)?;
     let initial = args
@@ -669,7 +517,15 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .map(|path| cuts_file("--initial-cuts", path, &trajectories))
         .transpose()?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
-    check_memory(args, &mut params, &trajectories, &cuts)?;
+    let auto = matches!(args.max_span, Some(MaxSpan::Auto));
+    check_memory(
+        args.memory_limit,
+        auto,
+        args.quiet,
+        &mut params,
+        &trajectories,
+        &cuts,
+    )?;
     let params = params;
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
@@ -926,11 +782,8 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
         probs::io::write_atomic(&folder.path().join(&name), text.as_bytes())
             .map_err(|e| e.to_string())?;
         let ids: Vec<String> = sequence.iter().map(usize::to_string).collect();
-        eprintln!(
-            "{}: primitives {}",
-            args.out.join(&name).display(),
-            ids.join(",")
-        );
+        let shown = args.out.join(&name);
+        eprintln!("{}: primitives {}", shown.display(), ids.join(","));
     }
     // The training demonstrations, where they can still be read, as grey context.
     let demonstrations: Vec<Trajectory> = library
