@@ -35,6 +35,52 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// An input is not a regular file (a FIFO, a device, a socket, a directory where a file
+    /// is expected): reading it could block or never end.
+    #[error("{path}: {kind}, not a regular file; only regular files are read")]
+    NotRegularFile {
+        /// The path.
+        path: PathBuf,
+        /// What it is instead.
+        kind: &'static str,
+    },
+    /// The output folder cannot be replaced by a result folder.
+    #[error("--out {path}: {reason}")]
+    OutputFolder {
+        /// The folder.
+        path: PathBuf,
+        /// Why not.
+        reason: String,
+    },
+    /// A size taken from the input (a shape, a length, a count) is beyond what is allocated.
+    #[error("{what}: {requested} is more than the limit {limit} {remedy}")]
+    TooLarge {
+        /// What was asked for, naming the file, field or flag.
+        what: String,
+        /// The size asked for.
+        requested: u128,
+        /// The limit.
+        limit: u128,
+        /// The unit and what changes the limit or the request.
+        remedy: String,
+    },
+    /// The EM's estimated memory is beyond the budget (checked by `limits::check_memory`).
+    #[error(
+        "{segments} segments would need about {} of memory, more than the budget of {}{}; set --max-span to limit the segments, or raise --memory-limit",
+        human_bytes(*estimate),
+        human_bytes(*budget),
+        suggestion.map(|s| format!(" (--max-span {s} fits)")).unwrap_or_default()
+    )]
+    Memory {
+        /// Number of segments of all segment graphs.
+        segments: u128,
+        /// Estimated peak bytes.
+        estimate: u128,
+        /// The budget in bytes.
+        budget: u128,
+        /// The largest `--max-span` whose estimate fits, if any does.
+        suggestion: Option<usize>,
+    },
     /// No trajectories were given.
     #[error("no trajectories given")]
     NoTrajectories,
@@ -122,10 +168,42 @@ impl Error {
         }
     }
 
+    pub(crate) fn too_large(
+        what: impl Into<String>,
+        requested: impl Into<u128>,
+        limit: impl Into<u128>,
+        remedy: impl Into<String>,
+    ) -> Self {
+        Self::TooLarge {
+            what: what.into(),
+            requested: requested.into(),
+            limit: limit.into(),
+            remedy: remedy.into(),
+        }
+    }
+
     pub(crate) fn config(name: &'static str, message: impl Into<String>) -> Self {
         Self::Config {
             name,
             message: message.into(),
         }
+    }
+}
+
+/// A byte count for messages (also `limits::human_bytes`): `1.5 GiB`, `12 MiB`, `800 B`.
+pub(crate) fn human_bytes(bytes: u128) -> String {
+    const UNITS: [&str; 7] = ["B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+    let mut value = bytes as f64;
+    let mut unit = 0;
+    while value >= 1024.0 && unit + 1 < UNITS.len() {
+        value /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{bytes} B")
+    } else if value >= 100.0 {
+        format!("{value:.0} {}", UNITS[unit])
+    } else {
+        format!("{value:.1} {}", UNITS[unit])
     }
 }
