@@ -38,6 +38,7 @@
 //! assert_eq!(fit.probs.segmentations.len(), demos.len());
 //! ```
 
+pub mod application;
 pub mod data;
 pub mod duration;
 mod em;
@@ -50,19 +51,22 @@ pub mod params;
 #[cfg(feature = "plots")]
 pub mod plots;
 pub mod recognition;
+#[cfg(feature = "plots")]
+pub mod recognition_plot;
 pub mod results;
 pub mod scorer;
 pub mod segmentation;
 pub mod sequencing;
 pub mod transitions;
 
+pub use application::Application;
 pub use data::{Trajectory, expand_inputs, read_trajectory};
 pub use duration::Duration;
 pub use error::{Error, Result};
 pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov};
 pub use output::{Report, encoding_bits, segmentation_csv};
 pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, SegmentModel, Start};
-pub use recognition::Segmented;
+pub use recognition::{Recognition, Segmented};
 pub use results::{
     AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, TrajectorySegmentation,
 };

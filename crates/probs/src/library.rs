@@ -1,6 +1,7 @@
 //! The learned movement primitive library and its files (JSON and bincode, with a format
 //! version; loading re-checks shapes and positive-definiteness).
 
+use crate::application::Application;
 use crate::duration::Duration;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
@@ -14,8 +15,9 @@ use std::path::Path;
 /// Version of the library file format written by this crate. Files of another version are
 /// refused with a message that names both versions. Version 2 stores the segment scorer
 /// ([`Library::scorer`]), which version 1 lacked; version 3 the semi-Markov model
-/// ([`Library::semi_markov`]).
-pub const FORMAT_VERSION: u32 = 3;
+/// ([`Library::semi_markov`]); version 4 how new demonstrations are prepared and cut
+/// ([`Library::application`]).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// What the semi-Markov model adds to a library ([`SegmentModel::SemiMarkov`]): each
 /// primitive's duration and the transitions between primitives, as the E-step scores them.
@@ -178,6 +180,9 @@ pub struct Library {
     pub semi_markov: Option<SemiMarkov>,
     /// Names of the training demonstrations (file paths for loaded data), for plots.
     pub training: Vec<String>,
+    /// How the training data were prepared and cut, to treat new demonstrations alike
+    /// ([`Library::predict`]).
+    pub application: Application,
 }
 
 impl Library {
@@ -316,6 +321,9 @@ impl Library {
         }
         if (total - 1.0).abs() > 1e-6 {
             return fail(format!("mixing weights sum to {total}, not 1"));
+        }
+        if let Err(message) = self.application.check(&self.columns) {
+            return fail(message);
         }
         if let Some(model) = &self.semi_markov {
             let k = self.primitives.len();
@@ -515,7 +523,12 @@ impl Library {
                 return Err(Error::Library {
                     path: path.to_path_buf(),
                     message: format!(
-                        "format version {v} is not supported (this build reads version {FORMAT_VERSION})"
+                        "format version {v} is not supported (this build reads version {FORMAT_VERSION}{})",
+                        if v < u64::from(FORMAT_VERSION) {
+                            "; learn it again with this build"
+                        } else {
+                            ""
+                        }
                     ),
                 });
             }

@@ -1,6 +1,8 @@
 //! The `probs` command-line tool: `probs segment` learns a library from demonstrations,
 //! `probs inspect` summarises a library file.
 
+mod cli;
+
 use clap::{Args, Parser, Subcommand};
 use probs::{Error, Library, Likelihood, Params, Report, SegmentModel, Start, Trajectory};
 use segment_graph::Cuts;
@@ -25,6 +27,10 @@ enum Command {
     Segment(Box<SegmentArgs>),
     /// Generate new trajectories with a learned library.
     Sample(SampleArgs),
+    /// Segment and label new demonstrations with a learned library.
+    Predict(Box<cli::predict::PredictArgs>),
+    /// Online recognition: per sample, the probability of each primitive running then.
+    Recognize(Box<cli::recognize::RecognizeArgs>),
     /// Print a readable summary of a library file.
     Inspect {
         /// The library (`library.json`, or `.bin` for bincode).
@@ -212,6 +218,8 @@ fn main() -> ExitCode {
         Command::Segment(args) => segment(&args),
         Command::Sample(args) => sample(&args),
         Command::Inspect { library } => inspect(&library),
+        Command::Predict(args) => cli::predict::run(&args),
+        Command::Recognize(args) => cli::recognize::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -507,7 +515,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let fit = match &initial {
+    let mut fit = match &initial {
         Some(initial) => {
             params.fit_from_with_progress(&trajectories, &cuts, initial, &mut on_iteration)
         }
@@ -515,6 +523,14 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
+    fit.probs.library.application = cli::application(
+        &args.heuristics,
+        args.cuts.is_some(),
+        &args.quaternion,
+        args.no_quaternion_detection,
+        &trajectories[0].columns,
+    );
+    fit.baseline.library.application = fit.probs.library.application.clone();
     let baseline_only = args.baseline;
     write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;
     if !args.quiet {

@@ -164,7 +164,7 @@ fn library_files_round_trip_and_are_checked() {
         probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(
-        err.to_string().contains("99") && err.to_string().contains("version 3"),
+        err.to_string().contains("99") && err.to_string().contains("version 4"),
         "{err}"
     );
     // A version-1 file (before the scorer was stored) is refused the same way.

@@ -116,6 +116,7 @@ fn hand_library() -> Library {
         transitions: Transitions::count(3, &segmentations).unwrap(),
         semi_markov: None,
         training: vec![],
+        application: Default::default(),
     }
 }
 

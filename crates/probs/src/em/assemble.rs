@@ -4,6 +4,7 @@
 use super::Em;
 use super::e_step::EStep;
 use super::m_step::Mixture;
+use crate::application::Application;
 use crate::data::Trajectory;
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive, SemiMarkov};
 use crate::results::{AssignedSegment, Model, TrajectorySegmentation};
@@ -73,6 +74,7 @@ impl Em<'_> {
                 segment_cost: context.segment_cost,
             }),
             training: trajectories.iter().map(|t| t.name.clone()).collect(),
+            application: Application::default(),
             primitives,
         };
         Model {

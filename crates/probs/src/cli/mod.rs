@@ -1,0 +1,170 @@
+//! The subcommands that apply a learned library to new demonstrations: `probs predict`
+//! (segment and label them offline) and `probs recognize` (online, per sample).
+
+pub mod predict;
+pub mod recognize;
+
+use clap::Args;
+use probs::{Library, Trajectory};
+use segment_graph::Cuts;
+use std::path::{Path, PathBuf};
+
+/// How a library's new demonstrations get their candidate cuts (shared by both subcommands).
+#[derive(Args)]
+pub struct CutOptions {
+    /// Over-segmentation heuristic NAME[:key=value,...] (repeatable; as for `probs segment`)
+    /// instead of the heuristics stored in the library.
+    #[arg(long = "heuristic")]
+    pub heuristics: Vec<String>,
+    /// Extra candidate cuts as CSV `file,index` (0-based rows), added to the heuristics'; with
+    /// no heuristic (given or stored), the only candidates.
+    #[arg(long)]
+    pub cuts: Option<PathBuf>,
+}
+
+/// Reads the inputs (files or directories, as `probs segment` does) and prepares each one as
+/// the library's training data were ([`Library::prepare`]).
+pub fn load(library: &Library, inputs: &[PathBuf]) -> Result<Vec<Trajectory>, String> {
+    let files = probs::expand_inputs(inputs).map_err(|e| e.to_string())?;
+    files
+        .iter()
+        .enumerate()
+        .map(|(index, file)| {
+            let trajectory = probs::read_trajectory(file).map_err(|e| e.to_string())?;
+            library
+                .prepare(&trajectory, index)
+                .map_err(|e| e.to_string())
+        })
+        .collect()
+}
+
+/// The candidate cuts of every (prepared) trajectory: the given heuristics or else the
+/// library's, plus the cuts of `--cuts`. With `strict`, a `--cuts` file may name only inputs
+/// (as for `probs segment`); otherwise the rows of other files are ignored (one stream out of
+/// a training cuts file).
+pub fn candidates(
+    library: &Library,
+    options: &CutOptions,
+    trajectories: &[Trajectory],
+    strict: bool,
+) -> Result<Vec<Cuts>, String> {
+    let mut library = library.clone();
+    if !options.heuristics.is_empty() {
+        for spec in &options.heuristics {
+            spec.parse::<heuristics::Heuristic>()
+                .map_err(|e| format!("--heuristic {spec}: {e}"))?;
+        }
+        library.application.heuristics = options.heuristics.clone();
+    }
+    let explicit = match &options.cuts {
+        Some(path) => Some((path, cuts_file(path, trajectories, strict)?)),
+        None => None,
+    };
+    let stored = !library.application.heuristics.is_empty();
+    if !stored && explicit.is_none() {
+        return Err(
+            "the library stores no heuristic (its training cuts were given): give --heuristic or --cuts"
+                .into(),
+        );
+    }
+    let mut all = Vec::with_capacity(trajectories.len());
+    for (index, trajectory) in trajectories.iter().enumerate() {
+        let cuts = if stored {
+            library
+                .candidates(trajectory, index)
+                .map_err(|e| e.to_string())?
+        } else {
+            Cuts::new(trajectory.len(), Vec::new())
+                .map_err(|e| format!("{}: {e}", trajectory.name))?
+        };
+        all.push(match &explicit {
+            Some((path, lists)) => heuristics::merge_cuts(&cuts, &lists[index])
+                .map_err(|e| format!("--cuts {}: {e}", path.display()))?,
+            None => cuts,
+        });
+    }
+    Ok(all)
+}
+
+/// Reads a `file,index` CSV of cuts; every cut must lie strictly inside its trajectory, and
+/// with `strict` every file must be an input. One sorted list per trajectory.
+fn cuts_file(
+    path: &Path,
+    trajectories: &[Trajectory],
+    strict: bool,
+) -> Result<Vec<Vec<usize>>, String> {
+    let map = heuristics::read_cuts_csv(path).map_err(|e| format!("--cuts: {e}"))?;
+    if let Some(name) = map
+        .keys()
+        .find(|name| strict && !trajectories.iter().any(|t| &t.name == *name))
+    {
+        return Err(format!(
+            "--cuts {}: file `{name}` is not one of the inputs",
+            path.display()
+        ));
+    }
+    trajectories
+        .iter()
+        .map(|trajectory| {
+            let cuts = map.get(&trajectory.name).cloned().unwrap_or_default();
+            match cuts.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
+                Some(bad) => Err(format!(
+                    "--cuts {}: cut {bad} for {} is not strictly inside its {} rows",
+                    path.display(),
+                    trajectory.name,
+                    trajectory.len()
+                )),
+                None => Ok(cuts),
+            }
+        })
+        .collect()
+}
+
+/// The file stem of a trajectory's name, for output file names.
+pub fn stem(trajectory: &Trajectory) -> String {
+    Path::new(&trajectory.name)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Writes `bytes` to `path` atomically, the error as a one-line message.
+pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
+    probs::io::write_atomic(path, bytes).map_err(|e| e.to_string())
+}
+
+/// What `probs segment` stores in its library for applying it later: the heuristics that cut
+/// the training data (`velocity-extrema` when neither heuristics nor cuts were given, as
+/// `segment` does), and the quaternion groups it made continuous (given by `--quaternion`, or
+/// detected from `columns` unless `no_detection`), by column name.
+pub fn application(
+    heuristics: &[String],
+    cuts_given: bool,
+    quaternion: &[String],
+    no_detection: bool,
+    columns: &[String],
+) -> probs::Application {
+    use probs::orientation::{detect_quaternion_columns, parse_quaternion_spec};
+    let heuristics = if heuristics.is_empty() && !cuts_given {
+        vec![crate::DEFAULT_HEURISTIC.to_string()]
+    } else {
+        heuristics.to_vec()
+    };
+    let groups = if !quaternion.is_empty() {
+        quaternion
+            .iter()
+            .filter_map(|spec| parse_quaternion_spec(spec, columns).ok())
+            .collect()
+    } else if no_detection {
+        Vec::new()
+    } else {
+        detect_quaternion_columns(columns)
+    };
+    probs::Application {
+        heuristics,
+        quaternions: groups
+            .iter()
+            .map(|g| g.columns.map(|c| columns[c].clone()))
+            .collect(),
+    }
+}

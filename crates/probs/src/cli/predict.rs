@@ -1,0 +1,105 @@
+//! `probs predict`: segment and label new demonstrations with a learned library
+//! ([`probs::Library::segment`]), as `probs segment` writes its results.
+
+use super::CutOptions;
+use clap::Args;
+use probs::{Library, Model, TrajectorySegmentation};
+use serde_json::json;
+use std::path::PathBuf;
+
+/// The arguments of `probs predict`.
+#[derive(Args)]
+pub struct PredictArgs {
+    /// The library (`library.json`, or `.bin`).
+    #[arg(long)]
+    pub library: PathBuf,
+    /// CSV or .npy files, or directories of them (sorted by name).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Where the candidate cuts come from.
+    #[command(flatten)]
+    pub cuts: CutOptions,
+    /// No summary.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Runs `probs predict`: writes `segmentation.csv`, `report.json` and `plots/` to `--out`.
+pub fn run(args: &PredictArgs) -> Result<(), String> {
+    let library = Library::load(&args.library).map_err(|e| e.to_string())?;
+    let trajectories = super::load(&library, &args.inputs)?;
+    let cuts = super::candidates(&library, &args.cuts, &trajectories, true)?;
+    let mut segmentations: Vec<TrajectorySegmentation> = Vec::with_capacity(trajectories.len());
+    let mut demonstrations = Vec::with_capacity(trajectories.len());
+    for (index, (trajectory, cuts)) in trajectories.iter().zip(&cuts).enumerate() {
+        let (_, segmented) = library
+            .predict(trajectory, index, Some(cuts))
+            .map_err(|e| e.to_string())?;
+        let probabilities = segmented.segment_probabilities();
+        let segments: Vec<_> = segmented
+            .segmentation
+            .segments
+            .iter()
+            .zip(&probabilities)
+            .map(|(s, p)| {
+                json!({"start": s.start, "end": s.end, "primitive": s.primitive, "probabilities": p})
+            })
+            .collect();
+        demonstrations.push(json!({
+            "file": trajectory.name,
+            "rows": trajectory.len(),
+            "log_likelihood": segmented.segmentation.log_likelihood,
+            "candidates": cuts.interior(),
+            "cuts": segmented.segmentation.cuts,
+            "segments": segments,
+        }));
+        segmentations.push(segmented.segmentation);
+    }
+    let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
+    let model = Model {
+        library,
+        segmentations,
+    };
+    let plots = args.out.join("plots");
+    std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
+    super::write(
+        &args.out.join("segmentation.csv"),
+        probs::segmentation_csv(&names, &model).as_bytes(),
+    )?;
+    let report = json!({
+        "library": args.library.display().to_string(),
+        "heuristics": if args.cuts.heuristics.is_empty() { &model.library.application.heuristics } else { &args.cuts.heuristics },
+        "log_likelihood": model.segmentations.iter().map(|s| s.log_likelihood).sum::<f64>(),
+        "demonstrations": demonstrations,
+    });
+    super::write(
+        &args.out.join("report.json"),
+        serde_json::to_string_pretty(&report)
+            .map_err(|e| e.to_string())?
+            .as_bytes(),
+    )?;
+    for (i, trajectory) in trajectories.iter().enumerate() {
+        let svg = probs::plots::trajectory_svg(trajectory, cuts[i].interior(), &model, i);
+        super::write(
+            &plots.join(format!("trajectory_{i:03}_{}.svg", super::stem(trajectory))),
+            svg.as_bytes(),
+        )?;
+    }
+    super::write(
+        &plots.join("primitives.svg"),
+        probs::plots::primitives_svg(&trajectories, &model).as_bytes(),
+    )?;
+    if !args.quiet {
+        let segments: usize = model.segmentations.iter().map(|s| s.segments.len()).sum();
+        eprintln!(
+            "probs: {} trajectories, {segments} segments, log-likelihood {:.4e} -> {}",
+            trajectories.len(),
+            report["log_likelihood"].as_f64().unwrap_or(f64::NAN),
+            args.out.display()
+        );
+    }
+    Ok(())
+}

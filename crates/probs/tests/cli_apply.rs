@@ -1,0 +1,181 @@
+//! Tests of `probs predict` and `probs recognize`: a library applied to its own training files
+//! reproduces `probs segment`'s segmentation exactly, with the heuristic the library stores;
+//! recognition writes one row per sample; errors are one line.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn probs() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_probs"))
+}
+
+/// Writes the synthetic task as CSV files (`t,x,y`) and its candidates as a cuts file.
+fn write_task(dir: &Path, count: usize) -> (Vec<PathBuf>, PathBuf) {
+    let task = common::synthetic(count, 4, 21);
+    let mut files = Vec::new();
+    let mut cuts = String::from("file,index\n");
+    for (i, trajectory) in task.trajectories.iter().enumerate() {
+        let path = dir.join(format!("demo{i:02}.csv"));
+        let mut text = String::from("t,x,y\n");
+        for t in 0..trajectory.len() {
+            text.push_str(&format!(
+                "{},{},{}\n",
+                t as f64 * 0.01,
+                trajectory.data[(t, 0)],
+                trajectory.data[(t, 1)]
+            ));
+        }
+        std::fs::write(&path, text).unwrap();
+        for c in &task.candidates[i] {
+            cuts.push_str(&format!("{},{c}\n", path.display()));
+        }
+        files.push(path);
+    }
+    let cuts_path = dir.join("cuts.csv");
+    std::fs::write(&cuts_path, cuts).unwrap();
+    (files, cuts_path)
+}
+
+fn run(command: &mut Command) -> std::process::Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "failed: {}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+fn one_line_error(command: &mut Command) -> String {
+    let output = command.output().unwrap();
+    assert!(!output.status.success(), "unexpected success");
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+    stderr
+}
+
+#[test]
+fn predict_on_the_training_files_reproduces_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _) = write_task(dir.path(), 6);
+    let trained = dir.path().join("trained");
+    run(probs()
+        .arg("segment")
+        .args(&files)
+        .args(["--heuristic", "curvature", "--quiet", "--out"])
+        .arg(&trained));
+    let library = trained.join("library.json");
+    let stored = probs::Library::load(&library).unwrap();
+    assert_eq!(stored.application.heuristics, vec!["curvature".to_string()]);
+    let predicted = dir.path().join("predicted");
+    run(probs()
+        .arg("predict")
+        .arg("--library")
+        .arg(&library)
+        .args(&files)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&predicted));
+    let expected = std::fs::read_to_string(trained.join("segmentation.csv")).unwrap();
+    let found = std::fs::read_to_string(predicted.join("segmentation.csv")).unwrap();
+    assert_eq!(found, expected);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(predicted.join("report.json")).unwrap())
+            .unwrap();
+    let demonstrations = report["demonstrations"].as_array().unwrap();
+    assert_eq!(demonstrations.len(), files.len());
+    for demo in demonstrations {
+        assert!(demo["log_likelihood"].as_f64().unwrap().is_finite());
+        for segment in demo["segments"].as_array().unwrap() {
+            let p: Vec<f64> = segment["probabilities"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            assert_eq!(p.len(), stored.len());
+            assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{p:?}");
+        }
+    }
+    assert!(predicted.join("plots/primitives.svg").exists());
+    assert!(predicted.join("plots/trajectory_000_demo00.svg").exists());
+}
+
+#[test]
+fn recognize_writes_one_row_per_sample_and_a_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, cuts) = write_task(dir.path(), 6);
+    let trained = dir.path().join("trained");
+    run(probs()
+        .arg("segment")
+        .args(&files)
+        .arg("--cuts")
+        .arg(&cuts)
+        .args(["--quiet", "--out"])
+        .arg(&trained));
+    let library = trained.join("library.json");
+    // The library's cuts were given: a new demonstration needs them too.
+    let error = one_line_error(
+        probs()
+            .arg("recognize")
+            .arg("--library")
+            .arg(&library)
+            .arg(&files[0]),
+    );
+    assert!(error.contains("--heuristic or --cuts"), "{error}");
+    let output = run(probs()
+        .arg("recognize")
+        .arg("--library")
+        .arg(&library)
+        .arg(&files[0])
+        .arg("--cuts")
+        .arg(&cuts));
+    let csv = String::from_utf8(output.stdout).unwrap();
+    let rows = std::fs::read_to_string(&files[0]).unwrap().lines().count() - 1;
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("row,time,primitive_0"), "{header}");
+    let body: Vec<&str> = lines.collect();
+    assert_eq!(body.len(), rows);
+    for line in &body {
+        let values: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        let p = &values[2..values.len() - 1];
+        assert!((p.iter().sum::<f64>() - 1.0).abs() < 1e-9, "{line}");
+    }
+    let out = dir.path().join("online");
+    run(probs()
+        .arg("recognize")
+        .arg("--library")
+        .arg(&library)
+        .arg(&files[1])
+        .arg("--cuts")
+        .arg(&cuts)
+        .arg("--out")
+        .arg(&out));
+    assert!(out.join("recognition.csv").exists());
+    let svg = std::fs::read_to_string(out.join("recognition.svg")).unwrap();
+    assert!(svg.contains("<svg"), "{svg}");
+    // A library of another format version is refused with both versions named.
+    let text = std::fs::read_to_string(&library).unwrap();
+    let old = dir.path().join("old.json");
+    std::fs::write(
+        &old,
+        text.replace("\"format_version\": 4", "\"format_version\": 3"),
+    )
+    .unwrap();
+    let error = one_line_error(
+        probs()
+            .arg("predict")
+            .arg("--library")
+            .arg(&old)
+            .arg(&files[0])
+            .arg("--out")
+            .arg(dir.path().join("x")),
+    );
+    assert!(
+        error.contains("version 3") && error.contains("version 4"),
+        "{error}"
+    );
+}
