@@ -1,0 +1,173 @@
+"""Movement primitive libraries by Probabilistic Segmentation (ProbS).
+
+Lioutikov, Neumann, Maeda, Peters, "Learning Movement Primitive Libraries through
+Probabilistic Segmentation" (Algorithm 1), with the semi-Markov model of the probs
+project (``docs/conventions.md``). A heuristic over-segments every demonstration; EM then
+prunes the false cuts while it learns a library of Probabilistic Movement Primitives
+(ProMPs), each a Gaussian over basis weights ``w ~ N(mu_k, Sigma_k)`` (Eq. 2) whose
+trajectory at phase ``z`` is ``y(z) ~ N(Phi(z)^T mu_k, Phi(z)^T Sigma_k Phi(z) + Sigma_y)``.
+
+Example::
+
+    import numpy as np, probs
+    model = probs.ProbS(heuristic="curvature", seed=0)
+    model.fit(demos)                 # list of (n_i, D) float arrays
+    segs = model.predict(new)        # list of (m_i, 3) int arrays: start, end, primitive
+    lib = model.library_
+    lib.save("lib.json"); lib = probs.Library.load("lib.json")
+    p = lib.recognize(stream)        # (n, K), forward messages only
+
+Errors are ``ValueError`` with the one-line messages of the Rust library and the ``probs``
+command-line tool.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from ._probs import Library, Primitive, default_params_json
+from ._probs import fit as _fit
+
+__all__ = ["ProbS", "Library", "Primitive", "DEFAULT_HEURISTIC"]
+
+#: The heuristic used when neither ``heuristic`` nor ``cuts`` is given (as the CLI).
+DEFAULT_HEURISTIC = "velocity-extrema"
+
+_DEFAULTS = json.loads(default_params_json())
+
+
+def _settings(params):
+    """The nested settings JSON of ``probs::Params`` from flat keyword arguments.
+
+    A keyword is a top-level setting (``seed``, ``model``, ``threads``), a group given as a
+    dict (``prior={"strength": 2}``), or a field name that belongs to exactly one group
+    (``strength=2`` sets ``prior.strength``; ``max_iterations=10`` sets
+    ``em.max_iterations``). Unknown or ambiguous names are a ``ValueError``.
+    """
+    settings = {}
+    for key, value in params.items():
+        if key in _DEFAULTS and isinstance(_DEFAULTS[key], dict):
+            if not isinstance(value, dict):
+                raise ValueError(f"setting {key}: a group, give it as a dict of its fields")
+            settings.setdefault(key, {}).update(value)
+        elif key in _DEFAULTS:
+            settings[key] = value
+        else:
+            groups = [g for g, v in _DEFAULTS.items() if isinstance(v, dict) and key in v]
+            if not groups:
+                raise ValueError(f"unknown setting `{key}`")
+            if len(groups) > 1:
+                raise ValueError(
+                    f"setting `{key}` is in groups {', '.join(groups)}: give it as "
+                    f"{groups[0]}={{'{key}': ...}}"
+                )
+            settings.setdefault(groups[0], {})[key] = value
+    return settings
+
+
+def _float_arrays(demos, what="demos"):
+    if isinstance(demos, np.ndarray):
+        raise ValueError(f"{what}: a list of (n_i, D) arrays, not one array")
+    out = []
+    for i, d in enumerate(demos):
+        a = np.ascontiguousarray(d, dtype=np.float64)
+        if a.ndim != 2:
+            raise ValueError(f"{what}[{i}]: shape {a.shape}, expected (n, D)")
+        out.append(a)
+    return out
+
+
+def _cut_lists(cuts):
+    if cuts is None:
+        return None
+    return [[int(c) for c in np.asarray(cut).ravel()] for cut in cuts]
+
+
+class ProbS:
+    """The ProbS estimator (Algorithm 1), scikit-learn style.
+
+    Parameters
+    ----------
+    heuristic : str or list of str, optional
+        Over-segmentation heuristics ``NAME[:key=value,...]`` (``zero-velocity``,
+        ``curvature``, ``velocity-extrema``, ``low-velocity``); the union of their cuts are
+        the candidates. Default ``velocity-extrema`` when ``fit`` gets no ``cuts``.
+    verbose : bool
+        Print one line per EM iteration to standard error.
+    **params
+        Any field of ``probs::Params`` (see ``_settings``): e.g. ``seed=0``,
+        ``model="semi-markov"``, ``strength=1`` (the cut prior: each segment costs
+        ``kappa (D B / 2) ln n_bar`` nats, the log-odds of Eq. 8), ``count=8`` (basis
+        functions), ``start="best"``, ``max_iterations=30``.
+
+    Attributes
+    ----------
+    library_ : Library
+        The learned library, after ``fit``.
+    segmentations_ : list of ndarray
+        The most probable labelled segmentation of each training demonstration,
+        ``(m_i, 3)`` arrays ``start, end (inclusive), primitive``.
+    """
+
+    def __init__(self, heuristic=None, verbose=False, **params):
+        if isinstance(heuristic, str):
+            heuristic = [heuristic]
+        self.heuristic = None if heuristic is None else list(heuristic)
+        self.verbose = bool(verbose)
+        self.params = dict(params)
+        self._settings = json.dumps(_settings(self.params))
+
+    def get_params(self, deep=True):
+        """The constructor's arguments (scikit-learn convention)."""
+        return {"heuristic": self.heuristic, "verbose": self.verbose, **self.params}
+
+    def fit(self, demos, cuts=None, dt=1.0):
+        """Learn a library and segment ``demos``.
+
+        The E-step weighs every possible segment by exact message passing over all
+        segmentations (Eqs. 11-18; semi-Markov: over segmentations and labellings, each
+        scored ``sum_i [c log p(s_i | theta_k_i) + log p(d_i | k_i)] + log A``); the M-step
+        refits the ProMPs from the posterior (Eqs. 20-22). The GIL is released meanwhile.
+
+        Parameters
+        ----------
+        demos : list of (n_i, D) float arrays
+        cuts : list of int arrays, optional
+            Candidate cuts (rows strictly inside each demonstration), added to the
+            heuristic's.
+        dt : float
+            Sampling interval (the heuristics' derivatives use it).
+
+        Returns
+        -------
+        self
+        """
+        arrays = _float_arrays(demos)
+        heuristics = self.heuristic
+        if heuristics is None:
+            heuristics = [] if cuts is not None else [DEFAULT_HEURISTIC]
+        library, segmentations = _fit(
+            arrays, _cut_lists(cuts), self._settings, heuristics, float(dt), self.verbose
+        )
+        self.library_ = library
+        self.segmentations_ = segmentations
+        return self
+
+    def predict(self, demos, cuts=None):
+        """The most probable labelled segmentation of each demonstration under the learned
+        library (semi-Markov Viterbi), candidate cuts from the library's heuristics or
+        ``cuts``: a list of ``(m_i, 3)`` int arrays ``start, end (inclusive), primitive``.
+        """
+        return self._library().predict(_float_arrays(demos), _cut_lists(cuts))
+
+    def fit_predict(self, demos, cuts=None, dt=1.0):
+        """``fit`` and return ``segmentations_``."""
+        return self.fit(demos, cuts=cuts, dt=dt).segmentations_
+
+    def _library(self):
+        library = getattr(self, "library_", None)
+        if library is None:
+            raise ValueError("ProbS: not fitted; call fit first")
+        return library
