@@ -21,23 +21,23 @@ fn value_error(error: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(error.to_string())
 }
 
-/// Copies a `(n, D)` array into a trajectory named `name` with the given columns and `dt`.
+/// Copies a `(n, D)` array into trajectory `index` (named `demo{index}`) with the given
+/// columns and `dt`.
 fn trajectory(
     array: &PyReadonlyArray2<'_, f64>,
-    name: String,
+    index: usize,
     columns: Option<&[String]>,
     dt: f64,
 ) -> PyResult<Trajectory> {
     let view = array.as_array();
     let (rows, dims) = view.dim();
     let data = Mat::from_fn(rows, dims, |t, d| view[[t, d]]);
-    let mut trajectory = Trajectory::new(name, data);
+    let mut trajectory = Trajectory::new(format!("demo{index}"), data);
     trajectory.dt = dt;
     if let Some(columns) = columns {
         if columns.len() != dims {
             return Err(value_error(format!(
-                "trajectory {} ({}): {dims} columns, the library has {} [{}]",
-                trajectory.name,
+                "trajectory {index} ({}): {dims} columns, the library has {} [{}]",
                 trajectory.name,
                 columns.len(),
                 columns.join(",")
@@ -103,7 +103,7 @@ fn fit<'py>(
     let trajectories = demos
         .iter()
         .enumerate()
-        .map(|(i, a)| trajectory(a, format!("demo{i}"), None, dt))
+        .map(|(i, a)| trajectory(a, i, None, dt))
         .collect::<PyResult<Vec<_>>>()?;
     let parsed = heuristics
         .iter()
@@ -334,12 +334,7 @@ impl Library {
         stream: PyReadonlyArray2<'py, f64>,
         cuts: Option<Vec<usize>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let t = trajectory(
-            &stream,
-            "stream".into(),
-            Some(&self.inner.columns),
-            self.inner.dt,
-        )?;
+        let t = trajectory(&stream, 0, Some(&self.inner.columns), self.inner.dt)?;
         let cuts = cuts
             .map(|c| given_cuts(&[c], std::slice::from_ref(&t)))
             .transpose()?
@@ -442,7 +437,7 @@ impl Library {
         let trajectories = demos
             .iter()
             .enumerate()
-            .map(|(i, a)| trajectory(a, format!("demo{i}"), Some(&library.columns), library.dt))
+            .map(|(i, a)| trajectory(a, i, Some(&library.columns), library.dt))
             .collect::<PyResult<Vec<_>>>()?;
         let given = cuts
             .as_ref()
