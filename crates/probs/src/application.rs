@@ -7,46 +7,11 @@
 
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
+pub use crate::library::Application;
 use crate::library::Library;
 use crate::orientation::{make_continuous, parse_quaternion_spec};
 use crate::recognition::{Recognition, Segmented};
 use segment_graph::Cuts;
-use serde::{Deserialize, Serialize};
-
-/// How the training demonstrations were prepared and cut, so that new ones are treated alike
-/// (library format version 4).
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct Application {
-    /// The heuristics (`NAME[:key=value,...]`, [`heuristics::Heuristic`]'s syntax) whose union
-    /// gave the training data's candidate cuts. Empty when the cuts were given (by a file or a
-    /// program): new demonstrations then need their cuts given too.
-    pub heuristics: Vec<String>,
-    /// The quaternion column groups `(w, x, y, z)`, by name, made sign-continuous (`q ≡ −q`)
-    /// before learning.
-    pub quaternions: Vec<[String; 4]>,
-}
-
-impl Application {
-    /// Checks that every heuristic parses and every quaternion column is one of `columns`.
-    ///
-    /// # Errors
-    /// A one-line message naming the heuristic or column at fault.
-    pub fn check(&self, columns: &[String]) -> std::result::Result<(), String> {
-        for spec in &self.heuristics {
-            let heuristic = spec
-                .parse::<heuristics::Heuristic>()
-                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
-            heuristic
-                .resolve_dims(columns.len())
-                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
-        }
-        for group in &self.quaternions {
-            parse_quaternion_spec(&group.join(","), columns)
-                .map_err(|e| format!("quaternion group {}: {e}", group.join(",")))?;
-        }
-        Ok(())
-    }
-}
 
 impl Library {
     /// The trajectory as training saw it: the library's columns in the library's order

@@ -59,11 +59,12 @@ pub mod segmentation;
 pub mod sequencing;
 pub mod transitions;
 
-pub use application::Application;
 pub use data::{Trajectory, expand_inputs, read_trajectory};
 pub use duration::Duration;
 pub use error::{Error, Result};
-pub use library::{DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov};
+pub use library::{
+    Application, DurationStats, FORMAT_VERSION, Library, Preprocessing, Primitive, SemiMarkov,
+};
 pub use output::{Report, encoding_bits, segmentation_csv};
 pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, SegmentModel, Start};
 pub use recognition::{Recognition, Segmented};

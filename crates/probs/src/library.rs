@@ -1,7 +1,6 @@
 //! The learned movement primitive library and its files (JSON and bincode, with a format
 //! version; loading re-checks shapes and positive-definiteness).
 
-use crate::application::Application;
 use crate::duration::Duration;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
@@ -65,6 +64,41 @@ impl SemiMarkov {
                 context: "semi-Markov transitions".into(),
                 source: Box::new(source),
             })
+    }
+}
+
+/// How the training demonstrations were prepared and cut, so that new ones are treated alike
+/// (library format version 4).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Application {
+    /// The heuristics (`NAME[:key=value,...]`, [`heuristics::Heuristic`]'s syntax) whose union
+    /// gave the training data's candidate cuts. Empty when the cuts were given (by a file or a
+    /// program): new demonstrations then need their cuts given too.
+    pub heuristics: Vec<String>,
+    /// The quaternion column groups `(w, x, y, z)`, by name, made sign-continuous (`q ≡ −q`)
+    /// before learning.
+    pub quaternions: Vec<[String; 4]>,
+}
+
+impl Application {
+    /// Checks that every heuristic parses and every quaternion column is one of `columns`.
+    ///
+    /// # Errors
+    /// A one-line message naming the heuristic or column at fault.
+    pub fn check(&self, columns: &[String]) -> std::result::Result<(), String> {
+        for spec in &self.heuristics {
+            let heuristic = spec
+                .parse::<heuristics::Heuristic>()
+                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
+            heuristic
+                .resolve_dims(columns.len())
+                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
+        }
+        for group in &self.quaternions {
+            crate::orientation::parse_quaternion_spec(&group.join(","), columns)
+                .map_err(|e| format!("quaternion group {}: {e}", group.join(",")))?;
+        }
+        Ok(())
     }
 }
 
