@@ -14,8 +14,9 @@ use std::path::Path;
 /// Version of the library file format written by this crate. Files of another version are
 /// refused with a message that names both versions. Version 2 stores the segment scorer
 /// ([`Library::scorer`]), which version 1 lacked; version 3 the semi-Markov model
-/// ([`Library::semi_markov`]).
-pub const FORMAT_VERSION: u32 = 3;
+/// ([`Library::semi_markov`]); version 4 how new demonstrations are prepared and cut
+/// ([`Library::application`]).
+pub const FORMAT_VERSION: u32 = 4;
 
 /// The largest library file read: 1 GiB (a library of 100 primitives over 1,000 weights each
 /// takes about 0.2 GB as JSON).
@@ -67,6 +68,41 @@ impl SemiMarkov {
                 context: "semi-Markov transitions".into(),
                 source: Box::new(source),
             })
+    }
+}
+
+/// How the training demonstrations were prepared and cut, so that new ones are treated alike
+/// (library format version 4).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Application {
+    /// The heuristics (`NAME[:key=value,...]`, [`heuristics::Heuristic`]'s syntax) whose union
+    /// gave the training data's candidate cuts. Empty when the cuts were given (by a file or a
+    /// program): new demonstrations then need their cuts given too.
+    pub heuristics: Vec<String>,
+    /// The quaternion column groups `(w, x, y, z)`, by name, made sign-continuous (`q ≡ −q`)
+    /// before learning.
+    pub quaternions: Vec<[String; 4]>,
+}
+
+impl Application {
+    /// Checks that every heuristic parses and every quaternion column is one of `columns`.
+    ///
+    /// # Errors
+    /// A one-line message naming the heuristic or column at fault.
+    pub fn check(&self, columns: &[String]) -> std::result::Result<(), String> {
+        for spec in &self.heuristics {
+            let heuristic = spec
+                .parse::<heuristics::Heuristic>()
+                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
+            heuristic
+                .resolve_dims(columns.len())
+                .map_err(|e| format!("heuristic `{spec}`: {e}"))?;
+        }
+        for group in &self.quaternions {
+            crate::orientation::parse_quaternion_spec(&group.join(","), columns)
+                .map_err(|e| format!("quaternion group {}: {e}", group.join(",")))?;
+        }
+        Ok(())
     }
 }
 
@@ -182,6 +218,9 @@ pub struct Library {
     pub semi_markov: Option<SemiMarkov>,
     /// Names of the training demonstrations (file paths for loaded data), for plots.
     pub training: Vec<String>,
+    /// How the training data were prepared and cut, to treat new demonstrations alike
+    /// ([`Library::predict`]).
+    pub application: Application,
 }
 
 impl Library {
@@ -322,6 +361,9 @@ impl Library {
         }
         if (total - 1.0).abs() > 1e-6 {
             return fail(format!("mixing weights sum to {total}, not 1"));
+        }
+        if let Err(message) = self.application.check(&self.columns) {
+            return fail(message);
         }
         if let Some(model) = &self.semi_markov {
             let k = self.primitives.len();
@@ -520,6 +562,13 @@ impl Library {
         };
         match value.get("format_version") {
             Some(serde_json::Value::Number(v)) if v.as_u64() == Some(u64::from(FORMAT_VERSION)) => {
+            }
+            Some(serde_json::Value::Number(v))
+                if v.as_u64().is_some_and(|v| v < u64::from(FORMAT_VERSION)) =>
+            {
+                return Err(refuse(format!(
+                    "format version {v} is not supported (this build reads version {FORMAT_VERSION}; learn it again with this build)"
+                )));
             }
             Some(serde_json::Value::Number(v)) => {
                 return Err(refuse(format!(

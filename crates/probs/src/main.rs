@@ -1,6 +1,8 @@
 //! The `probs` command-line tool: `probs segment` learns a library from demonstrations,
 //! `probs inspect` summarises a library file.
 
+mod cli;
+
 use clap::{Args, Parser, Subcommand};
 use probs::{Error, Library, Likelihood, Params, Report, SegmentModel, Start, Trajectory};
 use segment_graph::Cuts;
@@ -30,6 +32,10 @@ enum Command {
     /// Generate new trajectories with a learned library.
     #[command(allow_negative_numbers = true)]
     Sample(SampleArgs),
+    /// Segment and label new demonstrations with a learned library.
+    Predict(Box<cli::predict::PredictArgs>),
+    /// Online recognition: per sample, the probability of each primitive running then.
+    Recognize(Box<cli::recognize::RecognizeArgs>),
     /// Print a readable summary of a library file.
     Inspect {
         /// The library (`library.json`, or `.bin` for bincode).
@@ -237,7 +243,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Segment(args) => segment(&args),
         Command::Sample(args) => sample(&args),
-        Command::Inspect { library } => inspect(&library),
+        Command::Inspect { library } => cli::inspect::inspect(&library),
+        Command::Predict(args) => cli::predict::run(&args),
+        Command::Recognize(args) => cli::recognize::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -556,7 +564,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let fit = match &initial {
+    let mut fit = match &initial {
         Some(initial) => {
             params.fit_from_with_progress(&trajectories, &cuts, initial, &mut on_iteration)
         }
@@ -564,6 +572,14 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     }
     .map_err(|e| e.to_string())?;
     bar.finish_and_clear();
+    fit.probs.library.application = cli::application(
+        &args.heuristics,
+        args.cuts.is_some(),
+        &args.quaternion,
+        args.no_quaternion_detection,
+        &trajectories[0].columns,
+    );
+    fit.baseline.library.application = fit.probs.library.application.clone();
     let baseline_only = args.baseline;
     write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;
     if !args.quiet {
@@ -671,54 +687,6 @@ fn write_outputs(
         probs::plots::history_svg(history).as_bytes(),
     )?;
     folder.commit().map_err(|e| e.to_string())
-}
-
-fn inspect(path: &Path) -> Result<(), String> {
-    let library = Library::load(path).map_err(|e| e.to_string())?;
-    println!(
-        "library {} (format version {})",
-        path.display(),
-        library.format_version
-    );
-    println!(
-        "  {} primitives over {} dimensions [{}], {} basis functions per dimension (width {}), dt = {}",
-        library.len(),
-        library.dims(),
-        library.columns.join(", "),
-        library.basis.count(),
-        library.basis.width(),
-        library.dt
-    );
-    if library.scorer.translation_invariant {
-        println!("  segments are relative to their first sample (translation invariant)");
-    }
-    println!(
-        "  {:>3}  {:>7}  {:>8}  {:>22}  mean start -> end",
-        "k", "weight", "segments", "duration rows (±sd)"
-    );
-    for (k, primitive) in library.primitives.iter().enumerate() {
-        let d = &primitive.duration;
-        let mean = primitive
-            .promp
-            .mean_trajectory(2)
-            .map_err(|e| e.to_string())?;
-        let point = |row: usize| {
-            (0..library.dims())
-                .map(|c| format!("{:.3}", library.preprocessing.restore(c, mean[(row, c)])))
-                .collect::<Vec<_>>()
-                .join(",")
-        };
-        println!(
-            "  {k:>3}  {:>7.4}  {:>8}  {:>12.1} ± {:<7.1}  ({}) -> ({})",
-            primitive.weight,
-            d.count,
-            d.mean,
-            d.std,
-            point(0),
-            point(1)
-        );
-    }
-    Ok(())
 }
 
 fn sample(args: &SampleArgs) -> Result<(), String> {
