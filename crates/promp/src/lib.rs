@@ -8,7 +8,9 @@
 //! - [`Promp`]: the primitive `w ~ N(μ, Σ)` (Eq. 2) over the `D·B` weights (dimension-major,
 //!   `w[d·B + b]`) with diagonal observation noise `Σ_y`; the per-step likelihood
 //!   `p(s_t | θ) = N(s_t | Φ_tᵀ μ, Φ_tᵀ Σ Φ_t + Σ_y)` (via cached [`StepMarginals`]),
-//!   weighted fitting, conditioning on via points, sampling.
+//!   weighted fitting, conditioning on via points, sampling; [`Promp::imitate`] learns one from
+//!   demonstrations in one call, [`Promp::mean_at`] / [`Promp::var_at`] (and `_time`) read it
+//!   at a phase or a time.
 //! - [`log_sum_exp`] / [`log_sum_exp_iter`]: `ln Σ exp(·)` in log space, for the crates above
 //!   (segment-graph messages, mixture responsibilities, the E-step).
 //! - [`linalg`]: a Cholesky factorisation and triangular solves on flat row-major buffers, for
@@ -48,6 +50,7 @@
 
 mod basis;
 mod error;
+mod fit;
 mod gaussian;
 mod joint;
 pub mod linalg;
@@ -67,3 +70,7 @@ pub use log_space::{log_sum_exp, log_sum_exp_iter};
 pub use marginals::StepMarginals;
 pub use projection::{DEFAULT_RIDGE, ProjectionOperator, Projector};
 pub use promp::{DEFAULT_NOISE, DEFAULT_REGULARIZATION, FitOptions, Promp, ViaKind, ViaPoint};
+
+// The crates whose types the public API uses, so that users need no matching versions.
+pub use faer;
+pub use rand;
