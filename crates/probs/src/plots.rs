@@ -38,6 +38,39 @@ fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
+/// Decimals a tick label needs on an axis spanning `lo..hi` with about five ticks: enough to
+/// tell neighbouring ticks apart, none for large spans.
+fn tick_decimals(lo: f64, hi: f64) -> usize {
+    let step = ((hi - lo).abs() / 5.0).max(1e-12);
+    (-step.log10().floor()).clamp(0.0, 6.0) as usize
+}
+
+/// A tick label with `decimals` decimals, without the "-0" that rounding a tiny negative
+/// value gives.
+fn tick_label(value: f64, decimals: usize) -> String {
+    let text = format!("{value:.decimals$}");
+    if text
+        .trim_start_matches('-')
+        .chars()
+        .all(|c| c == '0' || c == '.')
+    {
+        text.trim_start_matches('-').to_string()
+    } else {
+        text
+    }
+}
+
+/// Pixels the y label area needs for tick labels of `lo..hi` with `decimals` decimals and,
+/// with `titled`, a rotated axis title beside them (about 7 px a character, 12 px font).
+fn y_area(lo: f64, hi: f64, decimals: usize, titled: bool) -> u32 {
+    let widest = [lo, hi, (lo + hi) / 2.0]
+        .iter()
+        .map(|&v| tick_label(v, decimals).chars().count())
+        .max()
+        .unwrap_or(1) as u32;
+    7 * widest + 14 + if titled { 18 } else { 0 }
+}
+
 /// One trajectory: every dimension over time, coloured by the primitive of each segment of the
 /// most probable segmentation; candidate cuts thin grey, kept cuts black. A 2-D trajectory also
 /// gets its path in the plane.
@@ -106,17 +139,30 @@ fn draw_trajectory(
         } else {
             String::new()
         };
+        let decimals = tick_decimals(lo, hi);
+        let (t_decimals, last) = (tick_decimals(0.0, t_max), d + 1 == dims);
         let mut chart = ChartBuilder::on(area)
             .caption(caption, ("sans-serif", 14))
             .margin(6)
-            .x_label_area_size(24)
-            .y_label_area_size(50)
+            .margin_right(16)
+            .x_label_area_size(if last { 36 } else { 22 })
+            .y_label_area_size(y_area(lo, hi, decimals, true))
             .build_cartesian_2d(0.0..t_max.max(dt), lo..hi)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .y_desc(trajectory.columns[d].as_str())
-            .draw()?;
+        let y_format = |v: &f64| tick_label(*v, decimals);
+        let x_format = |v: &f64| tick_label(*v, t_decimals);
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh()
+            .x_labels(8)
+            .y_labels(5)
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 12))
+            .x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
+            .y_desc(trajectory.columns[d].as_str());
+        if last {
+            mesh.x_desc("time (s)");
+        }
+        mesh.draw()?;
         for &c in candidates {
             let x = c as f64 * dt;
             chart.draw_series(LineSeries::new(
@@ -141,18 +187,28 @@ fn draw_trajectory(
     if planar {
         let (x_lo, x_hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, 0)]));
         let (y_lo, y_hi) = range_of((0..trajectory.len()).map(|t| trajectory.data[(t, 1)]));
+        let (x_decimals, y_decimals) = (tick_decimals(x_lo, x_hi), tick_decimals(y_lo, y_hi));
         let mut chart = ChartBuilder::on(&bottom)
             .caption(
                 "path (dots: kept cuts, crosses: dropped candidates)",
                 ("sans-serif", 14),
             )
             .margin(6)
-            .x_label_area_size(24)
-            .y_label_area_size(50)
+            .margin_right(16)
+            .x_label_area_size(36)
+            .y_label_area_size(y_area(y_lo, y_hi, y_decimals, true))
             .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+        let x_format = |v: &f64| tick_label(*v, x_decimals);
+        let y_format = |v: &f64| tick_label(*v, y_decimals);
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_labels(8)
+            .y_labels(6)
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 12))
+            .x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
             .x_desc(trajectory.columns[0].as_str())
             .y_desc(trajectory.columns[1].as_str())
             .draw()?;
@@ -185,7 +241,7 @@ pub fn primitives_svg(trajectories: &[Trajectory], model: &Model) -> String {
     let dims = library.dims().min(MAX_PANELS);
     {
         let root =
-            SVGBackend::with_string(&mut svg, ((220 * dims) as u32 + 40, (170 * k) as u32 + 20))
+            SVGBackend::with_string(&mut svg, ((240 * dims) as u32 + 40, (190 * k) as u32 + 20))
                 .into_drawing_area();
         let _ = draw_primitives(&root, trajectories, model, dims);
     }
@@ -258,15 +314,26 @@ fn draw_primitives(
             } else {
                 String::new()
             };
+            let decimals = tick_decimals(lo, hi);
             let mut chart = ChartBuilder::on(area)
                 .caption(title, ("sans-serif", 12))
                 .margin(4)
-                .x_label_area_size(18)
-                .y_label_area_size(40)
+                .margin_right(14)
+                .x_label_area_size(34)
+                .y_label_area_size(y_area(lo, hi, decimals, true))
                 .build_cartesian_2d(0.0..1.0, lo..hi)?;
+            let y_format = |v: &f64| tick_label(*v, decimals);
+            let x_format = |v: &f64| tick_label(*v, 1);
             chart
                 .configure_mesh()
                 .disable_mesh()
+                .x_labels(3)
+                .y_labels(4)
+                .label_style(("sans-serif", 11))
+                .axis_desc_style(("sans-serif", 12))
+                .x_label_formatter(&x_format)
+                .y_label_formatter(&y_format)
+                .x_desc("phase")
                 .y_desc(library.columns[d].as_str())
                 .draw()?;
             let c = color(k);
@@ -289,13 +356,15 @@ fn draw_primitives(
     Ok(())
 }
 
-/// Mean active cuts per trajectory and library size per iteration (paper Fig. 7a), with the
-/// iterations' [`Event`]s marked on the library size: a size G-means proposed and
-/// the objective accepted, a proposal rejected, components the EM-GMM dropped, the stop.
+/// The objective `log p` (Eq. 6, as `Iteration::log_likelihood`), mean active cuts per
+/// trajectory and library size per iteration (paper Fig. 7a), one panel each over integer
+/// iterations, with the iterations' [`Event`]s marked on the library size: a size G-means
+/// proposed and the objective accepted, a proposal rejected, components the EM-GMM dropped,
+/// the stop.
 pub fn history_svg(history: &[Iteration]) -> String {
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (800, 500)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (800, 720)).into_drawing_area();
         let _ = draw_history(&root, history);
     }
     svg
@@ -306,47 +375,78 @@ fn draw_history(
     history: &[Iteration],
 ) -> DrawResult<()> {
     root.fill(&WHITE)?;
-    let areas = root.split_evenly((2, 1));
-    let last = history.len().saturating_sub(1).max(1) as f64;
-    let cuts: Vec<(f64, f64)> = history
+    let areas = root.split_evenly((3, 1));
+    let last = history
+        .iter()
+        .map(|it| it.iteration)
+        .max()
+        .unwrap_or(0)
+        .max(1) as i32;
+    let objective: Vec<(i32, f64)> = history
+        .iter()
+        .filter(|it| it.log_likelihood.is_finite())
+        .map(|it| (it.iteration as i32, it.log_likelihood))
+        .collect();
+    let cuts: Vec<(i32, f64)> = history
         .iter()
         .map(|it| {
             (
-                it.iteration as f64,
+                it.iteration as i32,
                 it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64,
             )
         })
         .collect();
-    let sizes: Vec<(f64, f64)> = history
+    let sizes: Vec<(i32, f64)> = history
         .iter()
-        .map(|it| (it.iteration as f64, it.primitives as f64))
+        .map(|it| (it.iteration as i32, it.primitives as f64))
         .collect();
-    for (area, (series, label)) in areas
-        .iter()
-        .zip([(cuts, "active cuts per trajectory"), (sizes, "primitives")])
-    {
-        let (_, hi) = range_of(series.iter().map(|p| p.1));
+    let panels = [
+        (objective, "objective log p (Eq. 6)", "log p"),
+        (cuts, "active cuts per trajectory", "cuts"),
+        (sizes, "primitives", "primitives"),
+    ];
+    for (index, (area, (series, label, axis))) in areas.iter().zip(panels).enumerate() {
+        let (lo, hi) = if index == 0 {
+            range_of(series.iter().map(|p| p.1))
+        } else {
+            (0.0, range_of(series.iter().map(|p| p.1)).1.max(1.0))
+        };
+        let decimals = if index == 0 {
+            tick_decimals(lo, hi)
+        } else {
+            tick_decimals(lo, hi).min(1)
+        };
+        let bottom = index == 2;
         let mut chart = ChartBuilder::on(area)
             .caption(label, ("sans-serif", 14))
             .margin(8)
-            .x_label_area_size(28)
-            .y_label_area_size(40)
-            .build_cartesian_2d(0.0..last, 0.0..hi.max(1.0))?;
-        chart
-            .configure_mesh()
-            .x_desc("iteration (0 = EM-GMM baseline)")
-            .draw()?;
+            .margin_right(20)
+            .x_label_area_size(if bottom { 40 } else { 24 })
+            .y_label_area_size(y_area(lo, hi, decimals, true))
+            .build_cartesian_2d(0..last, lo..hi)?;
+        let y_format = |v: &f64| tick_label(*v, decimals);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_labels((last as usize + 1).min(16))
+            .y_labels(5)
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 12))
+            .y_label_formatter(&y_format)
+            .y_desc(axis);
+        if bottom {
+            mesh.x_desc("iteration (0 = EM-GMM baseline)");
+        }
+        mesh.draw()?;
         chart.draw_series(LineSeries::new(series.clone(), BLUE.stroke_width(2)))?;
         chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, BLUE.filled())))?;
-        if label != "primitives" {
+        if !bottom {
             continue;
         }
         let mut any = false;
         for (name, colour, matches) in EVENT_MARKS {
-            let marks: Vec<(f64, f64)> = history
+            let marks: Vec<(i32, f64)> = history
                 .iter()
                 .filter(|it| it.events.iter().any(matches))
-                .map(|it| (it.iteration as f64, it.primitives as f64))
+                .map(|it| (it.iteration as i32, it.primitives as f64))
                 .collect();
             if marks.is_empty() {
                 continue;
@@ -395,7 +495,8 @@ const EVENT_MARKS: [EventMark; 4] = [
     }),
 ];
 
-/// Generated trajectories (coloured by primitive) over the training demonstrations (grey): the
+/// Generated trajectories (coloured by primitive) over the training demonstrations (grey),
+/// one panel per generated trajectory (two panels a row), every panel on the same axes: the
 /// path in the plane of the first two dimensions, or the first dimension over time (sampling
 /// interval `dt`) for 1-D data. Each executed primitive is one polyline, rows
 /// `starts[i] ..= starts[i + 1]` of its trajectory, coloured by `sequences[s][i]`.
@@ -407,9 +508,25 @@ pub fn samples_svg(
     dt: f64,
 ) -> String {
     let mut svg = String::new();
+    let columns = samples.len().clamp(1, 2);
+    let rows = samples.len().max(1).div_ceil(columns);
     {
-        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
-        let _ = draw_samples(&root, demonstrations, samples, sequences, dt);
+        let root = SVGBackend::with_string(
+            &mut svg,
+            (
+                if columns == 1 { 900 } else { 1000 },
+                40 + 480 * rows as u32,
+            ),
+        )
+        .into_drawing_area();
+        let _ = draw_samples(
+            &root,
+            demonstrations,
+            samples,
+            sequences,
+            dt,
+            (rows, columns),
+        );
     }
     svg
 }
@@ -420,8 +537,13 @@ fn draw_samples(
     samples: &[crate::sequencing::Executed],
     sequences: &[Vec<usize>],
     dt: f64,
+    grid: (usize, usize),
 ) -> DrawResult<()> {
     root.fill(&WHITE)?;
+    let root = root.titled(
+        "generated trajectories (colour: primitive) over the demonstrations (grey)",
+        ("sans-serif", 16),
+    )?;
     let planar = !samples.is_empty() && samples.iter().all(|s| s.trajectory.ncols() >= 2);
     let needed = if planar { 2 } else { 1 };
     let dt = if dt.is_finite() && dt > 0.0 { dt } else { 1.0 };
@@ -431,6 +553,13 @@ fn draw_samples(
         } else {
             (t as f64 * dt, m[(t, 0)])
         }
+    };
+    let names = demonstrations.first().map(|d| d.columns.clone());
+    let (x_name, y_name) = match (&names, planar) {
+        (Some(c), true) if c.len() >= 2 => (c[0].clone(), c[1].clone()),
+        (Some(c), false) if !c.is_empty() => ("time (s)".to_string(), c[0].clone()),
+        (_, true) => ("dimension 0".to_string(), "dimension 1".to_string()),
+        (_, false) => ("time (s)".to_string(), "dimension 0".to_string()),
     };
     let demonstrations: Vec<&faer::Mat<f64>> = demonstrations
         .iter()
@@ -450,23 +579,60 @@ fn draw_samples(
         .collect();
     let (x_lo, x_hi) = range_of(points.iter().map(|p| p.0));
     let (y_lo, y_hi) = range_of(points.iter().map(|p| p.1));
-    let mut chart = ChartBuilder::on(root)
-        .caption(
-            "generated trajectories (colour: primitive) over the demonstrations (grey)",
-            ("sans-serif", 14),
-        )
-        .margin(8)
-        .x_label_area_size(28)
-        .y_label_area_size(50)
-        .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
-    chart.configure_mesh().disable_mesh().draw()?;
-    for demo in &demonstrations {
-        chart.draw_series(LineSeries::new(
-            (0..demo.nrows()).map(|t| point(demo, t)),
-            RGBColor(200, 200, 200),
-        ))?;
-    }
-    for (sample, sequence) in samples.iter().zip(sequences) {
+    let (x_decimals, y_decimals) = (tick_decimals(x_lo, x_hi), tick_decimals(y_lo, y_hi));
+    let areas = root.split_evenly(grid);
+    let panels = samples.len().max(1);
+    for (index, area) in areas.iter().enumerate().take(panels) {
+        let caption = match sequences.get(index) {
+            Some(sequence) if samples.len() > 1 => format!(
+                "sample {}: primitives {}",
+                index + 1,
+                sequence
+                    .iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            Some(sequence) => format!(
+                "primitives {}",
+                sequence
+                    .iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            None => "no generated trajectory".to_string(),
+        };
+        let mut chart = ChartBuilder::on(area)
+            .caption(caption, ("sans-serif", 14))
+            .margin(8)
+            .margin_right(20)
+            .x_label_area_size(40)
+            .y_label_area_size(y_area(y_lo, y_hi, y_decimals, true))
+            .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
+        let x_format = |v: &f64| tick_label(*v, x_decimals);
+        let y_format = |v: &f64| tick_label(*v, y_decimals);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(6)
+            .y_labels(6)
+            .label_style(("sans-serif", 12))
+            .axis_desc_style(("sans-serif", 12))
+            .x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
+            .x_desc(x_name.as_str())
+            .y_desc(y_name.as_str())
+            .draw()?;
+        for demo in &demonstrations {
+            chart.draw_series(LineSeries::new(
+                (0..demo.nrows()).map(|t| point(demo, t)),
+                RGBColor(200, 200, 200),
+            ))?;
+        }
+        let (Some(sample), Some(sequence)) = (samples.get(index), sequences.get(index)) else {
+            continue;
+        };
         let rows = sample.trajectory.nrows();
         if rows == 0 || sample.trajectory.ncols() < needed {
             continue;
@@ -487,6 +653,12 @@ fn draw_samples(
                 color(k).stroke_width(2),
             ))?;
         }
+        // The start of the generated trajectory.
+        chart.draw_series(std::iter::once(Circle::new(
+            point(&sample.trajectory, 0),
+            4,
+            BLACK.filled(),
+        )))?;
     }
     root.present()?;
     Ok(())
@@ -507,6 +679,59 @@ mod tests {
             events,
             tempered: None,
         }
+    }
+
+    #[test]
+    fn tick_labels_have_the_decimals_their_axis_needs_and_no_negative_zero() {
+        assert_eq!(tick_decimals(-0.18, 0.02), 2);
+        assert_eq!(tick_decimals(0.0, 1.0), 1);
+        assert_eq!(tick_decimals(-3.1e4, -2.9e4), 0);
+        assert_eq!(tick_label(-0.0001, 1), "0.0");
+        assert_eq!(tick_label(-0.0, 0), "0");
+        assert_eq!(tick_label(-0.25, 2), "-0.25");
+        assert_eq!(tick_label(170.4, 0), "170");
+        // Wider labels and a title need a wider label area.
+        assert!(y_area(-30000.0, -29000.0, 0, true) > y_area(0.0, 1.0, 1, true));
+        assert!(y_area(0.0, 1.0, 1, true) > y_area(0.0, 1.0, 1, false));
+    }
+
+    #[test]
+    fn every_generated_trajectory_gets_its_own_panel() {
+        let line = |shift: f64| crate::sequencing::Executed {
+            trajectory: faer::Mat::from_fn(11, 2, |t, d| shift + t as f64 * (d + 1) as f64),
+            dt: 0.1,
+            starts: vec![0, 5],
+        };
+        let samples = [line(0.0), line(1.0), line(2.0)];
+        let sequences = [vec![0, 1], vec![1, 0], vec![1, 1]];
+        let svg = samples_svg(&[], &samples, &sequences, 0.1);
+        for caption in [
+            "sample 1: primitives 0, 1",
+            "sample 2: primitives 1, 0",
+            "sample 3: primitives 1, 1",
+        ] {
+            assert!(svg.contains(caption), "{caption}: {svg}");
+        }
+        let one = samples_svg(&[], &samples[..1], &sequences[..1], 0.1);
+        assert!(one.contains("primitives 0, 1") && !one.contains("sample 1"));
+    }
+
+    #[test]
+    fn the_history_shows_log_p_over_whole_iterations() {
+        let mut history: Vec<Iteration> = (0..5).map(|i| record(i, 4, vec![])).collect();
+        for (i, it) in history.iter_mut().enumerate() {
+            it.log_likelihood = -31_000.0 + 400.0 * i as f64;
+        }
+        let svg = history_svg(&history);
+        assert!(svg.contains("objective log p"), "{svg}");
+        // Tick labels of the objective's axis, whole iterations only on the x axes.
+        assert!(
+            svg.contains(">-30000<") || svg.contains(">-29500<"),
+            "{svg}"
+        );
+        assert!(svg.contains(">3<"));
+        assert!(!svg.contains(">2.5<") && !svg.contains(">0.5<"), "{svg}");
+        assert!(!svg.contains(">-0<") && !svg.contains(">-0.0<"));
     }
 
     #[test]
