@@ -233,16 +233,55 @@ fn rows_per_primitive(
         .collect()
 }
 
+/// How far, in standard deviations of the position, the velocity condition at a junction may
+/// move any position of the next primitive ([`velocity_variance`]).
+pub const VELOCITY_SHIFT_LIMIT: f64 = 2.0;
+
+/// The variance of the velocity condition at the start of `promp`, one per dimension, for the
+/// wanted velocity `wanted` (per unit phase): `exact` where the gap `Δv` to the primitive's own
+/// mean start velocity is within `2 σ_v` (`σ_v²` its start-velocity variance), otherwise
+/// `σ_v |Δv| / 2 − σ_v²`. Conditioning on an observation of variance `R` moves the position
+/// at any phase by `Cov(y, v) Δv / (σ_v² + R) ≤ σ_y σ_v |Δv| / (σ_v² + R)`, which this `R`
+/// keeps within [`VELOCITY_SHIFT_LIMIT`]` · σ_y`. An exact condition instead moves it by up to
+/// `σ_y |Δv| / σ_v`: that flung executed chair assemblies metres away from the
+/// demonstrations where a primitive learned to start at rest followed one that ends moving.
+fn velocity_variance(promp: &Promp, wanted: &[f64], exact: &[f64]) -> Vec<f64> {
+    let basis = promp.basis();
+    let size = basis.count();
+    let mut derivative = vec![0.0; size];
+    basis.deriv(0.0, &mut derivative);
+    let covariance = promp.covariance();
+    (0..promp.dims())
+        .map(|d| {
+            let block = d * size;
+            let own: f64 = (0..size)
+                .map(|b| promp.mean()[block + b] * derivative[b])
+                .sum();
+            let mut spread = 0.0;
+            for b in 0..size {
+                for c in 0..size {
+                    spread += derivative[b] * covariance[(block + b, block + c)] * derivative[c];
+                }
+            }
+            let sigma = spread.max(0.0).sqrt();
+            let gap = (wanted[d] - own).abs();
+            (sigma * gap / VELOCITY_SHIFT_LIMIT - spread).max(exact[d])
+        })
+        .collect()
+}
+
 /// Executes `sequence` as one continuous trajectory at the library's sampling interval (paper:
 /// using the learned library by ProMP conditioning). For each primitive in turn:
 ///
 /// 1. its covariance is multiplied by `execution.covariance_scale`;
 /// 2. it is conditioned (Bayesian update, [`Promp::condition`]) at phase 0 on the previous
-///    primitive's end position and, with `velocity_continuity`, on its end velocity (the basis
-///    derivative at phase 1, rescaled from per-phase to per-row units and back, so that
-///    primitives of different row counts join smoothly), both with the variance
-///    [`EXACT_VARIANCE_FACTOR`]` · σ²_d`; and on the via points that name it, with their standard
-///    deviation (or that tiny variance for `std = 0`);
+///    primitive's end position with the variance [`EXACT_VARIANCE_FACTOR`]` · σ²_d` and, with
+///    `velocity_continuity`, on its end velocity (the basis derivative at phase 1, rescaled
+///    from per-phase to per-row units and back, so that primitives of different row counts
+///    join smoothly), exactly as far as that moves no position by more than
+///    [`VELOCITY_SHIFT_LIMIT`] standard deviations and softened beyond (see
+///    `velocity_variance`); and on the via points that name it, with their standard deviation
+///    (or the tiny variance for `std = 0`);
 /// 3. its conditioned mean weights, or a weight sample `w ~ N(μ', Σ')` (no observation noise),
 ///    give `y_t = Φ_tᵀ w` for `t = 0 .. n−1`, phase `t / (n − 1)`.
 ///
@@ -354,7 +393,8 @@ pub fn execute_at<R: Rng + ?Sized>(
             conditions.push(ViaPoint::position(0.0, value, diagonal(&exact)));
             if execution.velocity_continuity {
                 let per_phase: Vec<f64> = velocity.iter().map(|v| v * (n - 1) as f64).collect();
-                conditions.push(ViaPoint::velocity(0.0, per_phase, diagonal(&exact)));
+                let variance = velocity_variance(&promp, &per_phase, &exact);
+                conditions.push(ViaPoint::velocity(0.0, per_phase, diagonal(&variance)));
             }
         }
         for via in vias.iter().filter(|v| v.index == position) {

@@ -972,3 +972,80 @@ fn samples_figure_has_one_polyline_per_executed_primitive() {
     let svg = probs::plots::samples_svg(&task.trajectories, &one_dimensional, &[vec![]], 0.0);
     assert!(svg.trim_end().ends_with("</svg>"));
 }
+
+/// A primitive learned to start at rest (its first weights barely vary, so its start velocity
+/// is pinned) after one that ends moving: exact velocity continuity would throw the second
+/// primitive far outside its own band (the chair assembly's "new order", x from −2 to 4 for
+/// demonstrations within 0 … 0.5); the softened condition keeps every row within
+/// `VELOCITY_SHIFT_LIMIT` standard deviations of the primitive's mean, plus a little for the
+/// position condition.
+#[test]
+fn a_primitive_that_starts_at_rest_stays_in_its_band_after_a_moving_one() {
+    let mut library = hand_library();
+    let basis = library.basis.clone();
+    let b = basis.count();
+    // Weight variance 1e-8 for the first two weights of each dimension, 0.05 for the rest.
+    let tight = Mat::from_fn(2 * b, 2 * b, |i, j| {
+        if i != j {
+            0.0
+        } else if i % b < 2 {
+            1e-8
+        } else {
+            0.05
+        }
+    });
+    let resting = Promp::new(basis.clone(), 2, vec![0.0; 2 * b], tight, vec![1e-4, 1e-4]).unwrap();
+    library.primitives[1].promp = resting.clone();
+    // Each primitive relative to where the previous one ended, as learned libraries are.
+    library.scorer.translation_invariant = true;
+    let mut rng = StdRng::seed_from_u64(0);
+    let executed = execute(
+        &library,
+        &[0, 1],
+        &[],
+        &execution(true, Some(ROWS)),
+        &mut rng,
+    )
+    .unwrap();
+    assert_continuous(&executed, false);
+    // The second primitive in the learning space, relative to where the first ended.
+    let pre = &library.preprocessing;
+    let start = executed.starts[1];
+    let means = resting.mean_trajectory(ROWS).unwrap();
+    let covariances = resting.step_covariances(ROWS).unwrap();
+    let end: Vec<f64> = (0..2)
+        .map(|d| pre.apply(d, executed.trajectory[(start, d)]))
+        .collect();
+    let mut worst: f64 = 0.0;
+    for t in 0..ROWS {
+        for d in 0..2 {
+            let y = pre.apply(d, executed.trajectory[(start + t, d)]) - end[d];
+            let sigma = covariances[t][(d, d)].sqrt();
+            worst = worst.max((y - means[(t, d)]).abs() / sigma);
+        }
+    }
+    assert!(
+        worst <= probs::sequencing::VELOCITY_SHIFT_LIMIT + 0.5,
+        "{worst} σ from the primitive's mean"
+    );
+    // The exact condition, by hand, is what this guards against: many σ away.
+    let ramp = &library.primitives[0].promp;
+    let mut derivative = vec![0.0; b];
+    promp::Basis::deriv(&basis, 1.0, &mut derivative);
+    let velocity: Vec<f64> = (0..2)
+        .map(|d| (0..b).map(|k| derivative[k] * ramp.mean()[d * b + k]).sum())
+        .collect();
+    let exact = resting
+        .condition(&[
+            promp::ViaPoint::position_with_variances(0.0, &[0.0, 0.0], &[1e-14, 1e-14]),
+            promp::ViaPoint::velocity_with_variances(0.0, &velocity, &[1e-14, 1e-14]),
+        ])
+        .unwrap()
+        .mean_trajectory(ROWS)
+        .unwrap();
+    let flung = (0..ROWS)
+        .flat_map(|t| (0..2).map(move |d| (t, d)))
+        .map(|(t, d)| (exact[(t, d)] - means[(t, d)]).abs() / covariances[t][(d, d)].sqrt())
+        .fold(0.0, f64::max);
+    assert!(flung > 10.0, "the exact condition moved it only {flung} σ");
+}
