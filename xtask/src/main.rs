@@ -4,7 +4,8 @@
 //!   BP-AR-HMM on the built-in tasks and the real data, written up as `REPORT.md` with figures.
 //! - `sweep [--quick] [--data-dir DIR] [--out DIR]`: sensitivity of ProbS to the prior, the
 //!   regularisation and the start, written up as `SWEEP.md` with heat maps.
-//! - `score [--only NAME] [--params JSON|FILE] [--seeds N] [--oracle] [--synthetic]`: ProbS
+//! - `score [--only NAME] [--params JSON|FILE] [--seeds N] [--oracle] [--synthetic]
+//!   [--heuristic SPEC]`: ProbS
 //!   with one set of settings on every task with ground truth, one line per task (the built-in
 //!   ones also over generator seeds 1..=N); `--synthetic`: the generators with an exact answer
 //!   over seeds 1..=N (default 5) instead.
@@ -14,6 +15,7 @@
 //! one-at-a-time table and the heat maps) and `seeds.rs` (the generator-seed table). The task
 //! files import from those, never from each other.
 
+mod progress;
 mod reproduce;
 mod score;
 mod seeds;
@@ -74,6 +76,11 @@ enum Task {
         /// Real motion data (default: ../shared/datasets when it exists).
         #[arg(long)]
         data_dir: Option<PathBuf>,
+        /// Candidate cuts from this heuristic on every task instead of the task's own (and
+        /// without the true boundaries the real-letter task adds); several joined by `+`, e.g.
+        /// `curvature+velocity-extrema:kind=minima`.
+        #[arg(long)]
+        heuristic: Option<String>,
     },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
@@ -91,6 +98,7 @@ enum Task {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    progress::start_ticker();
     let result = match cli.task {
         Task::ReproducePaper {
             quick,
@@ -105,11 +113,19 @@ fn main() -> ExitCode {
             seeds,
             synthetic,
             data_dir,
+            heuristic,
         } => score::params_from(params.as_deref()).and_then(|p| {
             if synthetic {
                 score::run_synthetic(&p, oracle, seeds.unwrap_or(5))
             } else {
-                score::run(data_dir, only.as_deref(), &p, oracle, seeds.unwrap_or(1))
+                score::run(
+                    data_dir,
+                    only.as_deref(),
+                    &p,
+                    oracle,
+                    seeds.unwrap_or(1),
+                    heuristic.as_deref(),
+                )
             }
         }),
         Task::Sweep {

@@ -1,8 +1,9 @@
 //! `cargo xtask reproduce-paper`: the paper's evaluation on the built-in tasks and on real data,
 //! written up as `REPORT.md` with SVG figures.
 
+use crate::progress::{Stage, fit_reporter, say};
 use crate::seeds::{Draw, seed_table};
-use crate::tasks::{TOLERANCE, boundary_scores, prepare};
+use crate::tasks::{Cell, TOLERANCE, boundary_scores, prepare};
 use datasets::Task;
 use eval::bparhmm::BpArHmm;
 use eval::metrics;
@@ -43,6 +44,9 @@ struct Section {
     text: String,
     rows: Vec<Row>,
     figures: Vec<(String, String)>,
+    /// The defaults' scores against the truth, where the task has one (the sensitivity
+    /// table's "defaults" row reuses them instead of fitting again).
+    defaults: Option<Cell>,
 }
 
 /// Per-row labels of a segmentation given as (start, end, label) with `end` inclusive and shared.
@@ -83,6 +87,7 @@ fn model_row(
     params: &Params,
     trajectories: &[Trajectory],
     seconds: f64,
+    stage: &Stage,
 ) -> Result<Row, String> {
     let n = model.segmentations.len() as f64;
     let k = model.library.len();
@@ -101,7 +106,13 @@ fn model_row(
             )
         })
         .collect();
-    let loocv = eval::loocv::loocv(params, trajectories, &cuts)
+    let loocv =
+        eval::loocv::loocv_with_progress(params, trajectories, &cuts, &mut |done, total| {
+            stage.report(
+                Some(done as f64 / total as f64),
+                format!("{method}: {done} of {total} trajectories held out"),
+            )
+        })
         .map_err(|e| format!("{}: LOOCV: {e}", task.name))?;
     Ok(Row {
         method,
@@ -125,6 +136,7 @@ fn bparhmm_row(
     params: &Params,
     sampler: &BpArHmm,
 ) -> Result<Row, String> {
+    let stage = Stage::new(format!("{}: BP-AR-HMM sampler", task.name));
     // On standardised velocities, as the paper (and Niekum et al.) used it.
     let velocities: Vec<faer::Mat<f64>> = trajectories
         .iter()
@@ -154,9 +166,15 @@ fn bparhmm_row(
         .collect();
     let started = Instant::now();
     let fit = sampler
-        .fit(&standardised)
+        .fit_with_progress(&standardised, &|done, total| {
+            stage.report(
+                Some(done as f64 / total as f64),
+                format!("sweep {done} of {total} (all chains)"),
+            )
+        })
         .map_err(|e| format!("{}: BP-AR-HMM: {e}", task.name))?;
     let seconds = started.elapsed().as_secs_f64();
+    drop(stage);
     let mut cuts = Vec::new();
     let mut labels = Vec::new();
     let mut segments = 0usize;
@@ -177,10 +195,25 @@ fn bparhmm_row(
     // A ProMP library over hundreds of tiny segments per observation costs minutes and says
     // little: leave the LOOCV out there (the report says so).
     let loocv = if segments as f64 / n <= MAX_LOOCV_SEGMENTS {
-        eval::loocv::loocv(params, trajectories, &cuts)
-            .ok()
-            .map(|l| l.mean)
+        let stage = Stage::new(format!(
+            "{}: LOOCV of BP-AR-HMM's {:.0} segments per observation",
+            task.name,
+            segments as f64 / n
+        ));
+        eval::loocv::loocv_with_progress(params, trajectories, &cuts, &mut |done, total| {
+            stage.report(
+                Some(done as f64 / total as f64),
+                format!("{done} of {total} trajectories held out"),
+            )
+        })
+        .ok()
+        .map(|l| l.mean)
     } else {
+        say(format!(
+            "  {}: no LOOCV for BP-AR-HMM ({:.0} segments per observation, more than {MAX_LOOCV_SEGMENTS})",
+            task.name,
+            segments as f64 / n
+        ));
         None
     };
     Ok(Row {
@@ -211,15 +244,28 @@ fn evaluate(
 ) -> Result<(Section, Fit, Vec<Trajectory>, Option<Draw>), String> {
     let (trajectories, cuts) = prepare(task, heuristic, add_true_cuts)?;
     let recall = candidate_recall(task, &cuts);
-    let started = Instant::now();
+    let stage = Stage::new(format!(
+        "{}: ProbS fit of {} demonstrations, {:.1} candidate cuts each",
+        task.name,
+        trajectories.len(),
+        cuts.iter().map(|c| c.interior().len()).sum::<usize>() as f64 / cuts.len().max(1) as f64
+    ));
     let fit = params
-        .fit(&trajectories, &cuts)
+        .fit_with_progress(&trajectories, &cuts, &mut fit_reporter(&stage, params))
         .map_err(|e| format!("{}: {e}", task.name))?;
-    let seconds = started.elapsed().as_secs_f64();
-    eprintln!("xtask:   ProbS fit {seconds:.1} s");
-    let clock = Instant::now();
+    let seconds = stage.seconds();
+    drop(stage);
+    let stage = Stage::new(format!("{}: LOOCV of ProbS and EM-GMM", task.name));
     let mut rows = vec![
-        model_row("ProbS", task, &fit.probs, params, &trajectories, seconds)?,
+        model_row(
+            "ProbS",
+            task,
+            &fit.probs,
+            params,
+            &trajectories,
+            seconds,
+            &stage,
+        )?,
         model_row(
             "EM-GMM",
             task,
@@ -227,18 +273,11 @@ fn evaluate(
             params,
             &trajectories,
             fit.history[0].seconds,
+            &stage,
         )?,
     ];
-    eprintln!(
-        "xtask:   LOOCV of ProbS and EM-GMM {:.1} s",
-        clock.elapsed().as_secs_f64()
-    );
-    let clock = Instant::now();
+    drop(stage);
     rows.push(bparhmm_row(task, &trajectories, params, sampler)?);
-    eprintln!(
-        "xtask:   BP-AR-HMM with its LOOCV {:.1} s",
-        clock.elapsed().as_secs_f64()
-    );
     let slug = task
         .name
         .to_lowercase()
@@ -293,6 +332,7 @@ fn evaluate(
         fit.start,
         fit.history.len() - 1
     );
+    let mut defaults = None;
     let draw = if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
         // Is the gap to the truth in the search or in the model? Score the true segmentation
         // (snapped to the candidates) under the same objective, and see where a stronger
@@ -304,6 +344,7 @@ fn evaluate(
             params,
             crate::tasks::cell(task, &fit, seconds),
         )?;
+        defaults = Some(draw.defaults.clone());
         let (found, true_one) = (draw.defaults.objective, draw.truth.objective);
         let _ = write!(
             text,
@@ -345,6 +386,7 @@ fn evaluate(
             text,
             rows,
             figures,
+            defaults,
         },
         fit,
         trajectories,
@@ -756,8 +798,42 @@ pub fn run(
             task.demonstrations.truncate(keep);
         }
     }
+    // What will not run comes first, before minutes of work.
+    for m in &missing {
+        say(format!("not run: {m}"));
+    }
+    let names: Vec<&str> = tasks
+        .iter()
+        .filter(|(t, ..)| selected(&t.name))
+        .map(|(t, ..)| t.name.as_str())
+        .collect();
+    say(format!(
+        "reproduce-paper{}: {} tasks ({}), each ProbS, LOOCV, BP-AR-HMM{}; then the usage figures{}. {}",
+        if quick { " --quick" } else { "" },
+        names.len(),
+        names.join(", "),
+        if quick {
+            ""
+        } else {
+            " and the truth under the objective"
+        },
+        if quick || only.is_some() {
+            ""
+        } else {
+            ", the generator-seed table and the sensitivity table"
+        },
+        if quick {
+            "About 1.5 minutes on 2 cores."
+        } else {
+            "About 35 minutes on 2 cores (measured with the semi-Markov defaults); progress lines below."
+        }
+    ));
     for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
-        eprintln!("xtask: {} ...", task.name);
+        say(format!(
+            "{} ({:.0} s so far) ...",
+            task.name,
+            clock.elapsed().as_secs_f64()
+        ));
         let (section, fit, trajectories, draw) =
             evaluate(task, heuristic, *add_truth, &params, &sampler, out)?;
         // The seed table draws the built-in tasks as the sections do (seed 1, the heuristic's
@@ -778,21 +854,29 @@ pub fn run(
             chair = Some((task.clone(), fit));
         }
     }
+    let stage = Stage::new("usage: new words and the chair in a new order");
     let usage = usage(
         writing_fit.as_ref(),
         chair.as_ref().map(|(t, f)| (t, f)),
         out,
     )?;
+    drop(stage);
 
     let sensitivity = if quick || only.is_some() {
         "## Sensitivity: one change at a time\n\nNot run by `--quick` or `--only`; the full run and `cargo xtask sweep` (more variants, and heat maps over κ × regularisation) include it.\n\n".to_string()
     } else {
-        eprintln!("xtask: sensitivity ...");
+        say("sensitivity ...");
         let tasks = crate::tasks::truth_tasks(data_dir.as_deref());
+        // The sections fitted the defaults on these tasks already.
+        let known: BTreeMap<String, Cell> = sections
+            .iter()
+            .filter_map(|s| Some((s.title.clone(), s.defaults.clone()?)))
+            .collect();
         let table = crate::sensitivity::one_at_a_time(
             &tasks,
             &crate::sensitivity::variants(true),
             &out.join("figures").join("sensitivity_f1.svg"),
+            &known,
         )?;
         format!(
             "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (`docs/experiments.md`, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants and heat maps over κ × regularisation.\n\n{}",
@@ -804,7 +888,7 @@ pub fn run(
         "## Built-in tasks over generator seeds\n\nNot run by `--quick` or `--only`.\n\n"
             .to_string()
     } else {
-        eprintln!("xtask: generator seeds ...");
+        say("generator seeds ...");
         seed_table(&params, &mut seed_one)?
     };
 
@@ -872,10 +956,10 @@ pub fn run(
     }
     probs::io::write_atomic(&out.join("REPORT.md"), report.as_bytes())
         .map_err(|e| e.to_string())?;
-    eprintln!(
-        "xtask: wrote {} in {seconds:.1} s",
+    say(format!(
+        "wrote {} in {seconds:.1} s",
         out.join("REPORT.md").display()
-    );
+    ));
     Ok(())
 }
 
@@ -908,6 +992,7 @@ mod tests {
             text: String::new(),
             rows,
             figures: Vec::new(),
+            defaults: None,
         }
     }
 

@@ -35,10 +35,12 @@ pub fn run(
     params: &Params,
     oracle: bool,
     seeds: u64,
+    heuristic: Option<&str>,
 ) -> Result<(), String> {
     if seeds == 0 {
         return Err("--seeds: at least 1".into());
     }
+    let chosen = heuristic;
     let data_dir = data_dir.or_else(datasets::default_data_dir);
     println!(
         "settings: {}",
@@ -50,6 +52,14 @@ pub fn run(
         .enumerate()
         .filter(|(_, (t, ..))| only.is_none_or(|o| t.name.contains(o)))
     {
+        // A heuristic given on the command line replaces the task's, without the true cuts.
+        let (heuristic, add_truth) = match chosen {
+            Some(spec) => (spec, false),
+            None => (heuristic, add_truth),
+        };
+        if chosen.is_some() {
+            println!("{}: candidates from `{heuristic}`", task.name);
+        }
         let (trajectories, cuts) = prepare(&task, heuristic, add_truth)?;
         let candidates =
             cuts.iter().map(|c| c.interior().len()).sum::<usize>() as f64 / cuts.len() as f64;

@@ -2,6 +2,7 @@
 //! the task sections: one draw of a task under ProbS's objective, the true segmentation beside
 //! the answers of the defaults and of the annealed start.
 
+use crate::progress::say;
 use crate::tasks::{BUILT_IN, Cell, boundary_scores, cell, fit_from_truth, prepare, score};
 use datasets::Task;
 use probs::{Fit, Params, Trajectory};
@@ -47,11 +48,16 @@ impl Draw {
     ) -> Result<Self, String> {
         let truth = fit_from_truth(task, trajectories, cuts, params, 0)?;
         let started = Instant::now();
-        let annealed = params
-            .clone()
-            .start(probs::Start::Annealed)
-            .fit(trajectories, cuts)
+        let stage = crate::progress::Stage::new(format!("{}: annealed start", task.name));
+        let annealing = params.clone().start(probs::Start::Annealed);
+        let annealed = annealing
+            .fit_with_progress(
+                trajectories,
+                cuts,
+                &mut crate::progress::fit_reporter(&stage, &annealing),
+            )
             .map_err(|e| format!("{}: annealed search: {e}", task.name))?;
+        drop(stage);
         Ok(Self {
             truth: Scored::of(task, &truth),
             truth_primitives: truth.probs.library.len(),
@@ -90,6 +96,10 @@ pub(crate) fn seed_table(
         let mut draws = Vec::with_capacity(SEEDS.len());
         for seed in SEEDS {
             let task = generate(seed);
+            say(format!(
+                "generator seeds: {} drawn with seed {seed}",
+                task.name
+            ));
             let (trajectories, cuts) = prepare(&task, heuristic, false)?;
             // Seed 1's draw is the one the sections made.
             let reused = if seed == 1 {

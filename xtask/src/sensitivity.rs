@@ -196,6 +196,7 @@ pub(crate) fn one_at_a_time(
     tasks: &[(Task, &str, bool)],
     variants: &[(&str, Params)],
     figure: &Path,
+    known: &std::collections::BTreeMap<String, crate::tasks::Cell>,
 ) -> Result<String, String> {
     let prepared: Vec<(&Task, Vec<Trajectory>, Vec<Cuts>)> = tasks
         .iter()
@@ -211,13 +212,20 @@ pub(crate) fn one_at_a_time(
     }
     let _ = writeln!(text, "\n|---|---|{}", "---|".repeat(prepared.len()));
     let mut f1 = Vec::with_capacity(variants.len());
-    for (name, params) in variants {
-        eprintln!("xtask: sweep, {name}");
+    for (index, (name, params)) in variants.iter().enumerate() {
+        crate::progress::say(format!(
+            "one change at a time, variant {} of {}: {name}",
+            index + 1,
+            variants.len()
+        ));
         let mut cells = String::new();
         let mut total = 0.0;
         let mut row = Vec::with_capacity(prepared.len());
         for (task, trajectories, cuts) in &prepared {
-            let cell = score(task, trajectories, cuts, params)?;
+            let cell = match known.get(&task.name) {
+                Some(cell) if *name == "defaults" => cell.clone(),
+                _ => score(task, trajectories, cuts, params)?,
+            };
             total += cell.f1;
             row.push(cell.f1);
             let _ = write!(

@@ -41,7 +41,7 @@ pub fn run(quick: bool, data_dir: Option<PathBuf>, out: &Path) -> Result<(), Str
         }
         let (trajectories, cuts) = prepare(task, heuristic, *add_truth)?;
         for start in starts {
-            eprintln!("xtask: sweep {} ({start:?})", task.name);
+            crate::progress::say(format!("sweep {} ({start:?})", task.name));
             let _ = writeln!(
                 report,
                 "## {} — start {start:?}\n\n| κ \\ reg | {} |\n|---|{}",
@@ -123,9 +123,10 @@ pub fn run(quick: bool, data_dir: Option<PathBuf>, out: &Path) -> Result<(), Str
             &all,
             &variants(false),
             &out.join("figures").join("sweep_one_at_a_time_f1.svg"),
+            &std::collections::BTreeMap::new(),
         )?);
     }
     probs::io::write_atomic(&out.join("SWEEP.md"), report.as_bytes()).map_err(|e| e.to_string())?;
-    eprintln!("xtask: wrote {}", out.join("SWEEP.md").display());
+    crate::progress::say(format!("wrote {}", out.join("SWEEP.md").display()));
     Ok(())
 }

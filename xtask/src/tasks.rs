@@ -8,7 +8,6 @@ use eval::metrics;
 use probs::{Params, Trajectory};
 use segment_graph::Cuts;
 use std::path::Path;
-use std::time::Instant;
 
 /// Boundary tolerance (rows) of the ground-truth scores.
 pub(crate) const TOLERANCE: usize = 3;
@@ -18,7 +17,7 @@ pub(crate) const TOLERANCE: usize = 3;
 pub(crate) fn truth_tasks(data_dir: Option<&Path>) -> Vec<(Task, &'static str, bool)> {
     let (tasks, missing) = tasks(data_dir, false);
     for m in missing {
-        eprintln!("xtask: {m}");
+        crate::progress::say(format!("not run: {m}"));
     }
     tasks
 }
@@ -120,15 +119,37 @@ pub(crate) fn fit_from_truth(
     params: &Params,
     iterations: usize,
 ) -> Result<probs::Fit, String> {
+    let stage = crate::progress::Stage::new(if iterations == 0 {
+        format!("{}: the true segmentation under the objective", task.name)
+    } else {
+        format!("{}: EM from the true segmentation", task.name)
+    });
+    let params = params.clone().max_iterations(iterations);
+    let mut run = probs::progress::FitProgress::new(&params, true);
     params
-        .clone()
-        .max_iterations(iterations)
-        .fit_from(trajectories, cuts, &snapped_truth(task, cuts))
+        .fit_from_with_progress(
+            trajectories,
+            cuts,
+            &snapped_truth(task, cuts),
+            &mut |record: &probs::Iteration| {
+                run.update(record);
+                stage.report(
+                    Some(run.fraction(record.iteration, iterations)),
+                    format!(
+                        "{}, iteration {}, {} primitives",
+                        run.describe(),
+                        record.iteration,
+                        record.primitives
+                    ),
+                );
+            },
+        )
         .map_err(|e| format!("{}: from the truth: {e}", task.name))
 }
 
 /// A task's demonstrations as trajectories, with candidate cuts: the demonstration's own
-/// (`candidate_cuts`) where it has them, otherwise from `heuristic`; plus the true boundaries
+/// (`candidate_cuts`) where it has them, otherwise from `heuristic` (one spec, or several
+/// joined by `+`, e.g. `curvature+velocity-extrema:kind=minima`); plus the true boundaries
 /// when `add_truth`.
 pub(crate) fn prepare(
     task: &Task,
@@ -136,8 +157,15 @@ pub(crate) fn prepare(
     add_truth: bool,
 ) -> Result<(Vec<Trajectory>, Vec<Cuts>), String> {
     let trajectories = task.trajectories();
-    let spec: heuristics::Heuristic = heuristic.parse().map_err(|e| format!("{heuristic}: {e}"))?;
-    let finder = heuristics::Candidates::new(vec![spec]);
+    let specs = heuristic
+        .split('+')
+        .map(|spec| {
+            spec.trim()
+                .parse::<heuristics::Heuristic>()
+                .map_err(|e| format!("{spec}: {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let finder = heuristics::Candidates::new(specs);
     let mut cuts = Vec::with_capacity(trajectories.len());
     for (t, demo) in trajectories.iter().zip(&task.demonstrations) {
         let mut c = match &demo.candidate_cuts {
@@ -178,6 +206,7 @@ pub(crate) fn boundary_scores<'a>(
 }
 
 /// ProbS's scores on one task with one set of settings.
+#[derive(Clone)]
 pub(crate) struct Cell {
     pub f1: f64,
     pub precision: f64,
@@ -198,9 +227,16 @@ pub(crate) fn score(
     cuts: &[Cuts],
     params: &Params,
 ) -> Result<Cell, String> {
-    let started = Instant::now();
-    let fit = params.fit(trajectories, cuts).map_err(|e| e.to_string())?;
-    let seconds = started.elapsed().as_secs_f64();
+    let stage = crate::progress::Stage::new(format!("{}: ProbS fit", task.name));
+    let fit = params
+        .fit_with_progress(
+            trajectories,
+            cuts,
+            &mut crate::progress::fit_reporter(&stage, params),
+        )
+        .map_err(|e| e.to_string())?;
+    let seconds = stage.seconds();
+    drop(stage);
     if std::env::var_os("XTASK_HISTORY").is_some() {
         eprintln!("kept start {:?}", fit.start);
         for it in &fit.history {

@@ -50,6 +50,19 @@ pub fn loocv(
     trajectories: &[Trajectory],
     cuts: &[Vec<usize>],
 ) -> Result<Loocv, LoocvError> {
+    loocv_with_progress(params, trajectories, cuts, &mut |_, _| {})
+}
+
+/// [`loocv`] calling `progress(done, total)` after each held-out trajectory.
+///
+/// # Errors
+/// Those of [`loocv`].
+pub fn loocv_with_progress(
+    params: &Params,
+    trajectories: &[Trajectory],
+    cuts: &[Vec<usize>],
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Loocv, LoocvError> {
     if trajectories.len() < 2 {
         return Err(LoocvError::TooFew(trajectories.len()));
     }
@@ -114,6 +127,7 @@ pub fn loocv(
                 })?;
         }
         per_trajectory.push(total);
+        progress(held + 1, trajectories.len());
     }
     let mean = per_trajectory.iter().sum::<f64>() / per_trajectory.len() as f64;
     Ok(Loocv {

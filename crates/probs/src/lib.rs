@@ -49,6 +49,7 @@ pub mod output;
 pub mod params;
 #[cfg(feature = "plots")]
 pub mod plots;
+pub mod progress;
 pub mod recognition;
 pub mod results;
 pub mod scorer;

@@ -484,12 +484,21 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         let bar = indicatif::ProgressBar::new(params.em.max_iterations as u64 + 1);
         bar.set_style(
             indicatif::ProgressStyle::with_template(
-                "{spinner} EM iteration {pos}/{len} [{elapsed}] {msg}",
+                "{spinner} {prefix} iteration {pos}/{len} [{elapsed}] {msg}",
             )
             .expect("valid template"),
         );
+        // Visible from the start: projecting every segment and the EM-GMM baseline come
+        // before the first record.
+        bar.set_prefix("EM-GMM baseline,");
+        bar.set_message(format!(
+            "projecting the segments of {} trajectories, then G-means and the weighted EM-GMM",
+            trajectories.len()
+        ));
+        bar.enable_steady_tick(std::time::Duration::from_millis(250));
         bar
     };
+    let mut run = probs::progress::FitProgress::new(&params, initial.is_some());
     let mut on_iteration = |it: &probs::Iteration| {
         let cuts = it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64;
         // The tempered iterations of `--start annealed` count from 0 at every β and carry the
@@ -501,7 +510,13 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             ));
             return;
         }
-        bar.set_position(it.iteration as u64 + 1);
+        run.update(it);
+        bar.set_prefix(format!("{},", run.describe()));
+        let position = it.iteration as u64 + 1;
+        if position > bar.length().unwrap_or(0) {
+            bar.set_length(position);
+        }
+        bar.set_position(position);
         bar.set_message(format!(
             "{} primitives, {cuts:.1} cuts/trajectory, log p = {:.4e}",
             it.primitives, it.log_likelihood

@@ -300,6 +300,23 @@ impl BpArHmm {
     /// Runs the sampler on `sequences` (each `T × D`, rows = time) and returns the sample
     /// with the highest joint log-probability over all chains and sweeps.
     pub fn fit(&self, sequences: &[Mat<f64>]) -> Result<BpArHmmFit> {
+        self.fit_with_progress(sequences, &|_, _| {})
+    }
+
+    /// [`BpArHmm::fit`] calling `progress(done, total)` after every sweep of every chain
+    /// (`total = chains × sweeps`; chains run in parallel, so calls may come from several
+    /// threads).
+    pub fn fit_with_progress(
+        &self,
+        sequences: &[Mat<f64>],
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Result<BpArHmmFit> {
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let total = self.chains * self.sweeps;
+        let on_sweep = || {
+            let now = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(now, total);
+        };
         let start = std::time::Instant::now();
         let (data, prior) = self.prepare(sequences)?;
         let m = data.m;
@@ -319,7 +336,7 @@ impl BpArHmm {
                 let seed = self
                     .seed
                     .wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(chain as u64 + 1));
-                Chain::new(&data, &prior, &settings, seed).run()
+                Chain::new(&data, &prior, &settings, seed).run(&on_sweep)
             })
             .collect();
         let mut best = 0;

@@ -644,8 +644,8 @@ impl<'a> Chain<'a> {
         log_marginal
     }
 
-    /// Runs all sweeps and returns the best sample.
-    pub(crate) fn run(mut self) -> ChainResult {
+    /// Runs all sweeps and returns the best sample, calling `on_sweep` after each.
+    pub(crate) fn run(mut self, on_sweep: &(dyn Fn() + Sync)) -> ChainResult {
         let mut best = ChainResult {
             states: self.z.clone(),
             log_probability: f64::NEG_INFINITY,
@@ -671,6 +671,7 @@ impl<'a> Chain<'a> {
                 best.hyperparameters = [self.alpha, self.kappa, self.mass, self.concentration];
             }
             self.refresh();
+            on_sweep();
         }
         let ratio = |(accepted, tried): (usize, usize)| accepted as f64 / tried.max(1) as f64;
         best.birth_acceptance = ratio(self.births);
