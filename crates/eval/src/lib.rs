@@ -4,3 +4,7 @@
 pub mod bparhmm;
 pub mod loocv;
 pub mod metrics;
+
+// The crates whose types the public API uses, so that users need no matching versions.
+pub use faer;
+pub use probs;

@@ -1,5 +1,6 @@
-//! Candidates per trajectory for every heuristic with its defaults, on the real data in
-//! `/work/shared/datasets` (or the directory given as the first argument): the CMU mocap6
+//! Candidates per trajectory for every heuristic with its defaults, on the real data in the
+//! directory given as the first argument (else `PROBS_DATASETS`, else `shared/datasets`
+//! beside the workspace): the CMU mocap6
 //! exercise routines at 10 fps (with the recall of the labelled action boundaries within
 //! ±2 rows) and the 20 cursive "fda" words.
 //!
@@ -153,10 +154,20 @@ fn report(
 
 fn main() -> Result<(), Box<dyn Error>> {
     let mut args = std::env::args().skip(1);
-    let root = PathBuf::from(
-        args.next()
-            .unwrap_or_else(|| "/work/shared/datasets".to_owned()),
-    );
+    // The data directory: the first argument, else `PROBS_DATASETS`, else `shared/datasets`
+    // beside the workspace (where the project keeps it).
+    let root = args
+        .next()
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("PROBS_DATASETS").map(PathBuf::from))
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/datasets"));
+    if !root.join("mocap6").is_dir() {
+        return Err(format!(
+            "no real data under {}: give the datasets directory as the first argument",
+            root.display()
+        )
+        .into());
+    }
     let mut heuristics = vec![
         Heuristic::zero_velocity(),
         Heuristic::curvature(),

@@ -77,3 +77,7 @@ pub use derivative::{Smoothing, derivative};
 pub use error::{Error, Result};
 pub use heuristic::{ExtremaKind, HEURISTIC_NAMES, Heuristic};
 pub use io::read_cuts_csv;
+
+// The crates whose types the public API uses, so that users need no matching versions.
+pub use faer;
+pub use segment_graph;

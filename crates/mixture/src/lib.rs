@@ -43,3 +43,6 @@ pub use error::{Error, Result};
 pub use gmeans::{GMeans, GMeansFit, SplitTest};
 pub use gmm::GaussianMixture;
 pub use kmeans::{KMeans, KMeansFit};
+
+// The crates whose types the public API uses, so that users need no matching versions.
+pub use faer;

@@ -68,3 +68,13 @@ pub use results::{
     AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, TrajectorySegmentation,
 };
 pub use scorer::SegmentScorer;
+
+// The crates whose types the public API takes and returns, so that a user needs no matching
+// versions of their own: `probs::faer::Mat`, `probs::rand::SeedableRng`, `probs::promp::Promp`,
+// `probs::segment_graph::Cuts`, ...
+pub use faer;
+pub use heuristics;
+pub use mixture;
+pub use promp;
+pub use rand;
+pub use segment_graph;

@@ -178,7 +178,9 @@ mod tests {
     fn imitate_equals_projecting_and_fitting_by_hand() {
         let demos = [demo(30, 0.0, 1.0), demo(45, 0.3, 0.8), demo(61, -0.2, 1.3)];
         let basis = RbfBasis::new(5, 0.5).unwrap();
-        let options = FitOptions::new(2).regularization(1e-4).noise(vec![1e-3, 2e-3]);
+        let options = FitOptions::new(2)
+            .regularization(1e-4)
+            .noise(vec![1e-3, 2e-3]);
         let views: Vec<MatRef<'_, f64>> = demos.iter().map(|d| d.as_ref()).collect();
         let once = Promp::imitate(basis.clone(), &views, &options).unwrap();
         // The manual path: project each, stack, fit with equal weights.
@@ -222,7 +224,10 @@ mod tests {
             let (mean, var) = (primitive.mean_at(z), primitive.var_at(z));
             for d in 0..2 {
                 assert!((mean[d] - means[(t, d)]).abs() < 1e-12, "t {t} d {d}");
-                assert!((var[d] - covariances[t][(d, d)]).abs() < 1e-12, "t {t} d {d}");
+                assert!(
+                    (var[d] - covariances[t][(d, d)]).abs() < 1e-12,
+                    "t {t} d {d}"
+                );
             }
             // Time: a movement of 2 s sampled at the same phases.
             let at_time = primitive.mean_at_time(2.0 * z, 2.0).unwrap();
@@ -254,6 +259,9 @@ mod tests {
         let conditioned = primitive.condition(&[from_slices]).unwrap();
         assert_eq!(conditioned, primitive.condition(&[from_matrix]).unwrap());
         let at = conditioned.mean_at(0.5);
-        assert!((at[0] - 0.4).abs() < 1e-3 && (at[1] - 0.1).abs() < 1e-3, "{at:?}");
+        assert!(
+            (at[0] - 0.4).abs() < 1e-3 && (at[1] - 0.1).abs() < 1e-3,
+            "{at:?}"
+        );
     }
 }

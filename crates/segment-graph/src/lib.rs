@@ -70,3 +70,6 @@ pub use prior::CutPrior;
 pub use semi_markov::{
     Filtering, LabelledPosterior, LabelledSegment, LabelledSegmentation, Transitions,
 };
+
+// The crates whose types the public API uses, so that users need no matching versions.
+pub use rand;
