@@ -691,8 +691,23 @@ fn usage(
                     / task.demonstrations.len() as f64
             })
             .collect();
-        let probe = execute(library, &sequence, &[], &Execution::default(), &mut rng)
-            .map_err(|e| e.to_string())?;
+        // Where the first primitive ends when started at the same place: the target is that
+        // end moved, not the end of a run from the learning space's origin (whose gap to the
+        // mean start the exact conditions would have to bridge within one primitive).
+        let start_only = [SequenceVia {
+            index: 0,
+            phase: 0.0,
+            position: mean_start.clone(),
+            std: 0.0,
+        }];
+        let probe = execute(
+            library,
+            &sequence,
+            &start_only,
+            &Execution::default(),
+            &mut rng,
+        )
+        .map_err(|e| e.to_string())?;
         let mut target: Vec<f64> = (0..dims)
             .map(|d| probe.trajectory[(probe.starts.get(1).copied().unwrap_or(0), d)])
             .collect();

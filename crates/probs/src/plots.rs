@@ -405,24 +405,43 @@ fn draw_history(
         (cuts, "active cuts per trajectory", "cuts"),
         (sizes, "primitives", "primitives"),
     ];
-    for (index, (area, (series, label, axis))) in areas.iter().zip(panels).enumerate() {
-        let (lo, hi) = if index == 0 {
-            range_of(series.iter().map(|p| p.1))
-        } else {
-            (0.0, range_of(series.iter().map(|p| p.1)).1.max(1.0))
-        };
-        let decimals = if index == 0 {
-            tick_decimals(lo, hi)
-        } else {
-            tick_decimals(lo, hi).min(1)
-        };
+    // Each panel's y range and tick decimals; one label width for all, so the x axes align.
+    let axes: Vec<(f64, f64, usize)> = panels
+        .iter()
+        .enumerate()
+        .map(|(index, (series, ..))| {
+            let (lo, hi) = if index == 0 {
+                range_of(series.iter().map(|p| p.1))
+            } else {
+                (0.0, range_of(series.iter().map(|p| p.1)).1.max(1.0))
+            };
+            let decimals = tick_decimals(lo, hi);
+            (
+                lo,
+                hi,
+                if index == 0 {
+                    decimals
+                } else {
+                    decimals.min(1)
+                },
+            )
+        })
+        .collect();
+    let width = axes
+        .iter()
+        .map(|&(lo, hi, decimals)| y_area(lo, hi, decimals, true))
+        .max()
+        .unwrap_or(40);
+    for (index, ((area, (series, label, axis)), (lo, hi, decimals))) in
+        areas.iter().zip(panels).zip(axes).enumerate()
+    {
         let bottom = index == 2;
         let mut chart = ChartBuilder::on(area)
             .caption(label, ("sans-serif", 14))
             .margin(8)
             .margin_right(20)
             .x_label_area_size(if bottom { 40 } else { 24 })
-            .y_label_area_size(y_area(lo, hi, decimals, true))
+            .y_label_area_size(width)
             .build_cartesian_2d(0..last, lo..hi)?;
         let y_format = |v: &f64| tick_label(*v, decimals);
         let mut mesh = chart.configure_mesh();
@@ -724,14 +743,16 @@ mod tests {
         }
         let svg = history_svg(&history);
         assert!(svg.contains("objective log p"), "{svg}");
-        // Tick labels of the objective's axis, whole iterations only on the x axes.
+        // Tick labels (plotters writes each text on a line of its own): the objective's axis,
+        // whole iterations only on the x axes, no "-0".
+        let texts: Vec<&str> = svg.lines().map(str::trim).collect();
         assert!(
-            svg.contains(">-30000<") || svg.contains(">-29500<"),
+            texts.contains(&"-30000") || texts.contains(&"-29500"),
             "{svg}"
         );
-        assert!(svg.contains(">3<"));
-        assert!(!svg.contains(">2.5<") && !svg.contains(">0.5<"), "{svg}");
-        assert!(!svg.contains(">-0<") && !svg.contains(">-0.0<"));
+        assert!(texts.contains(&"3"), "{svg}");
+        assert!(!texts.contains(&"2.5") && !texts.contains(&"0.5"), "{svg}");
+        assert!(!texts.contains(&"-0") && !texts.contains(&"-0.0"));
     }
 
     #[test]

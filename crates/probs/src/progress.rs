@@ -139,9 +139,9 @@ mod tests {
     fn the_runs_of_the_best_start_are_named_in_turn() {
         let mut progress = FitProgress::new(&Params::default().restarts(1), false);
         let mut names = Vec::new();
-        // all-cuts: baseline 0, then 1..=3; all-segments 1..=2; random 1..=4; restart 1..=2;
-        // the search continues the best run's history at 3.
-        for iteration in [0, 1, 2, 3, 1, 2, 1, 2, 3, 4, 1, 2, 3] {
+        // all-cuts: baseline 0, then 1..=3; all-segments 1..=2; random 1..=4; restart 1..=5;
+        // the search continues the best run's history at 4.
+        for iteration in [0, 1, 2, 3, 1, 2, 1, 2, 3, 4, 1, 2, 3, 4, 5, 4] {
             progress.update(&record(iteration, Vec::new()));
             names.push(progress.describe());
         }
@@ -150,7 +150,8 @@ mod tests {
         assert_eq!(names[4], "start all-segments (2 of 3)");
         assert_eq!(names[6], "start random-segmentation (3 of 3)");
         assert_eq!(names[10], "restart 1 of 1");
-        assert_eq!(names[12], "library search");
+        assert_eq!(names[14], "restart 1 of 1");
+        assert_eq!(names[15], "library search");
         assert!((progress.fraction(2, 30) - 1.0).abs() < 1e-12);
     }
 
