@@ -606,6 +606,11 @@ fn usage(
 ) -> Result<String, String> {
     let mut text = String::new();
     let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+    // Velocity continuity only as far as it keeps every primitive within 2σ of its band.
+    let limited = Execution {
+        velocity_shift_limit: Some(probs::sequencing::VELOCITY_SHIFT_LIMIT),
+        ..Execution::default()
+    };
     if let Some((fit, trajectories)) = writing {
         let library = &fit.probs.library;
         let mut samples = Vec::new();
@@ -626,8 +631,8 @@ fn usage(
             if sequence.is_empty() || seen.contains(&sequence) || sequences.contains(&sequence) {
                 continue;
             }
-            let executed = execute(library, &sequence, &[], &Execution::default(), &mut rng)
-                .map_err(|e| e.to_string())?;
+            let executed =
+                execute(library, &sequence, &[], &limited, &mut rng).map_err(|e| e.to_string())?;
             samples.push(executed);
             sequences.push(sequence);
         }
@@ -700,14 +705,8 @@ fn usage(
             position: mean_start.clone(),
             std: 0.0,
         }];
-        let probe = execute(
-            library,
-            &sequence,
-            &start_only,
-            &Execution::default(),
-            &mut rng,
-        )
-        .map_err(|e| e.to_string())?;
+        let probe = execute(library, &sequence, &start_only, &limited, &mut rng)
+            .map_err(|e| e.to_string())?;
         let mut target: Vec<f64> = (0..dims)
             .map(|d| probe.trajectory[(probe.starts.get(1).copied().unwrap_or(0), d)])
             .collect();
@@ -728,7 +727,7 @@ fn usage(
         ];
         let execution = Execution {
             covariance_scale: 4.0,
-            ..Execution::default()
+            ..limited.clone()
         };
         let executed =
             execute(library, &sequence, &vias, &execution, &mut rng).map_err(|e| e.to_string())?;

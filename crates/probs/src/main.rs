@@ -708,6 +708,7 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
         mean: args.mean,
         covariance_scale: args.scale_cov,
         velocity_continuity: true,
+        velocity_shift_limit: None,
         rows: args.rows,
     };
     let mut rng = rand::rngs::StdRng::seed_from_u64(args.seed);

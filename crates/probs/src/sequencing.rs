@@ -78,6 +78,11 @@ pub struct Execution {
     /// Also make the velocity continuous at the junctions (position always is): the next
     /// primitive is conditioned on the basis derivative of the previous one at its end.
     pub velocity_continuity: bool,
+    /// `Some(L)`: make the velocity continuous only as far as that moves no position of the
+    /// next primitive by more than `L` of its standard deviations (see `velocity_variance`;
+    /// [`VELOCITY_SHIFT_LIMIT`] = 2 is the tested choice). `None`: exactly continuous, which
+    /// can throw a primitive learned to start at rest far from its demonstrations.
+    pub velocity_shift_limit: Option<f64>,
     /// Rows per primitive (at least 2); `None` uses each primitive's mean duration (rounded),
     /// or the mean over the primitives with segments for a primitive without any.
     pub rows: Option<usize>,
@@ -89,6 +94,7 @@ impl Default for Execution {
             mean: true,
             covariance_scale: 1.0,
             velocity_continuity: true,
+            velocity_shift_limit: None,
             rows: None,
         }
     }
@@ -120,6 +126,14 @@ fn check_execution(
         return Err(Error::config(
             "covariance_scale",
             format!("{} is not positive", execution.covariance_scale),
+        ));
+    }
+    if let Some(limit) = execution.velocity_shift_limit
+        && !(limit.is_finite() && limit > 0.0)
+    {
+        return Err(Error::config(
+            "velocity_shift_limit",
+            format!("{limit} is not positive"),
         ));
     }
     if let Some(rows) = execution.rows
@@ -234,18 +248,19 @@ fn rows_per_primitive(
 }
 
 /// How far, in standard deviations of the position, the velocity condition at a junction may
-/// move any position of the next primitive ([`velocity_variance`]).
+/// move any position of the next primitive with [`Execution::velocity_shift_limit`]: the
+/// tested choice.
 pub const VELOCITY_SHIFT_LIMIT: f64 = 2.0;
 
 /// The variance of the velocity condition at the start of `promp`, one per dimension, for the
-/// wanted velocity `wanted` (per unit phase): `exact` where the gap `Δv` to the primitive's own
-/// mean start velocity is within `2 σ_v` (`σ_v²` its start-velocity variance), otherwise
-/// `σ_v |Δv| / 2 − σ_v²`. Conditioning on an observation of variance `R` moves the position
+/// wanted velocity `wanted` (per unit phase) and the limit `L`: `exact` where the gap `Δv` to
+/// the primitive's own mean start velocity is within `L σ_v` (`σ_v²` its start-velocity
+/// variance), otherwise `σ_v |Δv| / L − σ_v²`. Conditioning on an observation of variance `R` moves the position
 /// at any phase by `Cov(y, v) Δv / (σ_v² + R) ≤ σ_y σ_v |Δv| / (σ_v² + R)`, which this `R`
-/// keeps within [`VELOCITY_SHIFT_LIMIT`]` · σ_y`. An exact condition instead moves it by up to
+/// keeps within `L σ_y`. An exact condition instead moves it by up to
 /// `σ_y |Δv| / σ_v`: that flung executed chair assemblies metres away from the
 /// demonstrations where a primitive learned to start at rest followed one that ends moving.
-fn velocity_variance(promp: &Promp, wanted: &[f64], exact: &[f64]) -> Vec<f64> {
+fn velocity_variance(promp: &Promp, wanted: &[f64], exact: &[f64], limit: f64) -> Vec<f64> {
     let basis = promp.basis();
     let size = basis.count();
     let mut derivative = vec![0.0; size];
@@ -265,7 +280,7 @@ fn velocity_variance(promp: &Promp, wanted: &[f64], exact: &[f64]) -> Vec<f64> {
             }
             let sigma = spread.max(0.0).sqrt();
             let gap = (wanted[d] - own).abs();
-            (sigma * gap / VELOCITY_SHIFT_LIMIT - spread).max(exact[d])
+            (sigma * gap / limit - spread).max(exact[d])
         })
         .collect()
 }
@@ -278,10 +293,10 @@ fn velocity_variance(promp: &Promp, wanted: &[f64], exact: &[f64]) -> Vec<f64> {
 ///    primitive's end position with the variance [`EXACT_VARIANCE_FACTOR`]` · σ²_d` and, with
 ///    `velocity_continuity`, on its end velocity (the basis derivative at phase 1, rescaled
 ///    from per-phase to per-row units and back, so that primitives of different row counts
-///    join smoothly), exactly as far as that moves no position by more than
-///    [`VELOCITY_SHIFT_LIMIT`] standard deviations and softened beyond (see
-///    `velocity_variance`); and on the via points that name it, with their standard deviation
-///    (or the tiny variance for `std = 0`);
+///    join smoothly), with that tiny variance, or with [`Execution::velocity_shift_limit`]
+///    only as far as that moves no position by more than the limit in standard deviations; and
+///    on the via points that name it, with their standard deviation (or the tiny variance for
+///    `std = 0`);
 /// 3. its conditioned mean weights, or a weight sample `w ~ N(μ', Σ')` (no observation noise),
 ///    give `y_t = Φ_tᵀ w` for `t = 0 .. n−1`, phase `t / (n − 1)`.
 ///
@@ -393,7 +408,10 @@ pub fn execute_at<R: Rng + ?Sized>(
             conditions.push(ViaPoint::position(0.0, value, diagonal(&exact)));
             if execution.velocity_continuity {
                 let per_phase: Vec<f64> = velocity.iter().map(|v| v * (n - 1) as f64).collect();
-                let variance = velocity_variance(&promp, &per_phase, &exact);
+                let variance = match execution.velocity_shift_limit {
+                    Some(limit) => velocity_variance(&promp, &per_phase, &exact, limit),
+                    None => exact.clone(),
+                };
                 conditions.push(ViaPoint::velocity(0.0, per_phase, diagonal(&variance)));
             }
         }

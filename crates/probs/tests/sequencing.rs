@@ -947,7 +947,8 @@ fn samples_figure_has_one_polyline_per_executed_primitive() {
             .iter()
             .filter(|p| p.to_uppercase().contains("#C8C8C8"))
             .count();
-        assert_eq!(grey, demonstrations);
+        // Every generated trajectory has its panel over the demonstrations.
+        assert_eq!(grey, demonstrations * sequences.len());
     };
     check(
         &probs::plots::samples_svg(&[], &samples, &sequences, library.dt),
@@ -999,14 +1000,11 @@ fn a_primitive_that_starts_at_rest_stays_in_its_band_after_a_moving_one() {
     // Each primitive relative to where the previous one ended, as learned libraries are.
     library.scorer.translation_invariant = true;
     let mut rng = StdRng::seed_from_u64(0);
-    let executed = execute(
-        &library,
-        &[0, 1],
-        &[],
-        &execution(true, Some(ROWS)),
-        &mut rng,
-    )
-    .unwrap();
+    let limited = Execution {
+        velocity_shift_limit: Some(probs::sequencing::VELOCITY_SHIFT_LIMIT),
+        ..execution(true, Some(ROWS))
+    };
+    let executed = execute(&library, &[0, 1], &[], &limited, &mut rng).unwrap();
     assert_continuous(&executed, false);
     // The second primitive in the learning space, relative to where the first ended.
     let pre = &library.preprocessing;
