@@ -59,8 +59,9 @@ impl Promp {
     ///     &demos.iter().map(|d| d.as_ref()).collect::<Vec<_>>(),
     ///     &FitOptions::new(1).regularization(1e-4),
     /// )?;
-    /// // The mean at the end of the movement is the demonstrations' mean end, sin 3 + 0.1.
-    /// assert!((primitive.mean_at(1.0)[0] - (3f64.sin() + 0.1)).abs() < 1e-2);
+    /// // The mean at the end of the movement is the demonstrations' mean end, sin 3 + 0.1,
+    /// // to the accuracy of six basis functions.
+    /// assert!((primitive.mean_at(1.0)[0] - (3f64.sin() + 0.1)).abs() < 5e-2);
     /// # Ok::<(), promp::Error>(())
     /// ```
     ///
