@@ -11,31 +11,9 @@ fn probs() -> Command {
     Command::new(env!("CARGO_BIN_EXE_probs"))
 }
 
-/// Writes the synthetic task as CSV files (`t,x,y`) and its candidates as a cuts file.
+/// The synthetic task as CSV files (`t,x,y`) and its candidates as a cuts file.
 fn write_task(dir: &Path, count: usize) -> (Vec<PathBuf>, PathBuf) {
-    let task = common::synthetic(count, 4, 21);
-    let mut files = Vec::new();
-    let mut cuts = String::from("file,index\n");
-    for (i, trajectory) in task.trajectories.iter().enumerate() {
-        let path = dir.join(format!("demo{i:02}.csv"));
-        let mut text = String::from("t,x,y\n");
-        for t in 0..trajectory.len() {
-            text.push_str(&format!(
-                "{},{},{}\n",
-                t as f64 * 0.01,
-                trajectory.data[(t, 0)],
-                trajectory.data[(t, 1)]
-            ));
-        }
-        std::fs::write(&path, text).unwrap();
-        for c in &task.candidates[i] {
-            cuts.push_str(&format!("{},{c}\n", path.display()));
-        }
-        files.push(path);
-    }
-    let cuts_path = dir.join("cuts.csv");
-    std::fs::write(&cuts_path, cuts).unwrap();
-    (files, cuts_path)
+    common::synthetic(count, 4, 21).write_csv(dir, true)
 }
 
 fn run(command: &mut Command) -> std::process::Output {

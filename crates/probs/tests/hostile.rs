@@ -49,28 +49,7 @@ struct Scene {
 impl Scene {
     fn new() -> Self {
         let dir = tempfile::tempdir().unwrap();
-        let task = common::synthetic(3, 4, 21);
-        let mut files = Vec::new();
-        let mut cuts = String::from("file,index\n");
-        for (i, trajectory) in task.trajectories.iter().enumerate() {
-            let path = dir.path().join(format!("demo{i:02}.csv"));
-            let mut text = String::from("t,x,y\n");
-            for t in 0..trajectory.len() {
-                text.push_str(&format!(
-                    "{},{},{}\n",
-                    t as f64 * 0.01,
-                    trajectory.data[(t, 0)],
-                    trajectory.data[(t, 1)]
-                ));
-            }
-            std::fs::write(&path, text).unwrap();
-            for c in &task.candidates[i] {
-                cuts.push_str(&format!("{},{c}\n", path.display()));
-            }
-            files.push(path);
-        }
-        let cuts_path = dir.path().join("cuts.csv");
-        std::fs::write(&cuts_path, cuts).unwrap();
+        let (files, cuts_path) = common::synthetic(3, 4, 21).write_csv(dir.path(), true);
         let out = dir.path().join("out");
         std::fs::create_dir_all(out.join("plots")).unwrap();
         std::fs::write(out.join("report.json"), b"{\"old\": true}").unwrap();

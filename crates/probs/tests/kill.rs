@@ -43,27 +43,7 @@ fn complete(files: &BTreeMap<PathBuf, Vec<u8>>, reference: &BTreeMap<PathBuf, Ve
 #[test]
 fn a_kill_at_any_moment_leaves_the_old_or_the_new_folder() {
     let dir = tempfile::tempdir().unwrap();
-    let task = common::synthetic(3, 4, 5);
-    let mut files = Vec::new();
-    let mut cuts = String::from("file,index\n");
-    for (i, trajectory) in task.trajectories.iter().enumerate() {
-        let path = dir.path().join(format!("demo{i}.csv"));
-        let mut text = String::from("x,y\n");
-        for t in 0..trajectory.len() {
-            text.push_str(&format!(
-                "{},{}\n",
-                trajectory.data[(t, 0)],
-                trajectory.data[(t, 1)]
-            ));
-        }
-        std::fs::write(&path, text).unwrap();
-        for c in &task.candidates[i] {
-            cuts.push_str(&format!("{},{c}\n", path.display()));
-        }
-        files.push(path);
-    }
-    let cuts_path = dir.path().join("cuts.csv");
-    std::fs::write(&cuts_path, cuts).unwrap();
+    let (files, cuts_path) = common::synthetic(3, 4, 5).write_csv(dir.path(), false);
     let out = dir.path().join("out");
     let command = |seed: u64| {
         let mut command = Command::new(env!("CARGO_BIN_EXE_probs"));

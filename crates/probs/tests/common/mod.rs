@@ -34,6 +34,40 @@ pub struct Synthetic {
 }
 
 impl Synthetic {
+    /// Writes the demonstrations as CSV files `demoNN.csv` in `dir` (`t,x,y` at 100 Hz with
+    /// `with_time`, else `x,y`) and their candidates as a cuts file `cuts.csv` (`file,index`),
+    /// as a user would give them to `probs`.
+    pub fn write_csv(
+        &self,
+        dir: &std::path::Path,
+        with_time: bool,
+    ) -> (Vec<std::path::PathBuf>, std::path::PathBuf) {
+        let mut files = Vec::new();
+        let mut cuts = String::from("file,index\n");
+        for (i, trajectory) in self.trajectories.iter().enumerate() {
+            let path = dir.join(format!("demo{i:02}.csv"));
+            let mut text = String::from(if with_time { "t,x,y\n" } else { "x,y\n" });
+            for t in 0..trajectory.len() {
+                if with_time {
+                    text.push_str(&format!("{},", t as f64 * 0.01));
+                }
+                text.push_str(&format!(
+                    "{},{}\n",
+                    trajectory.data[(t, 0)],
+                    trajectory.data[(t, 1)]
+                ));
+            }
+            std::fs::write(&path, text).unwrap();
+            for c in &self.candidates[i] {
+                cuts.push_str(&format!("{},{c}\n", path.display()));
+            }
+            files.push(path);
+        }
+        let cuts_path = dir.join("cuts.csv");
+        std::fs::write(&cuts_path, cuts).unwrap();
+        (files, cuts_path)
+    }
+
     /// The candidate cuts of every trajectory, validated.
     #[allow(dead_code)] // not every test file uses it
     pub fn cuts(&self) -> Vec<Cuts> {
