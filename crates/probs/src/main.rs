@@ -403,39 +403,6 @@ fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<()
     Ok(())
 }
 
-/// Reads a `file,index` CSV of cuts and checks that every file is an input and every cut lies
-/// strictly inside its trajectory; one (sorted) list per trajectory.
-fn cuts_file(
-    flag: &str,
-    path: &Path,
-    trajectories: &[Trajectory],
-) -> Result<Vec<Vec<usize>>, String> {
-    let map = heuristics::read_cuts_csv(path).map_err(|e| format!("{flag}: {e}"))?;
-    for name in map.keys() {
-        if !trajectories.iter().any(|t| &t.name == name) {
-            return Err(format!(
-                "{flag} {}: file `{name}` is not one of the inputs",
-                path.display()
-            ));
-        }
-    }
-    trajectories
-        .iter()
-        .map(|trajectory| {
-            let cuts = map.get(&trajectory.name).cloned().unwrap_or_default();
-            match cuts.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
-                Some(bad) => Err(format!(
-                    "{flag} {}: cut {bad} for {} is not strictly inside its {} rows",
-                    path.display(),
-                    trajectory.name,
-                    trajectory.len()
-                )),
-                None => Ok(cuts),
-            }
-        })
-        .collect()
-}
-
 /// Adds `lists` (one per trajectory, from the file `path` of option `flag`) to the candidate
 /// cuts `all`; returns how many of them were not candidates before.
 fn add_cuts(
@@ -475,7 +442,7 @@ fn candidates(
         })
         .collect::<Result<Vec<_>, _>>()?;
     let explicit = match &args.cuts {
-        Some(path) => Some((path, cuts_file("--cuts", path, trajectories)?)),
+        Some(path) => Some((path, cli::cuts_file("--cuts", path, trajectories, true)?)),
         None => None,
     };
     let finder = heuristics::Candidates::new(parsed.clone());
@@ -522,7 +489,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     let initial = args
         .initial_cuts
         .as_ref()
-        .map(|path| cuts_file("--initial-cuts", path, &trajectories))
+        .map(|path| cli::cuts_file("--initial-cuts", path, &trajectories, true))
         .transpose()?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
     let auto = matches!(args.max_span, Some(MaxSpan::Auto));

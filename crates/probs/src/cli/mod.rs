@@ -58,7 +58,7 @@ pub fn candidates(
         library.application.heuristics = options.heuristics.clone();
     }
     let explicit = match &options.cuts {
-        Some(path) => Some((path, cuts_file(path, trajectories, strict)?)),
+        Some(path) => Some((path, cuts_file("--cuts", path, trajectories, strict)?)),
         None => None,
     };
     let stored = !library.application.heuristics.is_empty();
@@ -87,20 +87,22 @@ pub fn candidates(
     Ok(all)
 }
 
-/// Reads a `file,index` CSV of cuts; every cut must lie strictly inside its trajectory, and
-/// with `strict` every file must be an input. One sorted list per trajectory.
-fn cuts_file(
+/// Reads a `file,index` CSV of cuts given by option `flag`; every cut must lie strictly inside
+/// its trajectory, and with `strict` every file must be an input. One sorted list per
+/// trajectory.
+pub fn cuts_file(
+    flag: &str,
     path: &Path,
     trajectories: &[Trajectory],
     strict: bool,
 ) -> Result<Vec<Vec<usize>>, String> {
-    let map = heuristics::read_cuts_csv(path).map_err(|e| format!("--cuts: {e}"))?;
+    let map = heuristics::read_cuts_csv(path).map_err(|e| format!("{flag}: {e}"))?;
     if let Some(name) = map
         .keys()
         .find(|name| strict && !trajectories.iter().any(|t| &t.name == *name))
     {
         return Err(format!(
-            "--cuts {}: file `{name}` is not one of the inputs",
+            "{flag} {}: file `{name}` is not one of the inputs",
             path.display()
         ));
     }
@@ -110,7 +112,7 @@ fn cuts_file(
             let cuts = map.get(&trajectory.name).cloned().unwrap_or_default();
             match cuts.iter().find(|&&c| c == 0 || c + 1 >= trajectory.len()) {
                 Some(bad) => Err(format!(
-                    "--cuts {}: cut {bad} for {} is not strictly inside its {} rows",
+                    "{flag} {}: cut {bad} for {} is not strictly inside its {} rows",
                     path.display(),
                     trajectory.name,
                     trajectory.len()
