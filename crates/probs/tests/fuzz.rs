@@ -224,16 +224,10 @@ fn npy_seed(descr: &str, fortran: bool, rows: usize, cols: usize, item: usize) -
         "{{'descr': '{descr}', 'fortran_order': {}, 'shape': ({rows}, {cols}), }}",
         if fortran { "True" } else { "False" }
     );
-    let mut header = header.into_bytes();
-    while !(10 + header.len() + 1).is_multiple_of(64) {
-        header.push(b' ');
-    }
-    header.push(b'\n');
-    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(&header);
-    bytes.extend((0..rows * cols * item).map(|i| (i * 37 % 251) as u8));
-    bytes
+    let data: Vec<u8> = (0..rows * cols * item)
+        .map(|i| (i * 37 % 251) as u8)
+        .collect();
+    common::npy(&header, &data)
 }
 
 fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {

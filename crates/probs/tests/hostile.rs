@@ -144,20 +144,6 @@ fn run_with_timeout(command: &mut Command, limit: Duration) -> Output {
     }
 }
 
-/// A version-1 `.npy` file: `header` is the dict literal, `data` the raw bytes after it.
-fn npy(header: &str, data: &[u8]) -> Vec<u8> {
-    let mut header = header.as_bytes().to_vec();
-    while !(10 + header.len() + 1).is_multiple_of(64) {
-        header.push(b' ');
-    }
-    header.push(b'\n');
-    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(&header);
-    bytes.extend_from_slice(data);
-    bytes
-}
-
 fn f64_bytes(values: impl IntoIterator<Item = f64>) -> Vec<u8> {
     values.into_iter().flat_map(f64::to_le_bytes).collect()
 }
@@ -180,7 +166,7 @@ fn npy_headers_that_lie_about_their_size_are_refused() {
     ] {
         let path = scene.write(
             name,
-            npy(
+            common::npy(
                 &format!("{{'descr': '<f8', 'fortran_order': False, 'shape': {shape}, }}"),
                 &f64_bytes([1.0, 2.0, 3.0, 4.0]),
             ),
@@ -190,7 +176,7 @@ fn npy_headers_that_lie_about_their_size_are_refused() {
     // Trailing bytes after the data.
     let path = scene.write(
         "long.npy",
-        npy(
+        common::npy(
             "{'descr': '<f8', 'fortran_order': False, 'shape': (2, 1), }",
             &f64_bytes([1.0, 2.0, 3.0]),
         ),
@@ -201,7 +187,7 @@ fn npy_headers_that_lie_about_their_size_are_refused() {
         10,
     );
     // A header that is not a dict: one line, not a parser dump.
-    let path = scene.write("bad.npy", npy("{'descr': '<f8', 'shape': [[[", &[]));
+    let path = scene.write("bad.npy", common::npy("{'descr': '<f8', 'shape': [[[", &[]));
     scene.refuses(
         &mut scene.segment(&[&path], &[]),
         &["bad.npy", "malformed .npy header"],
@@ -210,7 +196,7 @@ fn npy_headers_that_lie_about_their_size_are_refused() {
     // A complex dtype: named in one line.
     let path = scene.write(
         "complex.npy",
-        npy(
+        common::npy(
             "{'descr': '<c16', 'fortran_order': False, 'shape': (2, 1), }",
             &[0; 32],
         ),
@@ -230,7 +216,7 @@ fn integer_npy_is_converted_and_dt_is_a_flag() {
     let data: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
     std::fs::write(
         &path,
-        npy(
+        common::npy(
             "{'descr': '<i8', 'fortran_order': False, 'shape': (3, 2), }",
             &data,
         ),
@@ -248,7 +234,7 @@ fn integer_npy_is_converted_and_dt_is_a_flag() {
         .collect();
     std::fs::write(
         &path,
-        npy(
+        common::npy(
             "{'descr': '>u2', 'fortran_order': True, 'shape': (2, 2), }",
             &data,
         ),

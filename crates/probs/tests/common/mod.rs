@@ -125,3 +125,17 @@ pub fn synthetic(count: usize, segments: usize, seed: u64) -> Synthetic {
     }
     out
 }
+
+/// A version-1 `.npy` file: `header` is the dict literal, `data` the raw bytes after it.
+pub fn npy(header: &str, data: &[u8]) -> Vec<u8> {
+    let mut header = header.as_bytes().to_vec();
+    while !(10 + header.len() + 1).is_multiple_of(64) {
+        header.push(b' ');
+    }
+    header.push(b'\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(&header);
+    bytes.extend_from_slice(data);
+    bytes
+}
