@@ -448,6 +448,48 @@ impl Promp {
             .checked_log_likelihood(segment, scored)
     }
 
+    /// `ln N(w | μ, Σ)`, the log-density of a weight vector `w` (`D·B` values, dimension-major)
+    /// under the primitive's weight distribution (Eq. 2, `p(w; θ) = N(w | μ, Σ)`), from the
+    /// stored Cholesky factor: `−½ (D·B ln 2π + ln |Σ| + ‖L⁻¹ (w − μ)‖²)`.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] unless `w` has `D·B` values, [`Error::NonFinite`] for a
+    /// value that is not finite.
+    pub fn weight_log_density(&self, w: &[f64]) -> Result<f64> {
+        let size = self.mean.len();
+        if w.len() != size {
+            return Err(Error::DimensionMismatch {
+                what: "weight vector",
+                expected: size,
+                found: w.len(),
+            });
+        }
+        if let Some((row, &value)) = w.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFinite {
+                what: "weights",
+                row,
+                column: 0,
+                value,
+            });
+        }
+        let lower = self.cholesky.as_ref();
+        let mut z: Vec<f64> = w.iter().zip(&self.mean).map(|(a, m)| a - m).collect();
+        let mut quadratic = 0.0;
+        let mut half_log_det = 0.0;
+        for i in 0..size {
+            let mut value = z[i];
+            for (k, zk) in z.iter().enumerate().take(i) {
+                value -= lower[(i, k)] * zk;
+            }
+            let diagonal = lower[(i, i)];
+            value /= diagonal;
+            z[i] = value;
+            quadratic += value * value;
+            half_log_det += diagonal.ln();
+        }
+        Ok(-0.5 * (size as f64 * (2.0 * std::f64::consts::PI).ln() + quadratic) - half_log_det)
+    }
+
     /// The same primitive with `Σ` replaced by `factor · Σ` (`Σ_y` unchanged), e.g. to widen or
     /// narrow a primitive before execution.
     ///

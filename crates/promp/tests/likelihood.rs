@@ -174,3 +174,40 @@ fn the_mean_trajectory_is_the_most_likely_segment() {
     shifted[(5, 1)] += 0.1;
     assert!(promp.log_likelihood(shifted.as_ref(), 0..n).unwrap() < best);
 }
+
+#[test]
+fn weight_log_density_equals_gaussian_elimination() {
+    use common::mat_to_rows;
+    for (seed, dims, count) in [(5, 1, 3), (6, 2, 5), (7, 4, 6)] {
+        let promp = random_promp(seed, dims, count);
+        let cov = mat_to_rows(promp.covariance());
+        let mut rng = StdRng::seed_from_u64(seed + 7);
+        for _ in 0..5 {
+            let w: Vec<f64> = promp
+                .mean()
+                .iter()
+                .map(|m| {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    m + 0.3 * z
+                })
+                .collect::<Vec<f64>>();
+            let expected = naive_log_density(&w, promp.mean(), &cov);
+            let fast = promp.weight_log_density(&w).unwrap();
+            assert!(
+                (fast - expected).abs() < 1e-9 * (1.0 + expected.abs()),
+                "{fast} vs {expected}"
+            );
+        }
+        let short = vec![0.0; promp.mean().len() - 1];
+        assert!(matches!(
+            promp.weight_log_density(&short),
+            Err(Error::DimensionMismatch { .. })
+        ));
+        let mut bad = promp.mean().to_vec();
+        bad[0] = f64::NAN;
+        assert!(matches!(
+            promp.weight_log_density(&bad),
+            Err(Error::NonFinite { row: 0, .. })
+        ));
+    }
+}
