@@ -4,7 +4,7 @@
 use crate::duration::Duration;
 use crate::error::{Error, Result};
 use crate::io::write_atomic;
-use crate::scorer::{Projected, SegmentScorer};
+use crate::scorer::{Likelihood, Projected, SegmentScorer};
 use crate::transitions::Transitions;
 use promp::log_sum_exp;
 use promp::{Projector, Promp, RbfBasis};
@@ -293,7 +293,7 @@ impl Library {
                 scorer.weight
             ));
         }
-        let split = scorer.likelihood.uses_projection();
+        let split = scorer.likelihood == Likelihood::Split;
         let expected = if split { dims } else { 0 };
         if scorer.residual_noise.len() != expected
             || scorer
@@ -473,7 +473,7 @@ impl Library {
             scorer.at_length(self.primitives.iter().map(|p| &p.promp), &self.basis, n)?;
         let mut terms = vec![0.0; self.len()];
         scorer.with_shape(scaled.as_ref(), 0, n - 1, |shape| {
-            let projection = if scorer.likelihood.uses_projection() {
+            let projection = if scorer.likelihood == Likelihood::Split {
                 let failed = |source| Error::Promp {
                     context: "projection".into(),
                     source: Box::new(source),
@@ -486,12 +486,7 @@ impl Library {
                     &weights,
                     range.clone(),
                 );
-                let density = scorer.projected_log_density(
-                    &squared,
-                    at_length.features(),
-                    range.clone(),
-                    self.ridge,
-                );
+                let density = scorer.residual_log_density(&squared, range.len());
                 Some((weights, density))
             } else {
                 None

@@ -29,23 +29,6 @@ pub enum Likelihood {
     /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)` ([`SegmentScorer::residual_noise`]). A
     /// broad primitive then cannot excuse what the basis misses.
     Split,
-    /// The segment's shape counted once, in weight space (beyond the paper): the projection
-    /// `ŵ` (Eq. 1) under the primitive's weight distribution (Eq. 2) and the residual under
-    /// one noise for every primitive, `log p(s|θ) = log N(ŵ | μ, Σ) + Σ_t log N(r_t | 0, σ_r²)
-    /// − (D/2) ln |Φᵀ Φ + εI|` over the scored rows, the residual counted in `m − B`
-    /// dimensions per output dimension (`m` scored rows). For `s = Φ w + ε`, `w ~ N(μ, Σ')`,
-    /// `ε ~ N(0, σ_r² I)` this is the exact density of `s`, with `Σ = Σ' + σ_r² (ΦᵀΦ)⁻¹` the
-    /// spread of the projections the M-step fits: the between-segment variation of a
-    /// primitive is counted once per segment, not once per time step, and the Jacobian term
-    /// is the Occam factor of the `D·B` weights each segment brings. Its weight `c` is 1.
-    Weights,
-}
-
-impl Likelihood {
-    /// Whether the likelihood scores a segment through its projection and residual.
-    pub fn uses_projection(self) -> bool {
-        matches!(self, Likelihood::Split | Likelihood::Weights)
-    }
 }
 
 /// Scores segments under a library: the likelihood, its weight `c` and which rows count.
@@ -132,91 +115,28 @@ impl SegmentScorer {
             .sum()
     }
 
-    /// The part of `log p(s|θ)` that is the same for every primitive, from a segment's
-    /// [`SegmentScorer::squared_residuals`] over its `scored` rows, `features` the `n × B`
-    /// features of its length and `ridge` the projection's `ε`: for [`Likelihood::Split`]
-    /// [`SegmentScorer::residual_log_density`]; for [`Likelihood::Weights`] the residual
-    /// counted in `m − B` dimensions minus the Jacobian `(D/2) ln |Φ_mᵀ Φ_m + εI|` (`Φ_m` the
-    /// scored rows of the features); zero for [`Likelihood::PerStep`].
-    pub fn projected_log_density(
-        &self,
-        squared_residuals: &[f64],
-        features: MatRef<'_, f64>,
-        scored: Range<usize>,
-        ridge: f64,
-    ) -> f64 {
-        match self.likelihood {
-            Likelihood::PerStep => 0.0,
-            Likelihood::Split => self.residual_log_density(squared_residuals, scored.len()),
-            Likelihood::Weights => {
-                let count = features.ncols();
-                let dims = self.residual_noise.len() as f64;
-                let free = scored.len() as f64 - count as f64;
-                let residual: f64 = self
-                    .residual_noise
-                    .iter()
-                    .enumerate()
-                    .map(|(d, v)| {
-                        -0.5 * (free * (2.0 * std::f64::consts::PI * v).ln()
-                            + squared_residuals[d] / v)
-                    })
-                    .sum();
-                residual - dims * half_log_det_gram(features, scored, ridge)
-            }
-        }
-    }
-
     /// A scorer for the segments of `n` rows under `primitives`: the features and the
     /// per-step marginals are computed once per (length, primitive).
     ///
     /// # Errors
     /// [`Error::Promp`] when a marginal cannot be computed.
-    pub fn at_length<'a>(
-        &'a self,
-        primitives: impl IntoIterator<Item = &'a Promp>,
+    pub fn at_length<'p>(
+        &self,
+        primitives: impl IntoIterator<Item = &'p Promp>,
         basis: &RbfBasis,
         n: usize,
-    ) -> Result<LengthScorer<'a>> {
+    ) -> Result<LengthScorer<'_>> {
         let features = StepFeatures::new(basis, n).map_err(|e| wrap(n, e))?;
-        let primitives: Vec<&Promp> = primitives.into_iter().collect();
-        let marginals = if self.likelihood == Likelihood::Weights {
-            Vec::new()
-        } else {
-            primitives
-                .iter()
-                .map(|p| p.marginals_at(&features))
-                .collect::<std::result::Result<Vec<_>, _>>()
-                .map_err(|e| wrap(n, e))?
-        };
+        let marginals = primitives
+            .into_iter()
+            .map(|p| p.marginals_at(&features))
+            .collect::<std::result::Result<Vec<_>, _>>()
+            .map_err(|e| wrap(n, e))?;
         Ok(LengthScorer {
             scorer: self,
             features,
-            primitives,
             marginals,
         })
-    }
-}
-
-/// `½ ln |Φ_mᵀ Φ_m + εI|` of the `scored` rows `Φ_m` of `features` (`n × B`), by Cholesky.
-fn half_log_det_gram(features: MatRef<'_, f64>, scored: Range<usize>, ridge: f64) -> f64 {
-    let count = features.ncols();
-    let mut gram = vec![0.0; count * count];
-    for t in scored {
-        for i in 0..count {
-            for j in 0..=i {
-                gram[i * count + j] += features[(t, i)] * features[(t, j)];
-            }
-        }
-    }
-    for i in 0..count {
-        gram[i * count + i] += ridge;
-    }
-    if promp::linalg::cholesky_in_place(&mut gram, count) {
-        promp::linalg::half_log_det(&gram, count)
-    } else {
-        // Fewer scored rows than basis functions and no ridge: the projection is not unique
-        // and the segment has no density in weight space.
-        f64::INFINITY
     }
 }
 
@@ -224,10 +144,7 @@ fn half_log_det_gram(features: MatRef<'_, f64>, scored: Range<usize>, ridge: f64
 pub struct LengthScorer<'a> {
     scorer: &'a SegmentScorer,
     features: StepFeatures,
-    /// The primitives, in order.
-    primitives: Vec<&'a Promp>,
-    /// The per-step marginals of every primitive at this length (empty for
-    /// [`Likelihood::Weights`]).
+    /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
 }
 
@@ -267,23 +184,6 @@ impl LengthScorer<'_> {
             Likelihood::PerStep => {
                 for (k, m) in self.marginals.iter().enumerate() {
                     out[k] = log_weights[k] + c * m.log_likelihood(shape, scored.clone());
-                }
-            }
-            Likelihood::Weights => {
-                let Some(projected) = projected else {
-                    return Err(Error::config(
-                        "likelihood",
-                        "the weights likelihood scores a segment from its projection",
-                    ));
-                };
-                for (k, p) in self.primitives.iter().enumerate() {
-                    let density =
-                        p.weight_log_density(projected.weights)
-                            .map_err(|source| Error::Promp {
-                                context: format!("weights of primitive {k}"),
-                                source: Box::new(source),
-                            })?;
-                    out[k] = log_weights[k] + c * (density + projected.residual_log_density);
                 }
             }
             Likelihood::Split => {

@@ -5,7 +5,7 @@
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::library::Preprocessing;
-use crate::params::Params;
+use crate::params::{Likelihood, Params};
 use crate::scorer::SegmentScorer;
 use faer::Mat;
 use promp::{Projector, RbfBasis};
@@ -136,7 +136,7 @@ impl Context {
         for (g, &n) in lengths.iter().enumerate() {
             groups.entry(n).or_default().push(g);
         }
-        let split = params.likelihood.kind.uses_projection();
+        let split = params.likelihood.kind == Likelihood::Split;
         let mut scorer = SegmentScorer {
             likelihood: params.likelihood.kind,
             weight: params.effective_likelihood_weight(mean_segment_length),
@@ -183,22 +183,12 @@ impl Context {
             scorer.residual_noise = noise
                 .iter()
                 .zip(&sums)
-                .map(|(v, sum)| v.max(sum / count.max(1) as f64) * std::env::var("PROBS_SIGMA_SCALE").ok().and_then(|x| x.parse::<f64>().ok()).unwrap_or(1.0))
+                .map(|(v, sum)| v.max(sum / count.max(1) as f64))
                 .collect();
         }
         let residual_log_density: Vec<f64> = if split {
             rows.iter()
-                .zip(&owner)
-                .map(|(row, &(t, k))| {
-                    let segment = graphs[t].segments()[k];
-                    let (start, end) = graphs[t].rows(segment);
-                    scorer.projected_log_density(
-                        &row.squared_residuals,
-                        residual_features[&(end - start + 1)].as_ref(),
-                        scored(&scorer, &graphs[t], segment),
-                        params.basis.ridge,
-                    )
-                })
+                .map(|row| scorer.residual_log_density(&row.squared_residuals, row.scored))
                 .collect()
         } else {
             Vec::new()
