@@ -10,6 +10,10 @@
 //!   ones also over generator seeds 1..=N); `--synthetic`: the generators with an exact answer
 //!   over seeds 1..=N (default 5) instead.
 //!
+//! - `scale [--demonstrations 100,1000,10000] [--model paper|semi-markov]`: ProbS at fleet
+//!   scale, each size in its own process: time by step, peak memory, CPU use, the fitted
+//!   exponent of the cost in demonstrations (`BENCHMARKS.md` has the figures).
+//!
 //! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`); what they share lives in
 //! `tasks.rs` (the task table, candidate cuts, the scoring of one fit), `sensitivity.rs` (the
 //! one-at-a-time table and the heat maps) and `seeds.rs` (the generator-seed table). The task
@@ -17,6 +21,7 @@
 
 mod progress;
 mod reproduce;
+mod scale;
 mod score;
 mod seeds;
 mod sensitivity;
@@ -82,6 +87,35 @@ enum Task {
         #[arg(long)]
         heuristic: Option<String>,
     },
+    /// ProbS at fleet scale: demonstrations of `--samples` × `--dims` with `--candidates`
+    /// candidate cuts, EM from all cuts for one iteration with K ≤ `--primitives`; each size
+    /// in its own process (time by step, peak memory, CPU use).
+    Scale {
+        /// Numbers of demonstrations, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "100,1000")]
+        demonstrations: Vec<usize>,
+        /// Samples per demonstration.
+        #[arg(long, default_value_t = 1000)]
+        samples: usize,
+        /// Degrees of freedom.
+        #[arg(long, default_value_t = 7)]
+        dims: usize,
+        /// Interior candidate cuts per demonstration.
+        #[arg(long, default_value_t = 20)]
+        candidates: usize,
+        /// Library size cap (and number of generating shapes).
+        #[arg(long, default_value_t = 10)]
+        primitives: usize,
+        /// `paper` or `semi-markov`.
+        #[arg(long, default_value = "paper")]
+        model: String,
+        /// Generator seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Internal: run one size and print its measurements as JSON.
+        #[arg(long, hide = true)]
+        child: Option<usize>,
+    },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
         /// A small grid on a few demonstrations.
@@ -133,6 +167,29 @@ fn main() -> ExitCode {
             data_dir,
             out,
         } => sweep::run(quick, data_dir, &out),
+        Task::Scale {
+            demonstrations,
+            samples,
+            dims,
+            candidates,
+            primitives,
+            model,
+            seed,
+            child,
+        } => scale_model(&model).and_then(|model| {
+            let shape = scale::Shape {
+                samples,
+                dims,
+                candidates,
+                primitives,
+                model,
+                seed,
+            };
+            match child {
+                Some(n) => scale::child(n, &shape),
+                None => scale::run(&demonstrations, &shape),
+            }
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -140,5 +197,16 @@ fn main() -> ExitCode {
             eprintln!("xtask: error: {message}");
             ExitCode::FAILURE
         }
+    }
+}
+
+/// The model named by `scale --model`.
+fn scale_model(name: &str) -> Result<probs::SegmentModel, String> {
+    match name {
+        "paper" => Ok(probs::SegmentModel::Paper),
+        "semi-markov" => Ok(probs::SegmentModel::SemiMarkov),
+        other => Err(format!(
+            "--model must be paper or semi-markov, got {other:?}"
+        )),
     }
 }

@@ -71,7 +71,8 @@ pub use output::{Report, encoding_bits, segmentation_csv};
 pub use params::{ANNEALING_SCHEDULE, Likelihood, Params, SegmentModel, Start};
 pub use recognition::{Recognition, Segmented};
 pub use results::{
-    AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, TrajectorySegmentation,
+    AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, Profile,
+    TrajectorySegmentation,
 };
 pub use scorer::SegmentScorer;
 

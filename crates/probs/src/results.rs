@@ -277,4 +277,23 @@ pub struct Fit {
     pub objective: f64,
     /// Total wall-clock seconds.
     pub seconds: f64,
+    /// Where the time went: preparation, E-steps and M-steps.
+    pub profile: Profile,
+}
+
+/// Wall-clock seconds of one fit by step ([`Fit::profile`]), summed over every step of every
+/// start, restart and search move (the starts run one after another, so the sums add up to at
+/// most [`Fit::seconds`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Profile {
+    /// Checking the input, building the segment graphs and projecting every segment (Eq. 19).
+    pub prepare_seconds: f64,
+    /// The E-steps: segment scores, message passing, posteriors.
+    pub e_step_seconds: f64,
+    /// Number of E-steps.
+    pub e_steps: usize,
+    /// The M-steps: G-means and the weighted EM-GMM, or the semi-Markov model's closed form.
+    pub m_step_seconds: f64,
+    /// Number of M-steps.
+    pub m_steps: usize,
 }

@@ -11,7 +11,7 @@
 
 use crate::error::{Error, Result};
 use faer::{Mat, MatRef};
-use promp::{Promp, RbfBasis, StepFeatures, StepMarginals};
+use promp::{BATCH_LANES, Promp, RbfBasis, SegmentBatch, StepFeatures, StepMarginals};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
@@ -159,6 +159,39 @@ pub struct Projected<'a> {
 }
 
 impl LengthScorer<'_> {
+    /// [`LengthScorer::score`] of every segment of `batch` (shapes as
+    /// [`SegmentScorer::with_shape`] gives them, all with the scored rows `scored`) under the
+    /// per-step likelihood, into `out[m · K + k]` for segment `m`: the same values as scoring
+    /// each segment alone, computed a batch of segments at a time
+    /// ([`StepMarginals::log_likelihood_batch`]).
+    ///
+    /// # Errors
+    /// [`Error::Config`] for a likelihood other than [`Likelihood::PerStep`].
+    pub fn score_batch(
+        &self,
+        batch: &SegmentBatch,
+        scored: Range<usize>,
+        log_weights: &[f64],
+        out: &mut [f64],
+    ) -> Result<()> {
+        if self.scorer.likelihood != Likelihood::PerStep {
+            return Err(Error::config(
+                "likelihood",
+                "only the per-step likelihood scores segments in batches",
+            ));
+        }
+        let c = self.scorer.weight;
+        let k_count = self.marginals.len();
+        let mut values = [0.0; BATCH_LANES];
+        for (k, m) in self.marginals.iter().enumerate() {
+            m.log_likelihood_batch(batch, scored.clone(), &mut values);
+            for (i, v) in values.iter().take(batch.count()).enumerate() {
+                out[i * k_count + k] = log_weights[k] + c * v;
+            }
+        }
+        Ok(())
+    }
+
     /// The `n × B` features of this length.
     pub fn features(&self) -> MatRef<'_, f64> {
         self.features.features()

@@ -49,6 +49,7 @@
 //! ```
 
 mod basis;
+mod batch;
 mod error;
 mod fit;
 mod gaussian;
@@ -64,6 +65,7 @@ pub use basis::{
     Basis, DEFAULT_BASIS_COUNT, DEFAULT_BASIS_WIDTH, NORMALISER_EPSILON, RbfBasis, StepFeatures,
     feature_matrix, phase,
 };
+pub use batch::{BATCH_LANES, SegmentBatch};
 pub use error::{Error, Result};
 pub use joint::JointMarginal;
 pub use log_space::{log_sum_exp, log_sum_exp_iter};

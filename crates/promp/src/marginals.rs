@@ -117,6 +117,16 @@ impl StepMarginals {
         &self.cholesky[t * block..(t + 1) * block]
     }
 
+    /// `1 / (L_t)_ii` of step `t` (length `D`).
+    pub(crate) fn inverse_diagonal(&self, t: usize) -> &[f64] {
+        &self.inverse_diagonals[t * self.dims..(t + 1) * self.dims]
+    }
+
+    /// `-½ (D ln 2π + ln det C_t)` of step `t`.
+    pub(crate) fn log_normaliser(&self, t: usize) -> f64 {
+        self.log_normalisers[t]
+    }
+
     /// `ln det C_t` of step `t`.
     ///
     /// # Panics

@@ -211,3 +211,34 @@ fn weight_log_density_equals_gaussian_elimination() {
         ));
     }
 }
+
+#[test]
+fn batch_equals_one_segment_at_a_time_bit_for_bit() {
+    use promp::{BATCH_LANES, SegmentBatch};
+    for (seed, dims, count, n) in [(11, 1, 4, 9), (12, 3, 5, 23), (13, 7, 8, 60)] {
+        let promp = random_promp(seed, dims, count);
+        let marginals = promp.marginals(n).unwrap();
+        let mut rng = StdRng::seed_from_u64(seed + 3);
+        // A full batch and a partial one.
+        for segments in [BATCH_LANES, 5] {
+            let rows: Vec<Mat<f64>> = (0..segments)
+                .map(|_| promp.sample_trajectory(&mut rng, n, true).unwrap())
+                .collect();
+            let mut batch = SegmentBatch::new(n, dims);
+            for r in &rows {
+                batch.push(|t, d| r[(t, d)]);
+            }
+            assert_eq!(batch.count(), segments);
+            for scored in [0..n, 1..n, 2..n - 1, 3..3] {
+                let mut out = vec![f64::NAN; BATCH_LANES];
+                marginals.log_likelihood_batch(&batch, scored.clone(), &mut out);
+                for (m, r) in rows.iter().enumerate() {
+                    let single = marginals.log_likelihood(r.as_ref(), scored.clone());
+                    assert_eq!(out[m].to_bits(), single.to_bits(), "segment {m}");
+                }
+                // Lanes past the batch are not written.
+                assert!(out[segments..].iter().all(|v| v.is_nan()));
+            }
+        }
+    }
+}

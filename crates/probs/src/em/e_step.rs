@@ -4,10 +4,11 @@
 //! (Eq. 12), `log Z` (Eq. 11; `log p(τ | Θ)` of Eq. 6 up to the constant `log p_c`) and the
 //! most probable segmentation.
 
-use super::Em;
 use super::m_step::Mixture;
+use super::{Em, Step};
 use crate::error::{Error, Result};
-use crate::scorer::{Likelihood, Projected};
+use crate::scorer::{LengthScorer, Likelihood, Projected};
+use promp::{BATCH_LANES, SegmentBatch};
 use promp::{Promp, log_sum_exp};
 use rayon::prelude::*;
 use segment_graph::Segment;
@@ -77,6 +78,12 @@ impl Em<'_> {
     /// groups of one length, so the per-step marginals of each (length, primitive) are
     /// computed once. The most probable segmentation and `log p(s|Θ)` do not depend on `β`.
     pub(crate) fn tempered_e_step(&self, mixture: &Mixture, beta: f64) -> Result<EStep> {
+        self.timers
+            .time(Step::E, || self.untimed_e_step(mixture, beta))
+    }
+
+    /// [`Em::tempered_e_step`] without its timer.
+    fn untimed_e_step(&self, mixture: &Mixture, beta: f64) -> Result<EStep> {
         if let Some(order) = &mixture.order {
             return self.semi_markov_e_step(mixture, order, beta);
         }
@@ -180,6 +187,9 @@ impl Em<'_> {
                     context
                         .scorer
                         .at_length(promps.iter().copied(), &context.basis, *n)?;
+                if !split {
+                    return self.score_length_in_batches(&scorer, *n, members, k_count);
+                }
                 let mut out = Vec::with_capacity(members.len());
                 let mut weights = vec![0.0; context.projections.ncols()];
                 for &g in members {
@@ -220,6 +230,57 @@ impl Em<'_> {
             }
         }
         Ok(shape)
+    }
+}
+
+impl Em<'_> {
+    /// The per-step scores of the segments `members` (all of `n` rows) under the primitives
+    /// of `scorer`, [`BATCH_LANES`] segments with the same scored rows at a time: `(g, c · log
+    /// p(s_g | θ_k) for every k)`.
+    fn score_length_in_batches(
+        &self,
+        scorer: &LengthScorer<'_>,
+        n: usize,
+        members: &[usize],
+        k_count: usize,
+    ) -> Result<Vec<(usize, Vec<f64>)>> {
+        let context = &self.context;
+        let zeros = vec![0.0; k_count];
+        // The members by their scored rows (a trajectory's last segment may score one more).
+        let mut by_rows: Vec<(std::ops::Range<usize>, Vec<usize>)> = Vec::new();
+        for &g in members {
+            let (t, k) = context.owner[g];
+            let range = context.scored(t, context.graphs[t].segments()[k]);
+            match by_rows.iter_mut().find(|(r, _)| *r == range) {
+                Some((_, list)) => list.push(g),
+                None => by_rows.push((range, vec![g])),
+            }
+        }
+        let dims = context.dims();
+        let mut batch = SegmentBatch::new(n, dims);
+        let mut values = vec![0.0; BATCH_LANES * k_count];
+        let mut out = Vec::with_capacity(members.len());
+        for (range, list) in by_rows {
+            for chunk in list.chunks(BATCH_LANES) {
+                batch.clear();
+                for &g in chunk {
+                    let (t, k) = context.owner[g];
+                    let (start, _) = context.graphs[t].rows(context.graphs[t].segments()[k]);
+                    let data = context.data[t].as_ref();
+                    // The shape exactly as `SegmentScorer::with_shape` gives it.
+                    if context.scorer.translation_invariant {
+                        batch.push(|i, d| data[(start + i, d)] - data[(start, d)]);
+                    } else {
+                        batch.push(|i, d| data[(start + i, d)]);
+                    }
+                }
+                scorer.score_batch(&batch, range.clone(), &zeros, &mut values)?;
+                for (i, &g) in chunk.iter().enumerate() {
+                    out.push((g, values[i * k_count..(i + 1) * k_count].to_vec()));
+                }
+            }
+        }
+        Ok(out)
     }
 }
 

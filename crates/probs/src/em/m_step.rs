@@ -5,8 +5,8 @@
 //!
 //! [`Extensions`]: crate::params::Extensions
 
-use super::Em;
 use super::semi_markov::Order;
+use super::{Em, Step};
 use crate::error::{Error, Result};
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
@@ -41,6 +41,20 @@ impl Em<'_> {
     /// keeps the current size, EM continues from the current model instead, so that the
     /// weighted likelihood cannot fall.
     pub(crate) fn m_step(
+        &self,
+        alpha: &[f64],
+        map: &[Vec<Segment>],
+        current: Option<&Mixture>,
+        keep_size: bool,
+        iteration: usize,
+    ) -> Result<Mixture> {
+        self.timers.time(Step::M, || {
+            self.untimed_m_step(alpha, map, current, keep_size, iteration)
+        })
+    }
+
+    /// [`Em::m_step`] without its timer.
+    fn untimed_m_step(
         &self,
         alpha: &[f64],
         map: &[Vec<Segment>],

@@ -30,12 +30,13 @@ mod starts;
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::params::{Params, SegmentModel, Start};
-use crate::results::{Ending, Fit, Iteration};
+use crate::results::{Ending, Fit, Iteration, Profile};
 use context::{Context, all_cuts_segmentation};
 use e_step::EStep;
 use m_step::Mixture;
 use segment_graph::{Cuts, Segment};
 use starts::{random_segmentation_weights, segmentation_weights};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 /// One run's settings and prepared context; the steps of EM are its methods, one file each.
@@ -44,6 +45,53 @@ pub(crate) struct Em<'a> {
     context: Context,
     /// Segment scores of the primitives met most recently.
     shapes: e_step::ShapeCache,
+    /// Time spent in E- and M-steps.
+    timers: Timers,
+}
+
+/// Nanoseconds and counts of the E- and M-steps of one [`Em`] ([`Profile`]).
+#[derive(Default)]
+pub(crate) struct Timers {
+    e_nanos: AtomicU64,
+    e_count: AtomicU64,
+    m_nanos: AtomicU64,
+    m_count: AtomicU64,
+}
+
+/// Which step [`Timers::time`] times.
+#[derive(Clone, Copy)]
+pub(crate) enum Step {
+    E,
+    M,
+}
+
+impl Timers {
+    /// Runs `f`, adding its wall-clock time to `step`'s.
+    pub(crate) fn time<R>(&self, step: Step, f: impl FnOnce() -> R) -> R {
+        let started = Instant::now();
+        let result = f();
+        let nanos = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let (total, count) = match step {
+            Step::E => (&self.e_nanos, &self.e_count),
+            Step::M => (&self.m_nanos, &self.m_count),
+        };
+        total.fetch_add(nanos, Ordering::Relaxed);
+        count.fetch_add(1, Ordering::Relaxed);
+        result
+    }
+
+    /// The profile so far, with `prepare_seconds` of preparation.
+    fn profile(&self, prepare_seconds: f64) -> Profile {
+        let seconds = |n: &AtomicU64| n.load(Ordering::Relaxed) as f64 * 1e-9;
+        let count = |n: &AtomicU64| n.load(Ordering::Relaxed) as usize;
+        Profile {
+            prepare_seconds,
+            e_step_seconds: seconds(&self.e_nanos),
+            e_steps: count(&self.e_count),
+            m_step_seconds: seconds(&self.m_nanos),
+            m_steps: count(&self.m_count),
+        }
+    }
 }
 
 /// One EM run: its objective (minus the library cost), where it started, its library, last
@@ -206,7 +254,9 @@ fn run(
         params,
         context: Context::prepare(params, trajectories, cuts)?,
         shapes: Default::default(),
+        timers: Timers::default(),
     };
+    let prepare_seconds = clock.elapsed().as_secs_f64();
     let context = &em.context;
     let max_iterations = params.em.max_iterations;
 
@@ -332,6 +382,7 @@ fn run(
         segment_cost: context.segment_cost,
         objective,
         seconds: clock.elapsed().as_secs_f64(),
+        profile: em.timers.profile(prepare_seconds),
     })
 }
 

@@ -9,9 +9,9 @@
 //!
 //! [`SegmentModel::SemiMarkov`]: crate::SegmentModel::SemiMarkov
 
-use super::Em;
 use super::e_step::{EStep, SemiMarkovStep, argmax};
 use super::m_step::{ALPHA_FLOOR, Mixture, weighted_covariance};
+use super::{Em, Step};
 use crate::duration::Duration;
 use crate::error::{Error, Result};
 use faer::Mat;
@@ -163,6 +163,19 @@ impl Em<'_> {
     /// `λ_k ∝ Σ_s γ_{s,k}`. A primitive whose expected segment count is below
     /// [`ALPHA_FLOOR`] is dropped (with its row and column of the counts).
     pub(crate) fn semi_markov_m_step(
+        &self,
+        gamma: &[f64],
+        counts: &[f64],
+        labels: usize,
+        iteration: usize,
+    ) -> Result<Mixture> {
+        self.timers.time(Step::M, || {
+            self.untimed_semi_markov_m_step(gamma, counts, labels, iteration)
+        })
+    }
+
+    /// [`Em::semi_markov_m_step`] without its timer.
+    fn untimed_semi_markov_m_step(
         &self,
         gamma: &[f64],
         counts: &[f64],

@@ -46,6 +46,7 @@ pub(super) fn small_problem(params: &Params) -> Em<'_> {
         params,
         context: Context::prepare(params, &trajectories, &cuts).unwrap(),
         shapes: Default::default(),
+        timers: Default::default(),
     }
 }
 
