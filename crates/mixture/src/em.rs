@@ -2,6 +2,7 @@
 
 use faer::linalg::matmul::triangular::{BlockStructure, matmul};
 use faer::{Accum, Mat, MatMut, MatRef, Par};
+use rayon::prelude::*;
 
 use crate::data::{Points, check_weights, points_from};
 use crate::error::{Error, Result};
@@ -314,53 +315,65 @@ impl WeightedEm {
         let mut factors = Vec::new();
         let mut kept = Vec::new();
         let block = GRAM_BLOCK.min(n);
-        let mut buffer = vec![0.0; dim * block];
-        for k in 0..weighted.ncols() {
-            let column = weighted.col(k);
-            let nk: f64 = (0..n).map(|i| column[i]).sum();
-            if nk.is_nan() || nk <= self.min_component_weight * data.total {
+        // Components in parallel, each computed exactly as alone; the results are taken in
+        // component order.
+        let fitted: Vec<Option<FittedComponent>> = (0..weighted.ncols())
+            .into_par_iter()
+            .map(|k| {
+                let column = weighted.col(k);
+                let nk: f64 = (0..n).map(|i| column[i]).sum();
+                if nk.is_nan() || nk <= self.min_component_weight * data.total {
+                    return None;
+                }
+                let mut mean = vec![0.0; dim];
+                for i in 0..n {
+                    let r = column[i];
+                    if r != 0.0 {
+                        for (m, x) in mean.iter_mut().zip(data.points.point(i)) {
+                            *m += r * x;
+                        }
+                    }
+                }
+                mean.iter_mut().for_each(|m| *m /= nk);
+                let mut covariance = Mat::<f64>::zeros(dim, dim);
+                let mut buffer = vec![0.0; dim * block];
+                let mut start = 0;
+                while start < n {
+                    let end = (start + block).min(n);
+                    let count = end - start;
+                    let work = &mut buffer[..dim * count];
+                    for (offset, out) in work.chunks_exact_mut(dim).enumerate() {
+                        let i = start + offset;
+                        let scale = column[i].sqrt();
+                        for ((o, x), m) in out.iter_mut().zip(data.points.point(i)).zip(&mean) {
+                            *o = scale * (x - m);
+                        }
+                    }
+                    let block_view = MatRef::from_column_major_slice(work, dim, count);
+                    matmul(
+                        covariance.as_mut(),
+                        BlockStructure::TriangularLower,
+                        Accum::Add,
+                        block_view,
+                        BlockStructure::Rectangular,
+                        block_view.transpose(),
+                        BlockStructure::Rectangular,
+                        1.0,
+                        Par::Seq,
+                    );
+                    start = end;
+                }
+                finish_covariance(covariance.as_mut(), nk, self.regularization);
+                let factor = cholesky(covariance.as_ref());
+                Some((nk, mean, covariance, factor))
+            })
+            .collect();
+        for (k, component) in fitted.into_iter().enumerate() {
+            let Some((nk, mean, covariance, factor)) = component else {
                 dropped.push(origin[k]);
                 continue;
-            }
-            let mut mean = vec![0.0; dim];
-            for i in 0..n {
-                let r = column[i];
-                if r != 0.0 {
-                    for (m, x) in mean.iter_mut().zip(data.points.point(i)) {
-                        *m += r * x;
-                    }
-                }
-            }
-            mean.iter_mut().for_each(|m| *m /= nk);
-            let mut covariance = Mat::<f64>::zeros(dim, dim);
-            let mut start = 0;
-            while start < n {
-                let end = (start + block).min(n);
-                let count = end - start;
-                let work = &mut buffer[..dim * count];
-                for (offset, out) in work.chunks_exact_mut(dim).enumerate() {
-                    let i = start + offset;
-                    let scale = column[i].sqrt();
-                    for ((o, x), m) in out.iter_mut().zip(data.points.point(i)).zip(&mean) {
-                        *o = scale * (x - m);
-                    }
-                }
-                let block_view = MatRef::from_column_major_slice(work, dim, count);
-                matmul(
-                    covariance.as_mut(),
-                    BlockStructure::TriangularLower,
-                    Accum::Add,
-                    block_view,
-                    BlockStructure::Rectangular,
-                    block_view.transpose(),
-                    BlockStructure::Rectangular,
-                    1.0,
-                    Par::Seq,
-                );
-                start = end;
-            }
-            finish_covariance(covariance.as_mut(), nk, self.regularization);
-            let factor = cholesky(covariance.as_ref()).ok_or(Error::NotPositiveDefinite {
+            };
+            let factor = factor.ok_or(Error::NotPositiveDefinite {
                 component: origin[k],
             })?;
             component_weights.push(nk);
@@ -380,6 +393,10 @@ impl WeightedEm {
         ))
     }
 }
+
+/// One component of an M-step: its weight `N_k`, mean, covariance and Cholesky factor (`None`
+/// when the covariance is not positive definite).
+type FittedComponent = (f64, Vec<f64>, Mat<f64>, Option<Mat<f64>>);
 
 /// Divides the lower triangle by `nk`, mirrors it and adds `r` to the diagonal.
 fn finish_covariance(mut covariance: MatMut<'_, f64>, nk: f64, regularization: f64) {

@@ -3,6 +3,7 @@
 use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
 use faer::{Mat, MatMut, MatRef, Par, Side};
 use promp::log_sum_exp;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::data::{Points, points_from};
@@ -301,39 +302,51 @@ impl GaussianMixture {
     /// triangular solve with many right-hand sides; the Mahalanobis term is `‖z_i‖²`.
     pub(crate) fn log_joint(&self, points: &Points, mut out: MatMut<'_, f64>) {
         let dim = self.dim();
-        let block = BLOCK.min(points.n);
-        let mut buffer = vec![0.0; dim * block];
-        let mut start = 0;
-        while start < points.n {
-            let end = (start + block).min(points.n);
-            let count = end - start;
-            let source = &points.values[start * dim..end * dim];
-            for k in 0..self.k() {
-                let constant = self.log_constants[k];
-                if constant == f64::NEG_INFINITY {
-                    for i in start..end {
-                        out[(i, k)] = f64::NEG_INFINITY;
+        let k_count = self.k();
+        // Blocks of points in parallel, each into its own buffer: every value is computed by
+        // the same operations whatever the number of threads.
+        let starts: Vec<usize> = (0..points.n).step_by(BLOCK.max(1)).collect();
+        let blocks: Vec<Vec<f64>> = starts
+            .par_iter()
+            .map(|&start| {
+                let end = (start + BLOCK).min(points.n);
+                let count = end - start;
+                let source = &points.values[start * dim..end * dim];
+                let mut values = vec![0.0; count * k_count];
+                let mut work = vec![0.0; dim * count];
+                for k in 0..k_count {
+                    let constant = self.log_constants[k];
+                    if constant == f64::NEG_INFINITY {
+                        for i in 0..count {
+                            values[i * k_count + k] = f64::NEG_INFINITY;
+                        }
+                        continue;
                     }
-                    continue;
-                }
-                let mean = &self.means[k];
-                let work = &mut buffer[..dim * count];
-                for (column, x) in work.chunks_exact_mut(dim).zip(source.chunks_exact(dim)) {
-                    for ((z, xv), m) in column.iter_mut().zip(x).zip(mean) {
-                        *z = xv - m;
+                    let mean = &self.means[k];
+                    for (column, x) in work.chunks_exact_mut(dim).zip(source.chunks_exact(dim)) {
+                        for ((z, xv), m) in column.iter_mut().zip(x).zip(mean) {
+                            *z = xv - m;
+                        }
+                    }
+                    solve_lower_triangular_in_place(
+                        self.cholesky[k].as_ref(),
+                        MatMut::from_column_major_slice_mut(&mut work, dim, count),
+                        Par::Seq,
+                    );
+                    for (offset, column) in work.chunks_exact(dim).enumerate() {
+                        let squared: f64 = column.iter().map(|z| z * z).sum();
+                        values[offset * k_count + k] = constant - 0.5 * squared;
                     }
                 }
-                solve_lower_triangular_in_place(
-                    self.cholesky[k].as_ref(),
-                    MatMut::from_column_major_slice_mut(work, dim, count),
-                    Par::Seq,
-                );
-                for (offset, column) in work.chunks_exact(dim).enumerate() {
-                    let squared: f64 = column.iter().map(|z| z * z).sum();
-                    out[(start + offset, k)] = constant - 0.5 * squared;
+                values
+            })
+            .collect();
+        for (&start, values) in starts.iter().zip(&blocks) {
+            for (offset, row) in values.chunks_exact(k_count.max(1)).enumerate() {
+                for (k, v) in row.iter().enumerate() {
+                    out[(start + offset, k)] = *v;
                 }
             }
-            start = end;
         }
     }
 }

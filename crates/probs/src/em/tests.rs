@@ -419,3 +419,32 @@ fn training_and_the_library_score_every_segment_alike() {
         }
     }
 }
+
+#[test]
+fn the_profile_counts_every_step_and_fits_in_the_run() {
+    let (trajectories, cuts) = small_trajectories();
+    for model in [crate::SegmentModel::Paper, crate::SegmentModel::SemiMarkov] {
+        let params = Params::default().model(model).max_iterations(3);
+        let fit = params.fit(&trajectories, &cuts).unwrap();
+        let profile = fit.profile;
+        // Iteration 0 alone is one M-step (the baseline library) and one E-step, and every
+        // later iteration of the kept run has at least one of each.
+        let iterations = fit.history.len();
+        assert!(profile.e_steps >= iterations, "{profile:?}, {iterations}");
+        assert!(profile.m_steps >= iterations, "{profile:?}, {iterations}");
+        let timed = profile.prepare_seconds + profile.e_step_seconds + profile.m_step_seconds;
+        assert!(
+            profile.prepare_seconds > 0.0
+                && profile.e_step_seconds > 0.0
+                && profile.m_step_seconds > 0.0
+        );
+        assert!(timed <= fit.seconds, "{timed} > {}", fit.seconds);
+    }
+    // The same counts for the same run: the profile is not shared between fits.
+    let params = Params::default()
+        .model(crate::SegmentModel::Paper)
+        .max_iterations(3);
+    let a = params.fit(&trajectories, &cuts).unwrap().profile;
+    let b = params.fit(&trajectories, &cuts).unwrap().profile;
+    assert_eq!((a.e_steps, a.m_steps), (b.e_steps, b.m_steps));
+}
