@@ -2,6 +2,13 @@
 //! Validation", Fig. 7c): for every trajectory `τ`, learn a library from the segments of all
 //! other trajectories (G-means + EM-GMM on their projections, as the M-step does), then sum
 //! `log p(s | Θ)` over the segments of `τ`; report the mean over `τ`.
+//!
+//! Every segmentation is scored with the likelihood weight `c = 1`, the paper's likelihood,
+//! whatever `likelihood.weight` says: the calibrated weight `c = min(1, B/n̄)` depends on the
+//! mean length `n̄` of the segments it is computed from, so with it the held-out
+//! log-likelihood of a coarse segmentation (long segments, small `c`) would be scaled down
+//! against a fine one's, and LOOCV would rank segmentations by their number of cuts rather
+//! than by how well their libraries predict held-out data.
 
 use probs::{Params, Start, Trajectory};
 use segment_graph::Cuts;
@@ -41,7 +48,7 @@ pub struct Loocv {
 }
 
 /// Leave-one-out cross-validation of the segmentations `cuts` (active interior cuts per
-/// trajectory) with the library settings of `params`.
+/// trajectory) with the library settings of `params`, scored with `c = 1`.
 ///
 /// # Errors
 /// [`LoocvError`] naming the trajectory.
@@ -87,9 +94,11 @@ pub fn loocv_with_progress(
             })
         })
         .collect::<Result<_, _>>()?;
-    // Only the segments between consecutive active cuts exist: span 0, no EM iterations.
+    // Only the segments between consecutive active cuts exist: span 0, no EM iterations; the
+    // same weight c = 1 for every segmentation (see the module's documentation).
     let learn = params
         .clone()
+        .likelihood_weight(Some(1.0))
         .max_span(Some(0))
         .max_iterations(0)
         .start(Start::AllCuts);

@@ -1,7 +1,7 @@
 //! Leave-one-out cross-validation scores a held-out trajectory with the likelihood the library
 //! was trained with: LOOCV equals a direct computation of every held-out segment with promp's
 //! own per-step likelihood and projection (not the driver's scorer), for the per-step and the
-//! split likelihood, with the weight `c` of training.
+//! split likelihood, with the weight `c = 1` for every segmentation.
 
 use eval::loocv::loocv;
 use faer::Mat;
@@ -66,6 +66,7 @@ fn check_against_direct(
             .collect();
         let fit = params
             .clone()
+            .likelihood_weight(Some(1.0))
             .max_span(Some(0))
             .max_iterations(0)
             .start(Start::AllCuts)
@@ -73,9 +74,7 @@ fn check_against_direct(
             .unwrap();
         let library = &fit.baseline.library;
         assert_eq!(library.scorer.likelihood, likelihood);
-        assert_eq!(library.scorer.weight, fit.likelihood_weight);
-        // Calibrated, not the paper's c = 1: a scorer that dropped c would fail below.
-        assert!(library.scorer.weight < 1.0, "{}", library.scorer.weight);
+        assert_eq!(library.scorer.weight, 1.0);
         let data = &trajectories[held].data;
         let mut points = vec![0];
         points.extend(&cuts[held]);
@@ -139,10 +138,41 @@ fn split_loocv_equals_the_represented_part_and_the_residual_of_the_held_out_segm
 }
 
 #[test]
-fn per_step_loocv_uses_the_trained_weight() {
-    // The per-step library is trained with c = min(1, B/n̄) < 1 here; LOOCV scores with it.
-    let params = Params::default().seed(3);
-    check_against_direct(&params, Likelihood::PerStep, |_, promp, shape, _| {
-        promp.log_likelihood(shape, 1..shape.nrows()).unwrap()
-    });
+fn per_step_loocv_scores_with_the_papers_weight() {
+    // A fit of these segments would use c = min(1, B/n̄) < 1; LOOCV scores with c = 1, also
+    // when a weight is set.
+    let (trajectories, cuts) = demonstrations();
+    let fit = Params::default()
+        .max_iterations(0)
+        .fit(
+            &trajectories,
+            &trajectories
+                .iter()
+                .zip(&cuts)
+                .map(|(t, c)| Cuts::new(t.len(), c.clone()).unwrap())
+                .collect::<Vec<_>>(),
+        )
+        .unwrap();
+    assert!(fit.likelihood_weight < 1.0, "{}", fit.likelihood_weight);
+    for params in [
+        Params::default().seed(3),
+        Params::default().seed(3).likelihood_weight(Some(0.2)),
+    ] {
+        check_against_direct(&params, Likelihood::PerStep, |_, promp, shape, _| {
+            promp.log_likelihood(shape, 1..shape.nrows()).unwrap()
+        });
+    }
+}
+
+#[test]
+fn loocv_does_not_depend_on_the_likelihood_weight_setting() {
+    // Segmentations with different numbers of cuts are compared under one weight, so neither
+    // the automatic weight (which follows the mean segment length) nor a set one changes it.
+    let (trajectories, cuts) = demonstrations();
+    let reference = loocv(&Params::default().seed(3), &trajectories, &cuts).unwrap();
+    for weight in [Some(0.2), Some(1.0), None] {
+        let params = Params::default().seed(3).likelihood_weight(weight);
+        let result = loocv(&params, &trajectories, &cuts).unwrap();
+        assert_eq!(result, reference, "{weight:?}");
+    }
 }
