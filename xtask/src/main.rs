@@ -94,24 +94,8 @@ enum Task {
         /// Numbers of demonstrations, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "100,1000")]
         demonstrations: Vec<usize>,
-        /// Samples per demonstration.
-        #[arg(long, default_value_t = 1000)]
-        samples: usize,
-        /// Degrees of freedom.
-        #[arg(long, default_value_t = 7)]
-        dims: usize,
-        /// Interior candidate cuts per demonstration.
-        #[arg(long, default_value_t = 20)]
-        candidates: usize,
-        /// Library size cap (and number of generating shapes).
-        #[arg(long, default_value_t = 10)]
-        primitives: usize,
-        /// `paper` or `semi-markov`.
-        #[arg(long, default_value = "paper")]
-        model: String,
-        /// Generator seed.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
+        #[command(flatten)]
+        shape: scale::Shape,
         /// Internal: run one size and print its measurements as JSON.
         #[arg(long, hide = true)]
         child: Option<usize>,
@@ -169,27 +153,12 @@ fn main() -> ExitCode {
         } => sweep::run(quick, data_dir, &out),
         Task::Scale {
             demonstrations,
-            samples,
-            dims,
-            candidates,
-            primitives,
-            model,
-            seed,
+            shape,
             child,
-        } => scale_model(&model).and_then(|model| {
-            let shape = scale::Shape {
-                samples,
-                dims,
-                candidates,
-                primitives,
-                model,
-                seed,
-            };
-            match child {
-                Some(n) => scale::child(n, &shape),
-                None => scale::run(&demonstrations, &shape),
-            }
-        }),
+        } => match child {
+            Some(n) => scale::child(n, &shape),
+            None => scale::run(&demonstrations, &shape),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -197,16 +166,5 @@ fn main() -> ExitCode {
             eprintln!("xtask: error: {message}");
             ExitCode::FAILURE
         }
-    }
-}
-
-/// The model named by `scale --model`.
-fn scale_model(name: &str) -> Result<probs::SegmentModel, String> {
-    match name {
-        "paper" => Ok(probs::SegmentModel::Paper),
-        "semi-markov" => Ok(probs::SegmentModel::SemiMarkov),
-        other => Err(format!(
-            "--model must be paper or semi-markov, got {other:?}"
-        )),
     }
 }

@@ -34,14 +34,37 @@ struct Measured {
     cpu_seconds: f64,
 }
 
-/// The sizes to run, the shape of a demonstration, and the model.
+/// The shape of a demonstration, the library cap, the model and the seed (`cargo xtask scale`
+/// options).
+#[derive(clap::Args)]
 pub struct Shape {
+    /// Samples per demonstration.
+    #[arg(long, default_value_t = 1000)]
     pub samples: usize,
+    /// Degrees of freedom.
+    #[arg(long, default_value_t = 7)]
     pub dims: usize,
+    /// Interior candidate cuts per demonstration.
+    #[arg(long, default_value_t = 20)]
     pub candidates: usize,
+    /// Library size cap (and number of generating shapes).
+    #[arg(long, default_value_t = 10)]
     pub primitives: usize,
+    /// `paper` or `semi-markov`.
+    #[arg(long, default_value = "paper", value_parser = parse_model)]
     pub model: SegmentModel,
+    /// Generator seed.
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+/// The model named by `--model`.
+fn parse_model(name: &str) -> Result<SegmentModel, String> {
+    match name {
+        "paper" => Ok(SegmentModel::Paper),
+        "semi-markov" => Ok(SegmentModel::SemiMarkov),
+        other => Err(format!("paper or semi-markov, not {other:?}")),
+    }
 }
 
 /// Runs every size in `sizes` in its own process and prints the table.
@@ -337,7 +360,7 @@ fn load_average() -> String {
 }
 
 /// The `--model` value of `model`.
-pub fn model_name(model: SegmentModel) -> &'static str {
+fn model_name(model: SegmentModel) -> &'static str {
     match model {
         SegmentModel::Paper => "paper",
         _ => "semi-markov",

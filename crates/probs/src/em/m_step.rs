@@ -49,106 +49,95 @@ impl Em<'_> {
         iteration: usize,
     ) -> Result<Mixture> {
         self.timers.time(Step::M, || {
-            self.untimed_m_step(alpha, map, current, keep_size, iteration)
-        })
-    }
-
-    /// [`Em::m_step`] without its timer.
-    fn untimed_m_step(
-        &self,
-        alpha: &[f64],
-        map: &[Vec<Segment>],
-        current: Option<&Mixture>,
-        keep_size: bool,
-        iteration: usize,
-    ) -> Result<Mixture> {
-        let context = &self.context;
-        let map_rows: Vec<usize> = map
-            .iter()
-            .enumerate()
-            .flat_map(|(t, segments)| segments.iter().map(move |s| context.global(t, *s)))
-            .collect();
-        let width = context.projections.ncols();
-        let map_points = Mat::from_fn(map_rows.len(), width, |i, j| {
-            context.projections[(map_rows[i], j)]
-        });
-        let gmeans = GMeans::new()
-            .critical_value(self.params.mixture.critical_value)
-            .split_starts(self.params.extensions.gmeans_split_starts)
-            .min_cluster_size(self.params.mixture.min_cluster_size)
-            .max_k(self.params.mixture.max_primitives)
-            .seed(self.params.seed.wrapping_add(iteration as u64));
-        let active: Vec<usize> = (0..alpha.len())
-            .filter(|&g| alpha[g] > ALPHA_FLOOR)
-            .collect();
-        let points = Mat::from_fn(active.len(), width, |i, j| {
-            context.projections[(active[i], j)]
-        });
-        let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
-        let (init, proposed) = match current {
-            Some(mixture) if keep_size => (Init::Model(mixture.gmm.clone()), mixture.gmm.k()),
-            _ => self.gmeans_init(
-                &gmeans,
-                map_points.as_ref(),
-                points.as_ref(),
-                current,
-                iteration,
-            )?,
-        };
-        let em = WeightedEm::new()
-            .tolerance(self.params.mixture.em_tolerance)
-            .max_iterations(self.params.mixture.em_max_iterations)
-            .regularization(context.regularization);
-        let fit = em
-            .fit(points.as_ref(), &weights, init)
-            .map_err(|source| Error::Mixture {
-                context: format!("weighted EM-GMM, iteration {iteration}"),
-                source: Box::new(source),
-            })?;
-        let dropped = fit.dropped.len();
-        let gmm = fit.model;
-        let dims = context.dims();
-        let noise = if self.params.extensions.learn_noise {
-            self.learned_noise(&active, &weights, &points, &gmm, iteration)?
-        } else {
-            vec![context.noise.clone(); gmm.k()]
-        };
-        let pooled = (self.params.extensions.covariance_prior > 0.0)
-            .then(|| weighted_covariance(&points, &weights));
-        let total: f64 = weights.iter().sum();
-        let mut promps = Vec::with_capacity(gmm.k());
-        for (c, noise) in noise.into_iter().enumerate() {
-            let covariance = match &pooled {
-                Some(pooled) => {
-                    let (own, n0) = (gmm.covariance(c), self.params.extensions.covariance_prior);
-                    let nk = gmm.weights()[c] * total;
-                    Mat::from_fn(own.nrows(), own.ncols(), |i, j| {
-                        (nk * own[(i, j)] + n0 * pooled[(i, j)]) / (nk + n0)
-                    })
-                }
-                None => gmm.covariance(c).to_owned(),
+            let context = &self.context;
+            let map_rows: Vec<usize> = map
+                .iter()
+                .enumerate()
+                .flat_map(|(t, segments)| segments.iter().map(move |s| context.global(t, *s)))
+                .collect();
+            let width = context.projections.ncols();
+            let map_points = Mat::from_fn(map_rows.len(), width, |i, j| {
+                context.projections[(map_rows[i], j)]
+            });
+            let gmeans = GMeans::new()
+                .critical_value(self.params.mixture.critical_value)
+                .split_starts(self.params.extensions.gmeans_split_starts)
+                .min_cluster_size(self.params.mixture.min_cluster_size)
+                .max_k(self.params.mixture.max_primitives)
+                .seed(self.params.seed.wrapping_add(iteration as u64));
+            let active: Vec<usize> = (0..alpha.len())
+                .filter(|&g| alpha[g] > ALPHA_FLOOR)
+                .collect();
+            let points = Mat::from_fn(active.len(), width, |i, j| {
+                context.projections[(active[i], j)]
+            });
+            let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
+            let (init, proposed) = match current {
+                Some(mixture) if keep_size => (Init::Model(mixture.gmm.clone()), mixture.gmm.k()),
+                _ => self.gmeans_init(
+                    &gmeans,
+                    map_points.as_ref(),
+                    points.as_ref(),
+                    current,
+                    iteration,
+                )?,
             };
-            let promp = Promp::new(
-                context.basis.clone(),
-                dims,
-                gmm.mean(c).to_vec(),
-                covariance,
-                noise,
-            )
-            .map_err(|source| Error::Promp {
-                context: format!("primitive {c}, iteration {iteration}"),
-                source: Box::new(source),
-            })?;
-            promps.push(promp);
-        }
-        let log_weights = gmm.weights().iter().map(|w| w.ln()).collect();
-        Ok(Mixture {
-            promps,
-            log_weights,
-            gmm,
-            proposed,
-            dropped,
-            order: None,
+            let em = WeightedEm::new()
+                .tolerance(self.params.mixture.em_tolerance)
+                .max_iterations(self.params.mixture.em_max_iterations)
+                .regularization(context.regularization);
+            let fit = em
+                .fit(points.as_ref(), &weights, init)
+                .map_err(|source| Error::Mixture {
+                    context: format!("weighted EM-GMM, iteration {iteration}"),
+                    source: Box::new(source),
+                })?;
+            let dropped = fit.dropped.len();
+            let gmm = fit.model;
+            let dims = context.dims();
+            let noise = if self.params.extensions.learn_noise {
+                self.learned_noise(&active, &weights, &points, &gmm, iteration)?
+            } else {
+                vec![context.noise.clone(); gmm.k()]
+            };
+            let pooled = (self.params.extensions.covariance_prior > 0.0)
+                .then(|| weighted_covariance(&points, &weights));
+            let total: f64 = weights.iter().sum();
+            let mut promps = Vec::with_capacity(gmm.k());
+            for (c, noise) in noise.into_iter().enumerate() {
+                let covariance = match &pooled {
+                    Some(pooled) => {
+                        let (own, n0) =
+                            (gmm.covariance(c), self.params.extensions.covariance_prior);
+                        let nk = gmm.weights()[c] * total;
+                        Mat::from_fn(own.nrows(), own.ncols(), |i, j| {
+                            (nk * own[(i, j)] + n0 * pooled[(i, j)]) / (nk + n0)
+                        })
+                    }
+                    None => gmm.covariance(c).to_owned(),
+                };
+                let promp = Promp::new(
+                    context.basis.clone(),
+                    dims,
+                    gmm.mean(c).to_vec(),
+                    covariance,
+                    noise,
+                )
+                .map_err(|source| Error::Promp {
+                    context: format!("primitive {c}, iteration {iteration}"),
+                    source: Box::new(source),
+                })?;
+                promps.push(promp);
+            }
+            let log_weights = gmm.weights().iter().map(|w| w.ln()).collect();
+            Ok(Mixture {
+                promps,
+                log_weights,
+                gmm,
+                proposed,
+                dropped,
+                order: None,
+            })
         })
     }
 

@@ -170,124 +170,113 @@ impl Em<'_> {
         iteration: usize,
     ) -> Result<Mixture> {
         self.timers.time(Step::M, || {
-            self.untimed_semi_markov_m_step(gamma, counts, labels, iteration)
-        })
-    }
-
-    /// [`Em::semi_markov_m_step`] without its timer.
-    fn untimed_semi_markov_m_step(
-        &self,
-        gamma: &[f64],
-        counts: &[f64],
-        labels: usize,
-        iteration: usize,
-    ) -> Result<Mixture> {
-        let context = &self.context;
-        let total = context.lengths.len();
-        let width = context.projections.ncols();
-        // A primitive's mass counts only the segments the M-step uses (`γ` above the floor),
-        // so a kept primitive always has segments to be estimated from.
-        let mass: Vec<f64> = (0..labels)
-            .map(|k| {
-                (0..total)
-                    .map(|g| gamma[g * labels + k])
-                    .filter(|&w| w > ALPHA_FLOOR)
-                    .sum()
-            })
-            .collect();
-        let kept: Vec<usize> = (0..labels).filter(|&k| mass[k] > ALPHA_FLOOR).collect();
-        if kept.is_empty() {
-            return Err(Error::config(
-                "model",
-                format!("semi-Markov M-step {iteration}: no primitive has any weight"),
-            ));
-        }
-        let all_mass: f64 = kept.iter().map(|&k| mass[k]).sum();
-        let typical = {
-            let lengths: f64 = context.lengths.iter().map(|&n| ((n - 1) as f64).ln()).sum();
-            lengths / total as f64
-        };
-        let mut promps = Vec::with_capacity(kept.len());
-        let mut means = Vec::with_capacity(kept.len());
-        let mut covariances = Vec::with_capacity(kept.len());
-        let mut durations = Vec::with_capacity(kept.len());
-        for &k in &kept {
-            let active: Vec<usize> = (0..total)
-                .filter(|&g| gamma[g * labels + k] > ALPHA_FLOOR)
-                .collect();
-            let weights: Vec<f64> = active.iter().map(|&g| gamma[g * labels + k]).collect();
-            let points = Mat::from_fn(active.len(), width, |i, j| {
-                context.projections[(active[i], j)]
-            });
-            let sum: f64 = weights.iter().sum();
-            let mean: Vec<f64> = (0..width)
-                .map(|j| {
-                    (0..active.len())
-                        .map(|i| weights[i] * points[(i, j)])
-                        .sum::<f64>()
-                        / sum
+            let context = &self.context;
+            let total = context.lengths.len();
+            let width = context.projections.ncols();
+            // A primitive's mass counts only the segments the M-step uses (`γ` above the floor),
+            // so a kept primitive always has segments to be estimated from.
+            let mass: Vec<f64> = (0..labels)
+                .map(|k| {
+                    (0..total)
+                        .map(|g| gamma[g * labels + k])
+                        .filter(|&w| w > ALPHA_FLOOR)
+                        .sum()
                 })
                 .collect();
-            let mut covariance = weighted_covariance(&points, &weights);
-            for j in 0..width {
-                covariance[(j, j)] += context.regularization;
+            let kept: Vec<usize> = (0..labels).filter(|&k| mass[k] > ALPHA_FLOOR).collect();
+            if kept.is_empty() {
+                return Err(Error::config(
+                    "model",
+                    format!("semi-Markov M-step {iteration}: no primitive has any weight"),
+                ));
             }
-            durations.push(Duration::fit(
-                active
-                    .iter()
-                    .zip(&weights)
-                    .map(|(&g, &w)| ((context.lengths[g] - 1) as f64, w)),
-                typical,
-            ));
-            let promp = Promp::new(
-                context.basis.clone(),
-                context.dims(),
-                mean.clone(),
-                covariance.clone(),
-                context.noise.clone(),
-            )
-            .map_err(|source| Error::Promp {
-                context: format!("primitive {k}, semi-Markov iteration {iteration}"),
-                source: Box::new(source),
-            })?;
-            promps.push(promp);
-            means.push(mean);
-            covariances.push(covariance);
-        }
-        let old_width = labels + 1;
-        let new_labels = kept.len();
-        let index = |i: usize| {
-            if i == labels {
-                new_labels
-            } else {
-                kept.iter().position(|&k| k == i).expect("kept")
+            let all_mass: f64 = kept.iter().map(|&k| mass[k]).sum();
+            let typical = {
+                let lengths: f64 = context.lengths.iter().map(|&n| ((n - 1) as f64).ln()).sum();
+                lengths / total as f64
+            };
+            let mut promps = Vec::with_capacity(kept.len());
+            let mut means = Vec::with_capacity(kept.len());
+            let mut covariances = Vec::with_capacity(kept.len());
+            let mut durations = Vec::with_capacity(kept.len());
+            for &k in &kept {
+                let active: Vec<usize> = (0..total)
+                    .filter(|&g| gamma[g * labels + k] > ALPHA_FLOOR)
+                    .collect();
+                let weights: Vec<f64> = active.iter().map(|&g| gamma[g * labels + k]).collect();
+                let points = Mat::from_fn(active.len(), width, |i, j| {
+                    context.projections[(active[i], j)]
+                });
+                let sum: f64 = weights.iter().sum();
+                let mean: Vec<f64> = (0..width)
+                    .map(|j| {
+                        (0..active.len())
+                            .map(|i| weights[i] * points[(i, j)])
+                            .sum::<f64>()
+                            / sum
+                    })
+                    .collect();
+                let mut covariance = weighted_covariance(&points, &weights);
+                for j in 0..width {
+                    covariance[(j, j)] += context.regularization;
+                }
+                durations.push(Duration::fit(
+                    active
+                        .iter()
+                        .zip(&weights)
+                        .map(|(&g, &w)| ((context.lengths[g] - 1) as f64, w)),
+                    typical,
+                ));
+                let promp = Promp::new(
+                    context.basis.clone(),
+                    context.dims(),
+                    mean.clone(),
+                    covariance.clone(),
+                    context.noise.clone(),
+                )
+                .map_err(|source| Error::Promp {
+                    context: format!("primitive {k}, semi-Markov iteration {iteration}"),
+                    source: Box::new(source),
+                })?;
+                promps.push(promp);
+                means.push(mean);
+                covariances.push(covariance);
             }
-        };
-        let mut kept_counts = vec![0.0; (new_labels + 1) * (new_labels + 1)];
-        let states: Vec<usize> = kept.iter().copied().chain([labels]).collect();
-        for &from in &states {
-            for &to in &states {
-                kept_counts[index(from) * (new_labels + 1) + index(to)] =
-                    counts[from * old_width + to];
+            let old_width = labels + 1;
+            let new_labels = kept.len();
+            let index = |i: usize| {
+                if i == labels {
+                    new_labels
+                } else {
+                    kept.iter().position(|&k| k == i).expect("kept")
+                }
+            };
+            let mut kept_counts = vec![0.0; (new_labels + 1) * (new_labels + 1)];
+            let states: Vec<usize> = kept.iter().copied().chain([labels]).collect();
+            for &from in &states {
+                for &to in &states {
+                    kept_counts[index(from) * (new_labels + 1) + index(to)] =
+                        counts[from * old_width + to];
+                }
             }
-        }
-        let weights: Vec<f64> = kept.iter().map(|&k| mass[k] / all_mass).collect();
-        let gmm = mixture::GaussianMixture::new(weights.clone(), means, covariances).map_err(
-            |source| Error::Mixture {
-                context: format!("semi-Markov M-step {iteration}"),
-                source: Box::new(source),
-            },
-        )?;
-        Ok(Mixture {
-            promps,
-            log_weights: weights.iter().map(|w| w.ln()).collect(),
-            gmm,
-            proposed: labels,
-            dropped: labels - new_labels,
-            order: Some(Order {
-                transitions: Order::transitions_from(new_labels, &kept_counts)?,
-                durations,
-            }),
+            let weights: Vec<f64> = kept.iter().map(|&k| mass[k] / all_mass).collect();
+            let gmm = mixture::GaussianMixture::new(weights.clone(), means, covariances).map_err(
+                |source| Error::Mixture {
+                    context: format!("semi-Markov M-step {iteration}"),
+                    source: Box::new(source),
+                },
+            )?;
+            Ok(Mixture {
+                promps,
+                log_weights: weights.iter().map(|w| w.ln()).collect(),
+                gmm,
+                proposed: labels,
+                dropped: labels - new_labels,
+                order: Some(Order {
+                    transitions: Order::transitions_from(new_labels, &kept_counts)?,
+                    durations,
+                }),
+            })
         })
     }
 
