@@ -12,7 +12,8 @@ fn variance(values: &[f64]) -> f64 {
 /// With one segment per trajectory, the library learned without `τ` is a single ProMP whose
 /// mean is the other trajectory's projection and whose covariance is the regularisation `r·I`;
 /// the held-out score is then a sum of 1-D Gaussian log-densities that we write out by hand,
-/// weighted by the likelihood weight `c = min(1, B/n̄)` the library was trained with.
+/// unweighted (LOOCV scores every segmentation with `c = 1`; a fit of these segments would
+/// use `c = min(1, B/n̄) = 8/30`).
 #[test]
 fn two_single_segment_trajectories_by_hand() {
     let n = 30;
@@ -46,8 +47,6 @@ fn two_single_segment_trajectories_by_hand() {
             expected += -0.5
                 * ((2.0 * std::f64::consts::PI * step_var).ln() + (x - mean).powi(2) / step_var);
         }
-        // One training segment of n rows: n̄ = n.
-        expected *= (params.basis.count as f64 / n as f64).min(1.0);
         let got = result.per_trajectory[held];
         assert!(
             (got - expected).abs() <= 1e-6 * expected.abs().max(1.0),
