@@ -249,7 +249,11 @@ impl Default for SearchSettings {
 }
 
 /// Options beyond the paper that are off by default: each helps on some data and hurts on
-/// other (`docs/experiments.md` has the evidence).
+/// other (`docs/experiments.md` has the evidence). All of them act in the paper model's M-step
+/// (G-means and the weighted EM-GMM) and its choice of size: with `model: semi-markov` (the
+/// default) they change only the paper-model stage its starts come from, not the semi-Markov
+/// EM, whose M-step is its own closed form, nor its library search, which always pays the
+/// library's BIC cost.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Extensions {
