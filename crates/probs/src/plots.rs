@@ -4,6 +4,7 @@
 
 use crate::data::Trajectory;
 use crate::results::{Event, Iteration, Model};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// At most this many dimensions are drawn per figure (the first ones).
@@ -57,6 +58,41 @@ fn tick_label(value: f64, decimals: usize) -> String {
         text.trim_start_matches('-').to_string()
     } else {
         text
+    }
+}
+/// The axes of one chart, as every figure draws them: no grid, `ticks` (x, y) tick labels
+/// printed with `decimals` (x, y) places ([`tick_label`]) at `label_size` points, and the axis
+/// titles (the x title only where given).
+struct Axes<'a> {
+    ticks: (usize, usize),
+    decimals: (usize, usize),
+    label_size: u32,
+    x_desc: Option<&'a str>,
+    y_desc: &'a str,
+}
+
+impl Axes<'_> {
+    /// Draws the axes on `chart`.
+    fn draw(
+        &self,
+        chart: &mut ChartContext<'_, SVGBackend<'_>, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    ) -> DrawResult<()> {
+        let x_format = |v: &f64| tick_label(*v, self.decimals.0);
+        let y_format = |v: &f64| tick_label(*v, self.decimals.1);
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh()
+            .x_labels(self.ticks.0)
+            .y_labels(self.ticks.1)
+            .label_style(("sans-serif", self.label_size))
+            .axis_desc_style(("sans-serif", 12))
+            .x_label_formatter(&x_format)
+            .y_label_formatter(&y_format)
+            .y_desc(self.y_desc);
+        if let Some(x_desc) = self.x_desc {
+            mesh.x_desc(x_desc);
+        }
+        mesh.draw()?;
+        Ok(())
     }
 }
 
@@ -148,21 +184,14 @@ fn draw_trajectory(
             .x_label_area_size(if last { 36 } else { 22 })
             .y_label_area_size(y_area(lo, hi, decimals, true))
             .build_cartesian_2d(0.0..t_max.max(dt), lo..hi)?;
-        let y_format = |v: &f64| tick_label(*v, decimals);
-        let x_format = |v: &f64| tick_label(*v, t_decimals);
-        let mut mesh = chart.configure_mesh();
-        mesh.disable_mesh()
-            .x_labels(8)
-            .y_labels(5)
-            .label_style(("sans-serif", 12))
-            .axis_desc_style(("sans-serif", 12))
-            .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format)
-            .y_desc(trajectory.columns[d].as_str());
-        if last {
-            mesh.x_desc("time (s)");
+        Axes {
+            ticks: (8, 5),
+            decimals: (t_decimals, decimals),
+            label_size: 12,
+            x_desc: last.then_some("time (s)"),
+            y_desc: trajectory.columns[d].as_str(),
         }
-        mesh.draw()?;
+        .draw(&mut chart)?;
         for &c in candidates {
             let x = c as f64 * dt;
             chart.draw_series(LineSeries::new(
@@ -198,20 +227,14 @@ fn draw_trajectory(
             .x_label_area_size(36)
             .y_label_area_size(y_area(y_lo, y_hi, y_decimals, true))
             .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
-        let x_format = |v: &f64| tick_label(*v, x_decimals);
-        let y_format = |v: &f64| tick_label(*v, y_decimals);
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_labels(8)
-            .y_labels(6)
-            .label_style(("sans-serif", 12))
-            .axis_desc_style(("sans-serif", 12))
-            .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format)
-            .x_desc(trajectory.columns[0].as_str())
-            .y_desc(trajectory.columns[1].as_str())
-            .draw()?;
+        Axes {
+            ticks: (8, 6),
+            decimals: (x_decimals, y_decimals),
+            label_size: 12,
+            x_desc: Some(trajectory.columns[0].as_str()),
+            y_desc: trajectory.columns[1].as_str(),
+        }
+        .draw(&mut chart)?;
         for s in &segmentation.segments {
             let points: Vec<(f64, f64)> = (s.start..=s.end)
                 .map(|t| (trajectory.data[(t, 0)], trajectory.data[(t, 1)]))
@@ -322,20 +345,14 @@ fn draw_primitives(
                 .x_label_area_size(34)
                 .y_label_area_size(y_area(lo, hi, decimals, true))
                 .build_cartesian_2d(0.0..1.0, lo..hi)?;
-            let y_format = |v: &f64| tick_label(*v, decimals);
-            let x_format = |v: &f64| tick_label(*v, 1);
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_labels(3)
-                .y_labels(4)
-                .label_style(("sans-serif", 11))
-                .axis_desc_style(("sans-serif", 12))
-                .x_label_formatter(&x_format)
-                .y_label_formatter(&y_format)
-                .x_desc("phase")
-                .y_desc(library.columns[d].as_str())
-                .draw()?;
+            Axes {
+                ticks: (3, 4),
+                decimals: (1, decimals),
+                label_size: 11,
+                x_desc: Some("phase"),
+                y_desc: library.columns[d].as_str(),
+            }
+            .draw(&mut chart)?;
             let c = color(k);
             let mut outline: Vec<(f64, f64)> = band.iter().map(|&(z, m, s)| (z, m + s)).collect();
             outline.extend(band.iter().rev().map(|&(z, m, s)| (z, m - s)));
@@ -629,20 +646,14 @@ fn draw_samples(
             .x_label_area_size(40)
             .y_label_area_size(y_area(y_lo, y_hi, y_decimals, true))
             .build_cartesian_2d(x_lo..x_hi, y_lo..y_hi)?;
-        let x_format = |v: &f64| tick_label(*v, x_decimals);
-        let y_format = |v: &f64| tick_label(*v, y_decimals);
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_labels(6)
-            .y_labels(6)
-            .label_style(("sans-serif", 12))
-            .axis_desc_style(("sans-serif", 12))
-            .x_label_formatter(&x_format)
-            .y_label_formatter(&y_format)
-            .x_desc(x_name.as_str())
-            .y_desc(y_name.as_str())
-            .draw()?;
+        Axes {
+            ticks: (6, 6),
+            decimals: (x_decimals, y_decimals),
+            label_size: 12,
+            x_desc: Some(x_name.as_str()),
+            y_desc: y_name.as_str(),
+        }
+        .draw(&mut chart)?;
         for demo in &demonstrations {
             chart.draw_series(LineSeries::new(
                 (0..demo.nrows()).map(|t| point(demo, t)),
