@@ -305,7 +305,7 @@ impl GaussianMixture {
         let k_count = self.k();
         // Blocks of points in parallel, each into its own buffer: every value is computed by
         // the same operations whatever the number of threads.
-        let starts: Vec<usize> = (0..points.n).step_by(BLOCK.max(1)).collect();
+        let starts: Vec<usize> = (0..points.n).step_by(BLOCK).collect();
         let blocks: Vec<Vec<f64>> = starts
             .par_iter()
             .map(|&start| {

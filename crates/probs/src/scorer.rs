@@ -74,12 +74,21 @@ impl SegmentScorer {
     ) -> R {
         let n = end - start + 1;
         if self.translation_invariant {
-            let relative = Mat::from_fn(n, data.ncols(), |i, d| {
-                data[(start + i, d)] - data[(start, d)]
-            });
+            let relative = Mat::from_fn(n, data.ncols(), |i, d| self.shape_at(data, start, i, d));
             f(relative.as_ref())
         } else {
             f(data.subrows(start, n))
+        }
+    }
+
+    /// Row `i`, column `d` of the shape of the segment starting at row `start` of a
+    /// trajectory: the sample itself, or relative to the segment's first sample when
+    /// translation invariant (what [`SegmentScorer::with_shape`] passes on).
+    pub fn shape_at(&self, data: MatRef<'_, f64>, start: usize, i: usize, d: usize) -> f64 {
+        if self.translation_invariant {
+            data[(start + i, d)] - data[(start, d)]
+        } else {
+            data[(start + i, d)]
         }
     }
 

@@ -267,12 +267,7 @@ impl Em<'_> {
                     let (t, k) = context.owner[g];
                     let (start, _) = context.graphs[t].rows(context.graphs[t].segments()[k]);
                     let data = context.data[t].as_ref();
-                    // The shape exactly as `SegmentScorer::with_shape` gives it.
-                    if context.scorer.translation_invariant {
-                        batch.push(|i, d| data[(start + i, d)] - data[(start, d)]);
-                    } else {
-                        batch.push(|i, d| data[(start + i, d)]);
-                    }
+                    batch.push(|i, d| context.scorer.shape_at(data, start, i, d));
                 }
                 scorer.score_batch(&batch, range.clone(), &zeros, &mut values)?;
                 for (i, &g) in chunk.iter().enumerate() {
