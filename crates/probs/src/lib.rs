@@ -46,6 +46,7 @@ pub mod error;
 pub mod io;
 pub mod library;
 pub mod limits;
+pub mod marginal;
 pub mod orientation;
 pub mod output;
 pub mod params;
