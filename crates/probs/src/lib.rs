@@ -46,7 +46,6 @@ pub mod error;
 pub mod io;
 pub mod library;
 pub mod limits;
-pub mod marginal;
 pub mod orientation;
 pub mod output;
 pub mod params;

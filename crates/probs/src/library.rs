@@ -293,7 +293,7 @@ impl Library {
                 scorer.weight
             ));
         }
-        let split = scorer.likelihood.uses_projection();
+        let split = scorer.likelihood == Likelihood::Split;
         let expected = if split { dims } else { 0 };
         if scorer.residual_noise.len() != expected
             || scorer
@@ -487,12 +487,6 @@ impl Library {
                     range.clone(),
                 );
                 let density = scorer.residual_log_density(&squared, range.len());
-                Some((weights, density))
-            } else if scorer.likelihood == Likelihood::Marginal {
-                let mut weights = vec![0.0; self.dims() * self.basis.count()];
-                let density = at_length
-                    .project_marginal(shape, &mut weights)
-                    .expect("a marginal scorer");
                 Some((weights, density))
             } else {
                 None

@@ -428,13 +428,9 @@ impl Params {
     /// The weight `c` of [`LikelihoodSettings::weight`] for segments of mean length
     /// `mean_segment_length`: the explicit value, else `min(1, B/n̄)`.
     pub fn effective_likelihood_weight(&self, mean_segment_length: f64) -> f64 {
-        self.likelihood.weight.unwrap_or_else(|| {
-            if self.likelihood.kind == Likelihood::Marginal {
-                1.0
-            } else {
-                (self.basis.count as f64 / mean_segment_length.max(1.0)).min(1.0)
-            }
-        })
+        self.likelihood
+            .weight
+            .unwrap_or_else(|| (self.basis.count as f64 / mean_segment_length.max(1.0)).min(1.0))
     }
 
     /// The `p_c = 1/(1 + e^cost)` of [`Params::segment_cost`], for reporting (it underflows

@@ -10,7 +10,6 @@
 //! `docs/conventions.md`, "Scored rows" and "Likelihood weight c".
 
 use crate::error::{Error, Result};
-use crate::marginal::{MarginalLength, MarginalPrimitive, Smooth};
 use faer::{Mat, MatRef};
 use promp::{BATCH_LANES, Promp, RbfBasis, SegmentBatch, StepFeatures, StepMarginals};
 use serde::{Deserialize, Serialize};
@@ -30,17 +29,6 @@ pub enum Likelihood {
     /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)` ([`SegmentScorer::residual_noise`]). A
     /// broad primitive then cannot excuse what the basis misses.
     Split,
-    /// The exact marginal density of the segment under the primitive plus a smooth misfit
-    /// shared by every primitive plus white noise (experimental; [`crate::marginal`]): the
-    /// shape is counted once, in weight space. Its weight `c` is 1.
-    Marginal,
-}
-
-impl Likelihood {
-    /// Whether the likelihood scores a segment through its projection and a residual term.
-    pub fn uses_projection(self) -> bool {
-        matches!(self, Likelihood::Split | Likelihood::Marginal)
-    }
 }
 
 /// Scores segments under a library: the likelihood, its weight `c` and which rows count.
@@ -58,10 +46,6 @@ pub struct SegmentScorer {
     /// other likelihoods.
     #[serde(default)]
     pub residual_noise: Vec<f64>,
-    /// The misfit model of [`Likelihood::Marginal`] (its `σ_d²` are
-    /// [`SegmentScorer::residual_noise`]); `None` for the other likelihoods.
-    #[serde(default)]
-    pub smooth: Option<Smooth>,
 }
 
 impl SegmentScorer {
@@ -152,36 +136,6 @@ impl SegmentScorer {
         n: usize,
     ) -> Result<LengthScorer<'_>> {
         let features = StepFeatures::new(basis, n).map_err(|e| wrap(n, e))?;
-        if self.likelihood == Likelihood::Marginal {
-            let smooth = self.smooth.as_ref().ok_or_else(|| {
-                Error::config(
-                    "likelihood",
-                    "the marginal likelihood needs its misfit model",
-                )
-            })?;
-            let length = MarginalLength::new(basis, smooth, n, self.scored_rows(n, false))
-                .map_err(|m| Error::config("likelihood", m))?;
-            let primitives = primitives
-                .into_iter()
-                .enumerate()
-                .map(|(k, p)| {
-                    let cov = p.covariance();
-                    MarginalPrimitive::new(&length, p.mean(), |i, j| cov[(i, j)], &self.residual_noise)
-                        .ok_or_else(|| {
-                            Error::config(
-                                "likelihood",
-                                format!("primitive {k}'s marginal covariance at length {n} is not positive definite"),
-                            )
-                        })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            return Ok(LengthScorer {
-                scorer: self,
-                features,
-                marginals: Vec::new(),
-                marginal: Some((length, primitives)),
-            });
-        }
         let marginals = primitives
             .into_iter()
             .map(|p| p.marginals_at(&features))
@@ -191,7 +145,6 @@ impl SegmentScorer {
             scorer: self,
             features,
             marginals,
-            marginal: None,
         })
     }
 }
@@ -202,8 +155,6 @@ pub struct LengthScorer<'a> {
     features: StepFeatures,
     /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
-    /// [`Likelihood::Marginal`]'s per-length and per-(length, primitive) factors.
-    marginal: Option<(MarginalLength, Vec<MarginalPrimitive>)>,
 }
 
 /// What [`Likelihood::Split`] needs of a segment besides its shape: its projection `ŵ` and the
@@ -250,14 +201,6 @@ impl LengthScorer<'_> {
         Ok(())
     }
 
-    /// For [`Likelihood::Marginal`]: the segment's generalised least-squares projection `ŵ`
-    /// into `weights` and the primitive-independent part of its log-density (see
-    /// [`crate::marginal`]); `None` for the other likelihoods.
-    pub fn project_marginal(&self, shape: MatRef<'_, f64>, weights: &mut [f64]) -> Option<f64> {
-        let (length, _) = self.marginal.as_ref()?;
-        Some(length.project(|t, d| shape[(t, d)], &self.scorer.residual_noise, weights))
-    }
-
     /// The `n × B` features of this length.
     pub fn features(&self) -> MatRef<'_, f64> {
         self.features.features()
@@ -283,18 +226,6 @@ impl LengthScorer<'_> {
             Likelihood::PerStep => {
                 for (k, m) in self.marginals.iter().enumerate() {
                     out[k] = log_weights[k] + c * m.log_likelihood(shape, scored.clone());
-                }
-            }
-            Likelihood::Marginal => {
-                let (Some(projected), Some((_, primitives))) = (projected, &self.marginal) else {
-                    return Err(Error::config(
-                        "likelihood",
-                        "the marginal likelihood scores a segment from its projection",
-                    ));
-                };
-                for (k, p) in primitives.iter().enumerate() {
-                    out[k] = log_weights[k]
-                        + c * (p.log_density(projected.weights) + projected.residual_log_density);
                 }
             }
             Likelihood::Split => {

@@ -95,7 +95,6 @@ fn hand_library() -> Library {
             weight: 1.0,
             translation_invariant: false,
             residual_noise: Vec::new(),
-            smooth: None,
         },
         primitives: vec![
             Primitive {

@@ -5,7 +5,6 @@
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
 use crate::library::Preprocessing;
-use crate::marginal::{MarginalLength, Smooth};
 use crate::params::{Likelihood, Params};
 use crate::scorer::SegmentScorer;
 use faer::Mat;
@@ -143,7 +142,6 @@ impl Context {
             weight: params.effective_likelihood_weight(mean_segment_length),
             translation_invariant: params.data.translation_invariant,
             residual_noise: Vec::new(),
-            smooth: None,
         };
         // The features of every segment length, once per length, for the projection residuals
         // (only their users need them).
@@ -156,37 +154,15 @@ impl Context {
                 residual_features.insert(n, features);
             }
         }
-        let marginal = params.likelihood.kind == Likelihood::Marginal;
-        let mut marginal_density = Vec::new();
-        let rows = if marginal {
-            let env = |name: &str| std::env::var(name).ok().and_then(|v| v.parse::<f64>().ok());
-            let smooth = Smooth {
-                fine_count: env("PROBS_FINE").map_or(3 * params.basis.count, |v| v as usize),
-                fine_width: params.basis.width,
-                ratio: env("PROBS_Q").unwrap_or(100.0),
-                ridge: params.basis.ridge.max(1e-9),
-            };
-            scorer.residual_noise =
-                marginal_noise(&data, &graphs, &scorer, &smooth, &noise, params.basis.ridge)?
-                    .iter()
-                    .map(|v| v * env("PROBS_SIGMA_SCALE").unwrap_or(1.0))
-                    .collect();
-            scorer.smooth = Some(smooth);
-            let (rows, density) =
-                project_marginal(&data, &graphs, &owner, &basis, &scorer, &groups)?;
-            marginal_density = density;
-            rows
-        } else {
-            project_all(
-                trajectories,
-                &data,
-                &graphs,
-                &owner,
-                &projector,
-                &scorer,
-                &residual_features,
-            )?
-        };
+        let rows = project_all(
+            trajectories,
+            &data,
+            &graphs,
+            &owner,
+            &projector,
+            &scorer,
+            &residual_features,
+        )?;
         let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].weights[j]);
         let residuals = want_residuals
             .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].squared_residuals[d]));
@@ -210,9 +186,7 @@ impl Context {
                 .map(|(v, sum)| v.max(sum / count.max(1) as f64))
                 .collect();
         }
-        let residual_log_density: Vec<f64> = if marginal {
-            marginal_density
-        } else if split {
+        let residual_log_density: Vec<f64> = if split {
             rows.iter()
                 .map(|row| scorer.residual_log_density(&row.squared_residuals, row.scored))
                 .collect()
@@ -401,132 +375,4 @@ fn per_dimension_moments(data: &[Mat<f64>]) -> (Vec<f64>, Vec<f64>) {
         .iter_mut()
         .for_each(|v| *v /= count.saturating_sub(1).max(1) as f64);
     (mean, variance)
-}
-
-/// `σ_d²` of [`Likelihood::Marginal`]: the mean squared residual of the segments between
-/// consecutive candidate cuts after projecting them on the misfit basis (what neither basis
-/// represents), at least the observation noise.
-fn marginal_noise(
-    data: &[Mat<f64>],
-    graphs: &[SegmentGraph],
-    scorer: &SegmentScorer,
-    smooth: &Smooth,
-    noise: &[f64],
-    ridge: f64,
-) -> Result<Vec<f64>> {
-    let dims = noise.len();
-    let fine =
-        RbfBasis::new(smooth.fine_count, smooth.fine_width).map_err(|source| Error::Promp {
-            context: "misfit basis".into(),
-            source: Box::new(source),
-        })?;
-    let projector =
-        Projector::new(fine.clone(), ridge.max(1e-9)).map_err(|source| Error::Promp {
-            context: "misfit projection".into(),
-            source: Box::new(source),
-        })?;
-    let mut sums = vec![0.0; dims];
-    let mut free = 0.0;
-    for (t, graph) in graphs.iter().enumerate() {
-        for segment in all_cuts_segmentation(graph) {
-            let (start, end) = graph.rows(segment);
-            let n = end - start + 1;
-            let range = scored(scorer, graph, segment);
-            if range.len() <= smooth.fine_count {
-                continue;
-            }
-            let features = promp::feature_matrix(&fine, n).map_err(|source| Error::Promp {
-                context: "misfit features".into(),
-                source: Box::new(source),
-            })?;
-            let operator = projector.operator(n).map_err(|source| Error::Promp {
-                context: "misfit projection".into(),
-                source: Box::new(source),
-            })?;
-            let mut w = vec![0.0; dims * smooth.fine_count];
-            scorer.with_shape(data[t].as_ref(), start, end, |shape| {
-                operator.project_into(shape, &mut w);
-                let r =
-                    SegmentScorer::squared_residuals(features.as_ref(), shape, &w, range.clone());
-                for (sum, r) in sums.iter_mut().zip(r) {
-                    *sum += r;
-                }
-            });
-            free += (range.len() - smooth.fine_count) as f64;
-        }
-    }
-    Ok(noise
-        .iter()
-        .zip(&sums)
-        .map(|(v, sum)| if free > 0.0 { v.max(sum / free) } else { *v })
-        .collect())
-}
-
-/// [`Likelihood::Marginal`]'s projection `ŵ` of every global segment and the
-/// primitive-independent part of its log-density ([`crate::marginal`]).
-fn project_marginal(
-    data: &[Mat<f64>],
-    graphs: &[SegmentGraph],
-    owner: &[(usize, usize)],
-    basis: &RbfBasis,
-    scorer: &SegmentScorer,
-    groups: &BTreeMap<usize, Vec<usize>>,
-) -> Result<(Vec<SegmentProjection>, Vec<f64>)> {
-    let smooth = scorer.smooth.as_ref().expect("set by the caller");
-    let dims = data[0].ncols();
-    let width = dims * basis.count();
-    let per_length: Vec<Vec<(usize, SegmentProjection, f64)>> = groups
-        .par_iter()
-        .map(
-            |(&n, members)| -> Result<Vec<(usize, SegmentProjection, f64)>> {
-                let mut lengths: BTreeMap<(usize, usize), MarginalLength> = BTreeMap::new();
-                let mut out = Vec::with_capacity(members.len());
-                for &g in members {
-                    let (t, k) = owner[g];
-                    let graph = &graphs[t];
-                    let segment = graph.segments()[k];
-                    let (start, _) = graph.rows(segment);
-                    let range = scored(scorer, graph, segment);
-                    let key = (range.start, range.end);
-                    if !lengths.contains_key(&key) {
-                        let length = MarginalLength::new(basis, smooth, n, range.clone())
-                            .map_err(|m| Error::config("likelihood", m))?;
-                        lengths.insert(key, length);
-                    }
-                    let length = &lengths[&key];
-                    let mut w = vec![0.0; width];
-                    let density = length.project(
-                        |i, d| scorer.shape_at(data[t].as_ref(), start, i, d),
-                        &scorer.residual_noise,
-                        &mut w,
-                    );
-                    out.push((
-                        g,
-                        SegmentProjection {
-                            weights: w,
-                            squared_residuals: vec![0.0; dims],
-                            scored: range.len(),
-                        },
-                        density,
-                    ));
-                }
-                Ok(out)
-            },
-        )
-        .collect::<Result<Vec<_>>>()?;
-    let total = owner.len();
-    let mut rows: Vec<Option<SegmentProjection>> = (0..total).map(|_| None).collect();
-    let mut density = vec![0.0; total];
-    for group in per_length {
-        for (g, row, value) in group {
-            rows[g] = Some(row);
-            density[g] = value;
-        }
-    }
-    Ok((
-        rows.into_iter()
-            .map(|r| r.expect("every segment projected"))
-            .collect(),
-        density,
-    ))
 }

@@ -7,7 +7,7 @@
 use super::m_step::Mixture;
 use super::{Em, Step};
 use crate::error::{Error, Result};
-use crate::scorer::{LengthScorer, Projected};
+use crate::scorer::{LengthScorer, Likelihood, Projected};
 use promp::{BATCH_LANES, SegmentBatch};
 use promp::{Promp, log_sum_exp};
 use rayon::prelude::*;
@@ -177,7 +177,7 @@ impl Em<'_> {
     fn score_shapes(&self, promps: &[&Promp]) -> Result<Vec<f64>> {
         let context = &self.context;
         let k_count = promps.len();
-        let split = context.scorer.likelihood.uses_projection();
+        let split = context.scorer.likelihood == Likelihood::Split;
         let zeros = vec![0.0; k_count];
         let scored: Vec<Vec<(usize, Vec<f64>)>> = context
             .by_length

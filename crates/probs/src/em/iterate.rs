@@ -6,7 +6,6 @@ use super::e_step::EStep;
 use super::m_step::Mixture;
 use crate::error::Result;
 use crate::results::{Ending, Event, Iteration};
-use crate::scorer::Likelihood;
 use std::time::Instant;
 
 impl Em<'_> {
@@ -145,15 +144,8 @@ impl Em<'_> {
             // row's K − 1 (`docs/conventions.md`, "Library cost").
             let dims = self.context.dims() as f64;
             let count = self.params.basis.count as f64;
-            let full = width * (width + 1.0) / 2.0;
-            let covariance = if self.context.scorer.likelihood == Likelihood::Marginal
-                && std::env::var("PROBS_COST").is_err()
-            {
-                // The marginal likelihood sees the whole covariance.
-                full
-            } else {
-                (dims * (dims + 1.0) / 2.0 * (2.0 * count - 1.0)).min(full)
-            };
+            let covariance =
+                (dims * (dims + 1.0) / 2.0 * (2.0 * count - 1.0)).min(width * (width + 1.0) / 2.0);
             k * (width + covariance + 2.0) + k * k + k - 1.0
         } else {
             k * (width + width * (width + 1.0) / 2.0 + 1.0) - 1.0
