@@ -86,9 +86,10 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
             true,
         ),
         (
-            "the paper taken literally (p_c 0.5, c = 1, width 1, absolute, all-cuts start)",
+            "the paper taken literally (its model, p_c 0.5, c = 1, width 1, absolute, all-cuts start)",
             defaults
                 .clone()
+                .model(SegmentModel::Paper)
                 .prior_strength(0.0)
                 .likelihood_weight(Some(1.0))
                 .basis_width(1.0)
@@ -218,6 +219,7 @@ pub(crate) fn one_at_a_time(
             index + 1,
             variants.len()
         ));
+        let started = std::time::Instant::now();
         let mut cells = String::new();
         let mut total = 0.0;
         let mut row = Vec::with_capacity(prepared.len());
@@ -239,6 +241,12 @@ pub(crate) fn one_at_a_time(
             "| {name} | {:.3} |{cells}",
             total / prepared.len() as f64
         );
+        crate::progress::say(format!(
+            "one change at a time, variant {} of {}: {:.0} s",
+            index + 1,
+            variants.len(),
+            started.elapsed().as_secs_f64()
+        ));
         f1.push(row);
     }
     let rows: Vec<String> = variants.iter().map(|(name, _)| short_name(name)).collect();

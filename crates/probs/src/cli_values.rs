@@ -140,6 +140,9 @@ pub(crate) fn check_memory(
     use probs::limits;
     let dims = trajectories.first().map_or(0, Trajectory::dims);
     let budget = memory_limit.unwrap_or_else(limits::default_budget);
+    // The fit checks the same budget again before it allocates (`None` stays `None`: the
+    // default budget, not this machine's number, is what the results record).
+    params.memory_limit = memory_limit;
     let announcement =
         limits::fit_in_memory(params, dims, cuts, budget, auto).map_err(|e| e.to_string())?;
     if let (Some(announcement), false) = (announcement, quiet) {

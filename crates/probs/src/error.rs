@@ -146,6 +146,15 @@ pub enum Error {
         /// The segment-graph error.
         source: Box<segment_graph::Error>,
     },
+    /// A worker of the fit panicked (an allocation that failed inside a linear-algebra
+    /// routine, or a bug): caught and returned instead of unwinding into the caller.
+    #[error(
+        "the fit stopped: a worker failed ({message}); if memory ran out, lower --memory-limit or --max-span"
+    )]
+    Worker {
+        /// The panic's message.
+        message: String,
+    },
 }
 
 impl Error {

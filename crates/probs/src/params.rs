@@ -318,6 +318,11 @@ pub struct Params {
     pub seed: u64,
     /// Worker threads (`None`: as many as cores). Results do not depend on it.
     pub threads: Option<usize>,
+    /// The memory budget in bytes that [`Params::fit`] checks its estimate against before
+    /// allocating anything (`crate::limits::check_memory`; `None`: half the machine's memory,
+    /// [`crate::limits::default_budget`]). Past it, the fit refuses with the estimate and the
+    /// largest `search.max_span` that fits.
+    pub memory_limit: Option<u64>,
 }
 
 macro_rules! setters {
@@ -396,6 +401,8 @@ setters! {
     seed: u64 => seed,
     /// Sets [`Params::threads`].
     threads: Option<usize> => threads,
+    /// Sets [`Params::memory_limit`].
+    memory_limit: Option<u64> => memory_limit,
 }
 
 impl Params {
@@ -525,6 +532,12 @@ impl Params {
             "extensions.covariance_prior",
             self.extensions.covariance_prior,
         )?;
+        if self.memory_limit == Some(0) {
+            return Err(Error::config(
+                "memory_limit",
+                "0 bytes: need a positive budget",
+            ));
+        }
         if self.threads == Some(0) {
             return Err(Error::config("threads", "0: need at least one thread"));
         }

@@ -183,7 +183,7 @@ impl Params {
         self.validate()?;
         input::check(trajectories, cuts)?;
         self.pool()?
-            .install(|| run(self, trajectories, cuts, None, progress))
+            .install(|| caught(|| run(self, trajectories, cuts, None, progress)))
     }
 
     /// ProbS's EM started from a given segmentation instead of [`SearchSettings::start`]
@@ -223,7 +223,7 @@ impl Params {
         input::check(trajectories, cuts)?;
         let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
         self.pool()?
-            .install(|| run(self, trajectories, cuts, Some(segmentations), progress))
+            .install(|| caught(|| run(self, trajectories, cuts, Some(segmentations), progress)))
     }
 
     /// The worker pool of [`Params::threads`].
@@ -242,6 +242,20 @@ impl Params {
 /// from every start of [`SearchSettings::start`](crate::params::SearchSettings::start) (or
 /// from the `initial` segmentation), the run with the highest objective is kept, and the
 /// optional restarts try to improve on it.
+/// `f()`, with a panic inside it (in any worker: rayon carries it to the caller) returned as
+/// [`Error::Worker`]. faer reports a failed allocation by panicking; nothing the fit holds is
+/// used after a panic, so no broken state is observed.
+fn caught<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|payload| {
+        let message = payload
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic without a message".to_string());
+        Err(Error::Worker { message })
+    })
+}
+
 fn run(
     params: &Params,
     trajectories: &[Trajectory],
@@ -250,6 +264,13 @@ fn run(
     progress: &mut (dyn FnMut(&Iteration) + Send),
 ) -> Result<Fit> {
     let clock = Instant::now();
+    // Sizes from the input, checked before anything is allocated for them.
+    let dims = trajectories.first().map_or(0, Trajectory::dims);
+    crate::limits::check_width(dims, params.basis.count)?;
+    let budget = params
+        .memory_limit
+        .unwrap_or_else(crate::limits::default_budget);
+    crate::limits::check_memory(params, dims, cuts, u128::from(budget))?;
     let em = Em {
         params,
         context: Context::prepare(params, trajectories, cuts)?,

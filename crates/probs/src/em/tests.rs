@@ -448,3 +448,64 @@ fn the_profile_counts_every_step_and_fits_in_the_run() {
     let b = params.fit(&trajectories, &cuts).unwrap().profile;
     assert_eq!((a.e_steps, a.m_steps), (b.e_steps, b.m_steps));
 }
+
+#[test]
+fn a_fit_beyond_its_memory_budget_refuses_before_allocating() {
+    let (trajectories, cuts) = small_trajectories();
+    let estimate = crate::limits::estimate(&Params::default(), 2, &cuts, None);
+    // One byte short of the estimate: refused, with the estimate and the budget.
+    let tight = u64::try_from(estimate.bytes - 1).unwrap();
+    let error = Params::default()
+        .memory_limit(Some(tight))
+        .fit(&trajectories, &cuts)
+        .unwrap_err();
+    match error {
+        crate::Error::Memory {
+            segments,
+            estimate: bytes,
+            budget,
+            ..
+        } => {
+            assert_eq!(segments, estimate.segments);
+            assert_eq!(bytes, estimate.bytes);
+            assert_eq!(budget, u128::from(tight));
+        }
+        other => panic!("expected a memory error, got {other}"),
+    }
+    // The estimate itself fits.
+    let exact = u64::try_from(estimate.bytes).unwrap();
+    Params::default()
+        .memory_limit(Some(exact))
+        .max_iterations(1)
+        .fit(&trajectories, &cuts)
+        .unwrap();
+    assert!(Params::default().memory_limit(Some(0)).validate().is_err());
+}
+
+#[test]
+fn a_panic_in_a_worker_is_returned_as_an_error() {
+    use rayon::prelude::*;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    let result: crate::Result<usize> = pool.install(|| {
+        super::caught(|| {
+            Ok((0..64usize)
+                .into_par_iter()
+                .map(|i| {
+                    assert!(i != 37, "allocation of {i} bytes failed");
+                    i
+                })
+                .sum())
+        })
+    });
+    match result {
+        Err(crate::Error::Worker { message }) => {
+            assert_eq!(message, "allocation of 37 bytes failed");
+        }
+        other => panic!("expected a worker error, got {other:?}"),
+    }
+    // Without a panic the value passes through.
+    assert_eq!(super::caught(|| Ok(3)).unwrap(), 3);
+}
