@@ -839,7 +839,7 @@ pub fn run(
         if quick {
             "About 1.5 minutes on 2 cores."
         } else {
-            "About 35 minutes on 2 cores (measured with the semi-Markov defaults); progress lines below."
+            "About 11 minutes on 2 idle cores (measured with the semi-Markov defaults, more under load); progress lines below."
         }
     ));
     for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
@@ -893,7 +893,7 @@ pub fn run(
             &known,
         )?;
         format!(
-            "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (`docs/experiments.md`, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants and heat maps over κ × regularisation.\n\n{}",
+            "## Sensitivity: one change at a time\n\nWhy the defaults are what they are (`docs/experiments.md`, \"Defaults, and why\"): ProbS with the defaults and with one setting changed, on every task with ground truth. `cargo xtask sweep` adds more variants (among them `c = 1`, `κ = 0` and `κ = 2` with the semi-Markov model, 12 basis functions, 8 restarts, the split likelihood: up to several minutes each, so not here) and heat maps over κ × regularisation.\n\n{}",
             table.trim_start_matches("## One change at a time\n\n")
         )
     };

@@ -75,7 +75,10 @@ pub(crate) fn heat_map(
 }
 
 /// The variants of the one-at-a-time table: the defaults, the paper taken literally, and one
-/// changed setting each. `short` keeps the rows that explain the defaults (for the REPORT).
+/// changed setting each. `short` keeps the REPORT's rows: the paper's model and the paper
+/// taken literally, and two semi-Markov variants that take well under a minute over the tasks
+/// (`c = 1` and `κ = 0` keep most cuts and take several minutes each; they are in `cargo xtask
+/// sweep`, and the paper-literal row shows both with the paper's model).
 pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
     let defaults = Params::default();
     let mut rows: Vec<(&'static str, Params, bool)> = vec![
@@ -100,20 +103,20 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         (
             "likelihood weight c = 1 (not calibrated)",
             defaults.clone().likelihood_weight(Some(1.0)),
-            true,
+            false,
         ),
         (
             "κ = 0 (p_c = 0.5, the paper)",
             defaults.clone().prior_strength(0.0),
-            true,
+            false,
         ),
         ("κ = 0.5", defaults.clone().prior_strength(0.5), false),
-        ("κ = 2", defaults.clone().prior_strength(2.0), true),
+        ("κ = 2", defaults.clone().prior_strength(2.0), false),
         ("κ = 4", defaults.clone().prior_strength(4.0), false),
-        ("basis width 1", defaults.clone().basis_width(1.0), true),
+        ("basis width 1", defaults.clone().basis_width(1.0), false),
         ("basis width 0.7", defaults.clone().basis_width(0.7), false),
         ("6 basis functions", defaults.clone().basis_count(6), false),
-        ("12 basis functions", defaults.clone().basis_count(12), true),
+        ("12 basis functions", defaults.clone().basis_count(12), false),
         ("noise 1e-2", defaults.clone().noise(1e-2), false),
         (
             "regularisation 1e-2",
@@ -145,14 +148,14 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
             defaults.clone().start(Start::Annealed),
             false,
         ),
-        ("8 restarts", defaults.clone().restarts(8), true),
+        ("8 restarts", defaults.clone().restarts(8), false),
         (
             "split likelihood, κ = 2",
             defaults
                 .clone()
                 .likelihood(probs::Likelihood::Split)
                 .prior_strength(2.0),
-            true,
+            false,
         ),
         (
             "covariance prior n₀ = 50",
@@ -165,7 +168,7 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
                 .clone()
                 .covariance_prior(50.0)
                 .critical_value(0.752),
-            true,
+            false,
         ),
         (
             "G-means split test from the best of 10 2-means",
@@ -180,7 +183,7 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         (
             "BIC cost of the library",
             defaults.clone().library_penalty(true),
-            true,
+            false,
         ),
         ("learned noise", defaults.clone().learn_noise(true), false),
     ];
