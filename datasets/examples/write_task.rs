@@ -1,7 +1,7 @@
 //! Writes a task's demonstrations as CSV files (`t` then one column per dimension), the input
 //! the `probs` tool reads, with the true cuts as `truth.csv` (`file,index`).
 //!
-//! `cargo run -p probs-datasets --example write_task -- OUT_DIR [writing|chair|tennis|letters DATA_DIR]`
+//! `cargo run -p probseg-datasets --example write_task -- OUT_DIR [writing|chair|tennis|letters DATA_DIR]`
 //!
 //! `writing`, `chair` and `tennis` are the seeded built-in tasks (seed 1, no data needed);
 //! `letters` composes the 27 words of real letters from UCI Character Trajectories found under
@@ -17,12 +17,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .ok_or("usage: write_task OUT_DIR [TASK [DATA_DIR]]")?,
     );
     let task = match args.next().as_deref().unwrap_or("writing") {
-        "writing" => datasets::writing(1),
-        "chair" => datasets::chair_assembly(1),
-        "tennis" => datasets::table_tennis_swings(1),
+        "writing" => probseg_datasets::writing(1),
+        "chair" => probseg_datasets::chair_assembly(1),
+        "tennis" => probseg_datasets::table_tennis_swings(1),
         "letters" => {
             let dir = PathBuf::from(args.next().ok_or("letters needs DATA_DIR")?);
-            datasets::real_letter_words(&dir.join("character_trajectories"), 1)?
+            probseg_datasets::real_letter_words(&dir.join("character_trajectories"), 1)?
         }
         other => return Err(format!("unknown task `{other}`").into()),
     };

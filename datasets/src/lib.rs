@@ -26,7 +26,7 @@
 //! [`fda`] (Ramsay's cursive "fda"), [`idiap_letters`] (Idiap 2-D capital letters).
 //!
 //! ```
-//! let task = datasets::writing(7);
+//! let task = probseg_datasets::writing(7);
 //! assert_eq!(task.demonstrations.len(), 27);
 //! let word = &task.demonstrations[0];
 //! assert_eq!(word.trajectory.name, "aaa");

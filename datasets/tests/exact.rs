@@ -1,7 +1,7 @@
 //! Tests of the generators with an exact answer: determinism, ground truth and candidates
 //! consistent with each other, the stated duration ranges and label structure.
 
-use datasets::{EXACT_DT, Task, ordered_phases, swings_with_waits, unordered_primitives};
+use probseg_datasets::{EXACT_DT, Task, ordered_phases, swings_with_waits, unordered_primitives};
 
 type Generator = fn(u64) -> Task;
 

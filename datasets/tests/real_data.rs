@@ -3,7 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
-use datasets::{
+use probseg_datasets::{
     Error, character_trajectories, default_data_dir, fda, idiap_letters, mocap6, mocap6_120hz,
     real_letter_words, real_letter_words_with,
 };

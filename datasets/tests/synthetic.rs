@@ -1,9 +1,9 @@
 //! Tests of the built-in generators: shapes, determinism, ground-truth consistency and the
 //! properties the paper's experiments rely on.
 
-use datasets::{Demonstration, Task, chair_assembly, table_tennis, writing};
 use faer::Mat;
 use probs::Trajectory;
+use probseg_datasets::{Demonstration, Task, chair_assembly, table_tennis, writing};
 
 /// Per-sample speed by central differences.
 fn speed(data: &Mat<f64>, dt: f64) -> Vec<f64> {
@@ -393,7 +393,7 @@ fn sample_labels_expand_segments() {
 #[test]
 fn table_tennis_swings_cut_in_the_middle_of_waits() {
     let waits = table_tennis(3);
-    let swings = datasets::table_tennis_swings(3);
+    let swings = probseg_datasets::table_tennis_swings(3);
     assert_eq!(swings.label_names, ["forehand", "backhand"]);
     for (w, s) in waits.demonstrations.iter().zip(&swings.demonstrations) {
         let wait_cuts = w.true_cuts.as_ref().unwrap();

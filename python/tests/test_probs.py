@@ -179,7 +179,7 @@ def cli():
 def test_fit_and_predict_match_the_cli_on_the_same_csv_files(tmp_path):
     binary = cli()
     if binary is None:
-        pytest.skip("no probs binary (cargo build -p probs, or set PROBS_CLI)")
+        pytest.skip("no probs binary (cargo build -p probseg, or set PROBS_CLI)")
     demos, _, _, _ = synthetic(8, 5, 11)
     inputs = tmp_path / "demos"
     inputs.mkdir()

@@ -116,7 +116,11 @@ pub(crate) fn variants(short: bool) -> Vec<(&'static str, Params)> {
         ("basis width 1", defaults.clone().basis_width(1.0), false),
         ("basis width 0.7", defaults.clone().basis_width(0.7), false),
         ("6 basis functions", defaults.clone().basis_count(6), false),
-        ("12 basis functions", defaults.clone().basis_count(12), false),
+        (
+            "12 basis functions",
+            defaults.clone().basis_count(12),
+            false,
+        ),
         ("noise 1e-2", defaults.clone().noise(1e-2), false),
         (
             "regularisation 1e-2",

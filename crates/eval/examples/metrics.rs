@@ -1,9 +1,9 @@
 //! Scores an estimated segmentation against the truth: boundary precision, recall and F1
 //! within a tolerance, and the label agreement (Hamming distance after matching, NMI, ARI).
 //!
-//! `cargo run -p probs-eval --example metrics`
+//! `cargo run -p probseg-eval --example metrics`
 
-use eval::metrics;
+use probseg_eval::metrics;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     // 30 samples; truth: labels 0, 1, 0 with cuts at 10 and 20. The estimate finds the first

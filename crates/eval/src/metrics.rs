@@ -17,7 +17,7 @@
 //! including their conventions for degenerate inputs.
 //!
 //! ```
-//! use eval::metrics::{boundaries_from_labels, boundary_scores, hamming_distance};
+//! use probseg_eval::metrics::{boundaries_from_labels, boundary_scores, hamming_distance};
 //! let truth = [0, 0, 0, 1, 1, 1, 2, 2];
 //! let estimate = [7, 7, 7, 7, 3, 3, 9, 9];
 //! // One sample (index 3) is mislabelled after matching 7→0, 3→1, 9→2.
@@ -112,7 +112,7 @@ pub const UNASSIGNED: usize = usize::MAX;
 /// ragged rows are forbidden. Use [`try_hungarian`] to reject such input instead.
 ///
 /// ```
-/// use eval::metrics::hungarian;
+/// use probseg_eval::metrics::hungarian;
 /// let cost = vec![vec![4.0, 1.0, 3.0], vec![2.0, 0.0, 5.0]];
 /// assert_eq!(hungarian(&cost), vec![1, 0]); // 1 + 2 = 3
 /// ```

@@ -1,7 +1,7 @@
 //! End-to-end checks of the BP-AR-HMM baseline on the switching-AR fixture and on mocap6.
 
-use eval::bparhmm::{BpArHmm, Error};
 use faer::Mat;
+use probseg_eval::bparhmm::{BpArHmm, Error};
 use std::path::Path;
 
 /// A copy of `shared/fixtures/hdp/sar_5x400.csv` (see `tests/data/hdp/SOURCE.md`).
@@ -33,10 +33,11 @@ fn load_sar() -> (Vec<Mat<f64>>, Vec<Vec<usize>>) {
     (sequences, truth)
 }
 
-/// Hungarian-matched Hamming distance, as in the BP-HMM literature (`eval::metrics`, which is
+/// Hungarian-matched Hamming distance, as in the BP-HMM literature (`probseg_eval::metrics`, which is
 /// tested against the fixture values 0.083333 and 0.33).
 fn hamming(truth: &[usize], estimate: &[usize]) -> f64 {
-    eval::metrics::hamming_distance(truth, estimate).expect("labels of equal, non-zero length")
+    probseg_eval::metrics::hamming_distance(truth, estimate)
+        .expect("labels of equal, non-zero length")
 }
 
 fn sar_check(sweeps: usize, chains: usize, seed: u64) {
@@ -228,7 +229,10 @@ fn mocap6_hamming() {
         .unwrap_or(4);
     for (name, velocity) in [("positions (as Fox et al.)", false), ("velocities", true)] {
         let input: Vec<Mat<f64>> = if velocity {
-            sequences.iter().map(eval::bparhmm::differences).collect()
+            sequences
+                .iter()
+                .map(probseg_eval::bparhmm::differences)
+                .collect()
         } else {
             sequences.clone()
         };

@@ -26,7 +26,7 @@ fn two_single_segment_trajectories_by_hand() {
     let trajectories = vec![make(1.0, "a"), make(1.3, "b")];
     // Absolute segments: the hand computation below scores every row against the mean.
     let params = Params::default().translation_invariant(false);
-    let result = eval::loocv::loocv(&params, &trajectories, &[vec![], vec![]]).unwrap();
+    let result = probseg_eval::loocv::loocv(&params, &trajectories, &[vec![], vec![]]).unwrap();
 
     let basis = promp::RbfBasis::new(params.basis.count, params.basis.width).unwrap();
     let projector = promp::Projector::new(basis.clone(), params.basis.ridge).unwrap();
@@ -60,8 +60,11 @@ fn two_single_segment_trajectories_by_hand() {
 #[test]
 fn bad_input_is_refused() {
     let t = Trajectory::new("a", Mat::from_fn(10, 1, |i, _| i as f64));
-    assert!(eval::loocv::loocv(&Params::default(), std::slice::from_ref(&t), &[vec![]]).is_err());
-    let err = eval::loocv::loocv(
+    assert!(
+        probseg_eval::loocv::loocv(&Params::default(), std::slice::from_ref(&t), &[vec![]])
+            .is_err()
+    );
+    let err = probseg_eval::loocv::loocv(
         &Params::default(),
         &[t.clone(), t.clone()],
         &[vec![], vec![20]],

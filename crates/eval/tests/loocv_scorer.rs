@@ -3,9 +3,9 @@
 //! own per-step likelihood and projection (not the driver's scorer), for the per-step and the
 //! split likelihood, with the weight `c = 1` for every segmentation.
 
-use eval::loocv::loocv;
 use faer::Mat;
 use probs::{Likelihood, Params, Start, Trajectory};
+use probseg_eval::loocv::loocv;
 use segment_graph::Cuts;
 
 /// Six 2-D demonstrations of two alternating strokes of slightly different lengths, cut at the

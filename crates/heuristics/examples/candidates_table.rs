@@ -4,12 +4,12 @@
 //! exercise routines at 10 fps (with the recall of the labelled action boundaries within
 //! ±2 rows) and the 20 cursive "fda" words.
 //!
-//! `cargo run -p probs-heuristics --example candidates_table [DATASETS_DIR] [SPEC ...]`
+//! `cargo run -p probseg-heuristics --example candidates_table [DATASETS_DIR] [SPEC ...]`
 //! (extra `SPEC`s, e.g. `curvature:threshold=40`, are evaluated after the defaults; the
 //! environment variable `SIGMA` replaces the default smoothing by a Gaussian of that σ.)
 
 use faer::{Mat, MatRef};
-use heuristics::{Candidates, Heuristic, Smoothing};
+use probseg_heuristics::{Candidates, Heuristic, Smoothing};
 use std::collections::BTreeMap;
 use std::error::Error;
 use std::path::{Path, PathBuf};

@@ -1,12 +1,12 @@
 //! Candidate cuts of every heuristic on a generated pen path: three minimum-jerk strokes in
 //! 2-D (right, up, right again) with corners at samples 60 and 120, sampled at 100 Hz.
 //!
-//! `cargo run -p probs-heuristics --example pen_path`
+//! `cargo run -p probseg-heuristics --example pen_path`
 
 use faer::Mat;
-use heuristics::{Candidates, Heuristic};
+use probseg_heuristics::{Candidates, Heuristic};
 
-fn main() -> Result<(), heuristics::Error> {
+fn main() -> Result<(), probseg_heuristics::Error> {
     let jerk = |z: f64| z * z * z * (10.0 - 15.0 * z + 6.0 * z * z);
     let path = Mat::from_fn(181, 2, |t, d| {
         let stroke = (t / 60).min(2);

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 /// thinned to a minimum gap and checked against a cap.
 ///
 /// ```
-/// use heuristics::{Candidates, Heuristic, Smoothing};
+/// use probseg_heuristics::{Candidates, Heuristic, Smoothing};
 /// let candidates = Candidates::new(vec![Heuristic::zero_velocity()])
 ///     .min_gap(3)
 ///     .max_cuts(50)

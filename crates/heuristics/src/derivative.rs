@@ -138,7 +138,7 @@ pub(crate) fn check_dt(dt: f64) -> Result<()> {
 /// Savitzky–Golay window), [`Error::NonFinite`] for NaN or infinite values.
 ///
 /// ```
-/// use heuristics::{derivative, Smoothing};
+/// use probseg_heuristics::{derivative, Smoothing};
 /// let x = faer::Mat::from_fn(50, 1, |t, _| 3.0 * t as f64 * 0.1);
 /// let v = derivative(x.as_ref(), 0.1, &Smoothing::Gaussian { sigma: 2.0 }).unwrap();
 /// assert!((0..50).all(|t| (v[(t, 0)] - 3.0).abs() < 1e-9));

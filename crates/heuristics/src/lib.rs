@@ -38,13 +38,13 @@
 //! Gaussian σ). Action boundaries of motion capture (changes of exercise) are not kinematic
 //! events: every repetition fires the heuristics, so use explicit cuts or many candidates. The
 //! measured candidate counts and recalls on the real data are in `docs/experiments.md`,
-//! "Candidate heuristics on the real data" (`cargo run -p probs-heuristics --example
+//! "Candidate heuristics on the real data" (`cargo run -p probseg-heuristics --example
 //! candidates_table` makes them).
 //!
 //! # Example
 //! ```
 //! use faer::Mat;
-//! use heuristics::{Candidates, Heuristic, Smoothing, merge_cuts};
+//! use probseg_heuristics::{Candidates, Heuristic, Smoothing, merge_cuts};
 //!
 //! // Two minimum-jerk strokes in 2-D meeting at sample 50 (a corner, speed zero there).
 //! let profile = |s: f64| s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
@@ -63,7 +63,7 @@
 //! assert_eq!(cuts.interior(), &[50]);
 //! // Explicit cuts, e.g. from `read_cuts_csv`, are added without a minimum gap.
 //! assert_eq!(merge_cuts(&cuts, &[20])?.interior(), &[20, 50]);
-//! # Ok::<(), heuristics::Error>(())
+//! # Ok::<(), probseg_heuristics::Error>(())
 //! ```
 
 mod candidates;

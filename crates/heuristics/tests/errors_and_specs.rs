@@ -1,7 +1,9 @@
 //! Typed errors for bad input, and the `NAME[:key=value,...]` syntax.
 
 use faer::Mat;
-use heuristics::{Candidates, Error, ExtremaKind, Heuristic, Smoothing, merge_cuts, read_cuts_csv};
+use probseg_heuristics::{
+    Candidates, Error, ExtremaKind, Heuristic, Smoothing, merge_cuts, read_cuts_csv,
+};
 use proptest::prelude::*;
 use segment_graph::Cuts;
 use std::path::PathBuf;

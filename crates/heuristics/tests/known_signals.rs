@@ -4,7 +4,7 @@ mod common;
 
 use common::{assert_matches, strokes};
 use faer::Mat;
-use heuristics::{Candidates, ExtremaKind, Heuristic, Smoothing};
+use probseg_heuristics::{Candidates, ExtremaKind, Heuristic, Smoothing};
 use std::f64::consts::PI;
 
 fn find(heuristic: Heuristic, smoothing: Smoothing, x: &Mat<f64>, dt: f64) -> Vec<usize> {

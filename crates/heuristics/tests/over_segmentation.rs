@@ -6,7 +6,7 @@ mod common;
 
 use common::strokes;
 use faer::Mat;
-use heuristics::{Candidates, ExtremaKind, Heuristic, Smoothing};
+use probseg_heuristics::{Candidates, ExtremaKind, Heuristic, Smoothing};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;

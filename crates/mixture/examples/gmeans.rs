@@ -1,12 +1,12 @@
 //! G-means picks the number of clusters of weighted points, then the weighted EM refines the
 //! Gaussian mixture (the M-step of ProbS).
 //!
-//! `cargo run -p probs-mixture --example gmeans`
+//! `cargo run -p probseg-mixture --example gmeans`
 
 use faer::Mat;
-use mixture::{GMeans, Init, WeightedEm};
+use probseg_mixture::{GMeans, Init, WeightedEm};
 
-fn main() -> Result<(), mixture::Error> {
+fn main() -> Result<(), probseg_mixture::Error> {
     // Three groups of 80 points in 2-D on a deterministic jitter, every point weighted 1.
     let centres = [(0.0, 0.0), (6.0, 1.0), (2.0, 7.0)];
     let points = Mat::from_fn(240, 2, |i, j| {

@@ -10,7 +10,7 @@
 //!
 //! ```
 //! use faer::Mat;
-//! use mixture::{GMeans, Init, WeightedEm};
+//! use probseg_mixture::{GMeans, Init, WeightedEm};
 //!
 //! // Two well separated groups in 2-D, every point with weight alpha = 0.5.
 //! let points = Mat::from_fn(200, 2, |i, j| {
@@ -24,7 +24,7 @@
 //!     .fit(points.as_ref(), &alpha, Init::Labels(gmeans.labels))?;
 //! assert_eq!(fit.model.k(), gmeans.centers.nrows());
 //! assert!(fit.history.windows(2).all(|h| h[1] >= h[0] - 1e-12));
-//! # Ok::<(), mixture::Error>(())
+//! # Ok::<(), probseg_mixture::Error>(())
 //! ```
 
 mod anderson_darling;

@@ -1,7 +1,7 @@
 //! Degenerate inputs: typed errors or documented behaviour.
 
 use faer::Mat;
-use mixture::{Error, GMeans, GaussianMixture, Init, KMeans, WeightedEm};
+use probseg_mixture::{Error, GMeans, GaussianMixture, Init, KMeans, WeightedEm};
 
 fn two_groups(n: usize) -> Mat<f64> {
     Mat::from_fn(n, 2, |i, j| {

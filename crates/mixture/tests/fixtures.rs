@@ -4,7 +4,7 @@ mod common;
 
 use common::{read_matrix, read_vector};
 use faer::Mat;
-use mixture::{
+use probseg_mixture::{
     GMeans, GaussianMixture, Init, WeightedEm, anderson_darling, anderson_darling_weighted,
 };
 

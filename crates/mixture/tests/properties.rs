@@ -2,7 +2,7 @@
 //! determinism for a seed, and agreement with a scalar reference density.
 
 use faer::Mat;
-use mixture::{GMeans, GaussianMixture, Init, KMeans, WeightedEm};
+use probseg_mixture::{GMeans, GaussianMixture, Init, KMeans, WeightedEm};
 use proptest::prelude::*;
 
 /// Random points around `k` random centres in `dim` dimensions, with random weights.
@@ -77,7 +77,7 @@ proptest! {
         let fit = match result {
             Ok(fit) => fit,
             // A component collapsing onto fewer points than dimensions: not this property.
-            Err(mixture::Error::NotPositiveDefinite { .. }) => return Ok(()),
+            Err(probseg_mixture::Error::NotPositiveDefinite { .. }) => return Ok(()),
             Err(e) => return Err(TestCaseError::fail(e.to_string())),
         };
         // A component holding fewer points than dimensions + 1 has a nearly singular
@@ -136,8 +136,8 @@ proptest! {
 
     #[test]
     fn weighted_ad_unit_weights_equal_unweighted(values in prop::collection::vec(-10.0f64..10.0, 3..60), scale in 0.01f64..100.0) {
-        let plain = mixture::anderson_darling(&values);
-        let weighted = mixture::anderson_darling_weighted(&values, &vec![scale; values.len()]);
+        let plain = probseg_mixture::anderson_darling(&values);
+        let weighted = probseg_mixture::anderson_darling_weighted(&values, &vec![scale; values.len()]);
         match (plain, weighted) {
             (Ok(a), Ok(b)) => {
                 prop_assert!((a.a2 - b.a2).abs() < 1e-9 * a.a2.abs().max(1.0));

@@ -2,10 +2,10 @@
 //! the false cuts in the middle of each stroke are pruned, and the library's primitives are
 //! printed with the most probable segmentation of every demonstration.
 //!
-//! `cargo run -p probs --example strokes`
+//! `cargo run -p probseg --example strokes`
 
 use faer::Mat;
-use probs::{Params, Trajectory};
+use probseg::{Params, Trajectory};
 use segment_graph::Cuts;
 
 /// A minimum-jerk rise then fall of `n` samples each, with a little wobble so that the

@@ -1,7 +1,7 @@
 //! Value parsers of the `probs` command line (a module of the binary, `src/main.rs`): every
 //! numeric flag accepts negative numbers and answers with its own range.
 
-use probs::{Params, Trajectory};
+use probseg::{Params, Trajectory};
 use segment_graph::Cuts;
 use std::path::Path;
 
@@ -61,11 +61,11 @@ pub(crate) fn parse_p_cut(text: &str) -> Result<f64, String> {
 
 pub(crate) fn parse_dt(text: &str) -> Result<f64, String> {
     let dt = positive_f64(text)?;
-    probs::data::check_dt(dt, "dt").map_err(|_| {
+    probseg::data::check_dt(dt, "dt").map_err(|_| {
         format!(
             "{dt} is outside [{}, {}] (seconds per row)",
-            probs::data::MIN_DT,
-            probs::data::MAX_DT
+            probseg::data::MIN_DT,
+            probseg::data::MAX_DT
         )
     })
 }
@@ -116,7 +116,7 @@ pub(crate) fn parse_max_span(text: &str) -> Result<MaxSpan, String> {
 /// folder is replaced whole.
 pub(crate) fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<(), String> {
     for input in inputs {
-        if probs::io::is_within(input, out) {
+        if probseg::io::is_within(input, out) {
             return Err(format!(
                 "--out {}: it contains the input {}, and the result folder is replaced whole; choose another folder",
                 out.display(),
@@ -137,7 +137,7 @@ pub(crate) fn check_memory(
     trajectories: &[Trajectory],
     cuts: &[Cuts],
 ) -> Result<(), String> {
-    use probs::limits;
+    use probseg::limits;
     let dims = trajectories.first().map_or(0, Trajectory::dims);
     let budget = memory_limit.unwrap_or_else(limits::default_budget);
     // The fit checks the same budget again before it allocates (`None` stays `None`: the

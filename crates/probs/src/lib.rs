@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use faer::Mat;
-//! use probs::{Params, Trajectory};
+//! use probseg::{Params, Trajectory};
 //! use segment_graph::Cuts;
 //!
 //! // Two demonstrations of the same two strokes (a rise, then a fall), cut in the middle of

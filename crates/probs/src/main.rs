@@ -4,7 +4,7 @@
 mod cli;
 
 use clap::{Args, Parser, Subcommand};
-use probs::{Error, Library, Likelihood, Params, Report, SegmentModel, Start, Trajectory};
+use probseg::{Error, Library, Likelihood, Params, Report, SegmentModel, Start, Trajectory};
 use segment_graph::Cuts;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -58,7 +58,7 @@ struct SegmentArgs {
     dt: Option<f64>,
     /// Memory budget of the EM, e.g. 2G or 500M; runs whose estimate exceeds it are refused
     /// with a --max-span that fits [default: half the machine's memory].
-    #[arg(long, allow_hyphen_values = true, value_parser = probs::limits::parse_size)]
+    #[arg(long, allow_hyphen_values = true, value_parser = probseg::limits::parse_size)]
     memory_limit: Option<u64>,
     /// Use only these columns (comma-separated names).
     #[arg(long, value_delimiter = ',')]
@@ -89,7 +89,7 @@ struct SegmentArgs {
     /// segmentation (a ground truth, say) under ProbS's objective.
     #[arg(long)]
     initial_cuts: Option<PathBuf>,
-    /// Settings as a JSON file: the groups of probs::Params, e.g. {"prior": {"strength": 2},
+    /// Settings as a JSON file: the groups of probseg::Params, e.g. {"prior": {"strength": 2},
     /// "search": {"start": "annealed"}}; missing fields take their defaults, unknown keys are
     /// refused. The options below override it.
     #[arg(long)]
@@ -348,11 +348,11 @@ fn option_message(error: &Error) -> String {
 }
 
 fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
-    let files = probs::expand_inputs(&args.inputs).map_err(|e| e.to_string())?;
+    let files = probseg::expand_inputs(&args.inputs).map_err(|e| e.to_string())?;
     let mut trajectories = Vec::with_capacity(files.len());
     for file in &files {
         let mut trajectory =
-            probs::read_trajectory_with(file, args.dt).map_err(|e| e.to_string())?;
+            probseg::read_trajectory_with(file, args.dt).map_err(|e| e.to_string())?;
         if let Some(columns) = &args.columns {
             let columns: Vec<String> = columns.iter().map(|c| c.trim().to_string()).collect();
             trajectory = trajectory
@@ -380,7 +380,7 @@ fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
 /// Makes quaternion columns sign-continuous: the groups named by `--quaternion`, else those
 /// detected from the column names (unless `--no-quaternion-detection`).
 fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<(), String> {
-    use probs::orientation::{detect_quaternion_columns, make_continuous, parse_quaternion_spec};
+    use probseg::orientation::{detect_quaternion_columns, make_continuous, parse_quaternion_spec};
     let groups = if args.quaternion.is_empty() {
         if args.no_quaternion_detection {
             Vec::new()
@@ -522,8 +522,8 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         bar.enable_steady_tick(std::time::Duration::from_millis(250));
         bar
     };
-    let mut run = probs::progress::FitProgress::new(&params, initial.is_some());
-    let mut on_iteration = |it: &probs::Iteration| {
+    let mut run = probseg::progress::FitProgress::new(&params, initial.is_some());
+    let mut on_iteration = |it: &probseg::Iteration| {
         let cuts = it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64;
         // The tempered iterations of `--start annealed` count from 0 at every β and carry the
         // tempered objective: shown as such, without moving the bar.
@@ -573,10 +573,10 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         let n = trajectories.len() as f64;
         let kept: usize = model.segmentations.iter().map(|s| s.cuts.len()).sum();
         let candidates: usize = fit.candidates.iter().map(Vec::len).sum();
-        let bits = |m: &probs::Model| {
+        let bits = |m: &probseg::Model| {
             m.segmentations
                 .iter()
-                .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
+                .map(|s| probseg::encoding_bits(s.segments.len(), m.library.len()))
                 .sum::<f64>()
                 / n
         };
@@ -593,10 +593,10 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         );
         if !baseline_only {
             match fit.ending {
-                probs::Ending::Stopped => eprintln!(
+                probseg::Ending::Stopped => eprintln!(
                     "probs: EM stopped where its next M-step would lower the objective; the library is not a fixed point of EM (report.json, last iteration)"
                 ),
-                probs::Ending::IterationCap => eprintln!(
+                probseg::Ending::IterationCap => eprintln!(
                     "probs: EM did not converge in --max-iter {}; raise it to continue",
                     params.em.max_iterations
                 ),
@@ -610,12 +610,12 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
 fn write_outputs(
     out: &Path,
     trajectories: &[Trajectory],
-    fit: &probs::Fit,
+    fit: &probseg::Fit,
     params: &Params,
     baseline_only: bool,
 ) -> Result<(), String> {
     // Everything is written into a fresh folder beside `out`, then moved into place at once.
-    let folder = probs::io::ResultFolder::new(out, &["report.json", "library.json"])
+    let folder = probseg::io::ResultFolder::new(out, &["report.json", "library.json"])
         .map_err(|e| e.to_string())?;
     let staging = folder.path().to_path_buf();
     let out = staging.as_path();
@@ -628,7 +628,7 @@ fn write_outputs(
     };
     let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
     let write = |path: PathBuf, bytes: &[u8]| {
-        probs::io::write_atomic(&path, bytes).map_err(|e| e.to_string())
+        probseg::io::write_atomic(&path, bytes).map_err(|e| e.to_string())
     };
     model
         .library
@@ -636,7 +636,7 @@ fn write_outputs(
         .map_err(|e| e.to_string())?;
     write(
         out.join("segmentation.csv"),
-        probs::segmentation_csv(&names, model).as_bytes(),
+        probseg::segmentation_csv(&names, model).as_bytes(),
     )?;
     write(
         out.join("report.json"),
@@ -649,7 +649,7 @@ fn write_outputs(
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
-        let svg = probs::plots::trajectory_svg(trajectory, &fit.candidates[i], model, i);
+        let svg = probseg::plots::trajectory_svg(trajectory, &fit.candidates[i], model, i);
         write(
             plots.join(format!("trajectory_{i:03}_{stem}.svg")),
             svg.as_bytes(),
@@ -657,7 +657,7 @@ fn write_outputs(
     }
     write(
         plots.join("primitives.svg"),
-        probs::plots::primitives_svg(trajectories, model).as_bytes(),
+        probseg::plots::primitives_svg(trajectories, model).as_bytes(),
     )?;
     let history = if baseline_only {
         &fit.history[..1]
@@ -666,13 +666,13 @@ fn write_outputs(
     };
     write(
         plots.join("iterations.svg"),
-        probs::plots::history_svg(history).as_bytes(),
+        probseg::plots::history_svg(history).as_bytes(),
     )?;
     folder.commit().map_err(|e| e.to_string())
 }
 
 fn sample(args: &SampleArgs) -> Result<(), String> {
-    use probs::sequencing::{Execution, SequenceVia, execute_at};
+    use probseg::sequencing::{Execution, SequenceVia, execute_at};
     use rand::SeedableRng;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     if !(args.scale_cov.is_finite() && args.scale_cov > 0.0) {
@@ -719,7 +719,7 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
     }
     check_out_spares_inputs(&args.out, &[args.library.as_path()])?;
     let folder =
-        probs::io::ResultFolder::new(&args.out, &["samples.svg"]).map_err(|e| e.to_string())?;
+        probseg::io::ResultFolder::new(&args.out, &["samples.svg"]).map_err(|e| e.to_string())?;
     for (i, (executed, sequence)) in samples.iter().zip(&sequences).enumerate() {
         let mut text = format!("t,{}\n", library.columns.join(","));
         for t in 0..executed.trajectory.nrows() {
@@ -730,7 +730,7 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
             text.push('\n');
         }
         let name = format!("sample_{i:03}.csv");
-        probs::io::write_atomic(&folder.path().join(&name), text.as_bytes())
+        probseg::io::write_atomic(&folder.path().join(&name), text.as_bytes())
             .map_err(|e| e.to_string())?;
         let ids: Vec<String> = sequence.iter().map(usize::to_string).collect();
         let shown = args.out.join(&name);
@@ -740,11 +740,11 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
     let demonstrations: Vec<Trajectory> = library
         .training
         .iter()
-        .filter_map(|name| probs::read_trajectory(Path::new(name)).ok())
+        .filter_map(|name| probseg::read_trajectory(Path::new(name)).ok())
         .filter_map(|t| t.select_columns(&library.columns).ok())
         .collect();
-    let svg = probs::plots::samples_svg(&demonstrations, &samples, &sequences, library.dt);
-    probs::io::write_atomic(&folder.path().join("samples.svg"), svg.as_bytes())
+    let svg = probseg::plots::samples_svg(&demonstrations, &samples, &sequences, library.dt);
+    probseg::io::write_atomic(&folder.path().join("samples.svg"), svg.as_bytes())
         .map_err(|e| e.to_string())?;
     folder.commit().map_err(|e| e.to_string())
 }

@@ -13,7 +13,7 @@
 //!
 //! ```
 //! use faer::Mat;
-//! use probs::orientation::{detect_quaternion_columns, make_continuous};
+//! use probseg::orientation::{detect_quaternion_columns, make_continuous};
 //!
 //! let names: Vec<String> = ["time", "qx", "qy", "qz", "qw"].iter().map(|s| s.to_string()).collect();
 //! let groups = detect_quaternion_columns(&names);

@@ -13,8 +13,8 @@ use std::collections::BTreeMap;
 /// counts as one primitive.
 ///
 /// ```
-/// assert_eq!(probs::encoding_bits(4, 6), 12.0); // 4 segments, 6 primitives: 4 · 3 bits
-/// assert_eq!(probs::encoding_bits(5, 1), 0.0);
+/// assert_eq!(probseg::encoding_bits(4, 6), 12.0); // 4 segments, 6 primitives: 4 · 3 bits
+/// assert_eq!(probseg::encoding_bits(5, 1), 0.0);
 /// ```
 pub fn encoding_bits(segments: usize, library_size: usize) -> f64 {
     if library_size <= 1 {

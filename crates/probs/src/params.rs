@@ -319,9 +319,9 @@ pub struct Params {
     /// Worker threads (`None`: as many as cores). Results do not depend on it.
     pub threads: Option<usize>,
     /// The memory budget in bytes that [`Params::fit`] checks its estimate against before
-    /// allocating anything (`crate::limits::check_memory`; `None`: half the machine's memory,
-    /// [`crate::limits::default_budget`]). Past it, the fit refuses with the estimate and the
-    /// largest `search.max_span` that fits.
+    /// allocating anything (`limits::check_memory`; `None`: half the machine's memory,
+    /// `limits::default_budget`). Past it, the fit refuses with the estimate and the largest
+    /// `search.max_span` that fits.
     pub memory_limit: Option<u64>,
 }
 

@@ -112,7 +112,7 @@ fn segment_writes_every_output() {
         "{ending}"
     );
     assert_eq!(ending == "stopped", stopped, "{report:#}");
-    let library = probs::Library::load(&out.join("library.json")).unwrap();
+    let library = probseg::Library::load(&out.join("library.json")).unwrap();
     assert_eq!(library.len() as u64, k);
     assert_eq!(library.columns, vec!["x", "y"]);
     for plot in [
@@ -204,7 +204,7 @@ fn npy_input_is_read() {
         std::fs::write(&path, bytes).unwrap();
         files.push(path);
     }
-    let loaded = probs::read_trajectory(&files[0]).unwrap();
+    let loaded = probseg::read_trajectory(&files[0]).unwrap();
     assert_eq!(loaded.len(), task.trajectories[0].len());
     assert_eq!(loaded.data[(3, 1)], task.trajectories[0].data[(3, 1)]);
     let out = dir.path().join("out");
@@ -427,7 +427,7 @@ fn help_states_the_library_defaults() {
     // The defaults printed by `probs segment --help` are those of `Params::default()`.
     let output = probs().args(["segment", "--help"]).output().unwrap();
     let help = String::from_utf8_lossy(&output.stdout);
-    let params = probs::Params::default();
+    let params = probseg::Params::default();
     for (flag, value) in [
         ("prior-strength", format!("{}", params.prior.strength)),
         ("basis-width", format!("{}", params.basis.width)),

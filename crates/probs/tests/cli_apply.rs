@@ -45,7 +45,7 @@ fn predict_on_the_training_files_reproduces_segment() {
         .args(["--heuristic", "curvature", "--quiet", "--out"])
         .arg(&trained));
     let library = trained.join("library.json");
-    let stored = probs::Library::load(&library).unwrap();
+    let stored = probseg::Library::load(&library).unwrap();
     assert_eq!(stored.application.heuristics, vec!["curvature".to_string()]);
     let predicted = dir.path().join("predicted");
     run(probs()

@@ -2,7 +2,7 @@
 
 mod common;
 
-use probs::{Params, SegmentModel, Start};
+use probseg::{Params, SegmentModel, Start};
 use segment_graph::Cuts;
 use std::collections::BTreeMap;
 
@@ -12,7 +12,7 @@ fn cuts_of(task: &common::Synthetic) -> Vec<Cuts> {
 
 /// Fits `params` (seed 3) on twelve demonstrations of five segments and checks that every
 /// true cut is kept, every false cut dropped (boundary F1 = 1) and three primitives learned.
-fn assert_recovers_true_cuts(params: Params) -> (common::Synthetic, probs::Fit) {
+fn assert_recovers_true_cuts(params: Params) -> (common::Synthetic, probseg::Fit) {
     let task = common::synthetic(12, 5, 7);
     let cuts = cuts_of(&task);
     let fit = params.seed(3).fit(&task.trajectories, &cuts).unwrap();
@@ -127,7 +127,7 @@ fn identical_results_for_one_and_two_threads() {
         .unwrap();
     assert_eq!(one.probs.segmentations, two.probs.segmentations);
     assert_eq!(one.probs.library.to_json(), two.probs.library.to_json());
-    let strip = |h: &[probs::Iteration]| {
+    let strip = |h: &[probseg::Iteration]| {
         h.iter()
             .map(|i| {
                 (
@@ -151,7 +151,7 @@ fn library_files_round_trip_and_are_checked() {
     for name in ["lib.json", "lib.bin"] {
         let path = dir.path().join(name);
         library.save(&path).unwrap();
-        let back = probs::Library::load(&path).unwrap();
+        let back = probseg::Library::load(&path).unwrap();
         assert!(
             back.to_json() == library.to_json(),
             "{name}: the library changed in a round trip"
@@ -161,7 +161,7 @@ fn library_files_round_trip_and_are_checked() {
     let mut value: serde_json::Value = serde_json::from_str(&library.to_json()).unwrap();
     value["format_version"] = serde_json::json!(99);
     let err =
-        probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
+        probseg::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(
         err.to_string().contains("99") && err.to_string().contains("version 4"),
@@ -170,7 +170,7 @@ fn library_files_round_trip_and_are_checked() {
     // A version-1 file (before the scorer was stored) is refused the same way.
     value["format_version"] = serde_json::json!(1);
     let err =
-        probs::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
+        probseg::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(err.to_string().contains("version 1"), "{err}");
     // A scorer that cannot score is refused.
@@ -179,7 +179,7 @@ fn library_files_round_trip_and_are_checked() {
     let err = broken.validate(std::path::Path::new("mem")).unwrap_err();
     assert!(err.to_string().contains("scorer weight"), "{err}");
     let mut broken = library.clone();
-    broken.scorer.likelihood = probs::Likelihood::Split;
+    broken.scorer.likelihood = probseg::Likelihood::Split;
     let err = broken.validate(std::path::Path::new("mem")).unwrap_err();
     assert!(err.to_string().contains("residual noise"), "{err}");
     // Mixing weights that are not a distribution are refused.
@@ -191,8 +191,8 @@ fn library_files_round_trip_and_are_checked() {
         .to_string();
     assert!(err.contains("sum to"), "{err}");
     // Garbage is refused, not panicked on.
-    assert!(probs::Library::from_bincode(b"garbage", std::path::Path::new("x.bin")).is_err());
-    assert!(probs::Library::from_json(b"{", std::path::Path::new("x.json")).is_err());
+    assert!(probseg::Library::from_bincode(b"garbage", std::path::Path::new("x.bin")).is_err());
+    assert!(probseg::Library::from_json(b"{", std::path::Path::new("x.json")).is_err());
 }
 
 #[test]
@@ -202,7 +202,7 @@ fn bad_input_is_named() {
     let params = Params::default();
     assert!(matches!(
         params.fit(&[], &[]),
-        Err(probs::Error::NoTrajectories)
+        Err(probseg::Error::NoTrajectories)
     ));
     let mut bad = task.trajectories.clone();
     bad[1].data[(5, 0)] = f64::NAN;
@@ -217,7 +217,7 @@ fn bad_input_is_named() {
         .to_string();
     assert!(err.contains("2 cut lists for 3 trajectories"), "{err}");
     let mut mismatched = task.trajectories.clone();
-    mismatched[2] = probs::Trajectory::new("flat", faer::Mat::zeros(mismatched[2].len(), 3));
+    mismatched[2] = probseg::Trajectory::new("flat", faer::Mat::zeros(mismatched[2].len(), 3));
     let err = params.fit(&mismatched, &cuts).unwrap_err().to_string();
     assert!(
         err.contains("trajectory 2") && err.contains("3 dimensions"),
@@ -261,7 +261,7 @@ fn restarts_never_lower_the_objective_and_do_not_depend_on_threads() {
     // Restarts replace the best run only by a better one; the perturbations are seeded.
     let task = common::synthetic(8, 5, 11);
     let cuts = cuts_of(&task);
-    let objective = |fit: &probs::Fit| fit.history.last().unwrap().log_likelihood;
+    let objective = |fit: &probseg::Fit| fit.history.last().unwrap().log_likelihood;
     let plain = Params::default()
         .seed(5)
         .fit(&task.trajectories, &cuts)
@@ -336,7 +336,7 @@ fn annealing_escapes_the_fixed_point_of_every_other_start() {
             .fit(&task.trajectories, &cuts)
             .unwrap()
     };
-    let exact = |fit: &probs::Fit| {
+    let exact = |fit: &probseg::Fit| {
         fit.probs
             .segmentations
             .iter()
@@ -413,7 +413,7 @@ fn split_likelihood_keeps_every_true_cut() {
     let cuts = cuts_of(&task);
     let fit = Params::default()
         .model(SegmentModel::Paper)
-        .likelihood(probs::Likelihood::Split)
+        .likelihood(probseg::Likelihood::Split)
         .prior_strength(2.0)
         .seed(3)
         .fit(&task.trajectories, &cuts)
@@ -517,7 +517,7 @@ fn fit_from_checks_the_initial_cuts() {
     let after = initial[2].last().unwrap() + 1;
     initial[2].push(after);
     match Params::default().fit_from(&task.trajectories, &cuts, &initial) {
-        Err(probs::Error::Trajectory { index, message, .. }) => {
+        Err(probseg::Error::Trajectory { index, message, .. }) => {
             assert_eq!(index, 2);
             assert!(
                 message.contains("not one of its candidate cuts"),
@@ -530,11 +530,11 @@ fn fit_from_checks_the_initial_cuts() {
     reversed[1].reverse();
     assert!(matches!(
         Params::default().fit_from(&task.trajectories, &cuts, &reversed),
-        Err(probs::Error::Trajectory { index: 1, .. })
+        Err(probseg::Error::Trajectory { index: 1, .. })
     ));
     assert!(matches!(
         Params::default().fit_from(&task.trajectories, &cuts, &initial[..2]),
-        Err(probs::Error::Config { .. })
+        Err(probseg::Error::Config { .. })
     ));
     // A segment over exactly max_span candidate cuts is allowed: every true segment skips the
     // one false candidate inside it.
@@ -551,7 +551,7 @@ fn fit_from_checks_the_initial_cuts() {
         .max_span(Some(1))
         .fit_from(&task.trajectories, &cuts, &none)
     {
-        Err(probs::Error::Trajectory { index, message, .. }) => {
+        Err(probseg::Error::Trajectory { index, message, .. }) => {
             assert_eq!(index, 0);
             assert!(message.contains("max_span = 1"), "{message}");
         }

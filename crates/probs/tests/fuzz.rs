@@ -9,7 +9,7 @@
 //! Not part of the normal test run (`#[ignore]`):
 //!
 //! ```sh
-//! PROBS_FUZZ_RUNS=150000 cargo test -p probs --test fuzz -- --ignored --nocapture
+//! PROBS_FUZZ_RUNS=150000 cargo test -p probseg --test fuzz -- --ignored --nocapture
 //! ```
 //!
 //! `PROBS_FUZZ_RUNS` is the number of executions per target (default 2,000), `PROBS_FUZZ_SEED`
@@ -210,9 +210,9 @@ fn fuzz(target: &Target<'_>, runs: usize, seed: u64) -> (usize, usize) {
 }
 
 /// A small valid library, learned from the synthetic task.
-fn library() -> probs::Library {
+fn library() -> probseg::Library {
     let task = common::synthetic(6, 4, 3);
-    let fit = probs::Params::default()
+    let fit = probseg::Params::default()
         .max_iterations(2)
         .fit(&task.trajectories, &task.cuts())
         .unwrap();
@@ -230,7 +230,7 @@ fn npy_seed(descr: &str, fortran: bool, rows: usize, cols: usize, item: usize) -
     common::npy(&header, &data)
 }
 
-fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
+fn targets<'a>(library: &'a probseg::Library) -> Vec<Target<'a>> {
     let json = library.to_json().into_bytes();
     let bincode = library.to_bincode();
     let value: serde_json::Value = serde_json::from_slice(&json).unwrap();
@@ -247,8 +247,8 @@ fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
                 b",", b"\n", b"\r\n", b"\"", b"t", b"time", b"x", b" ", b"\xff", b"e",
             ],
             run: Box::new(move |bytes| {
-                let _ = probs::data::parse_csv(bytes, path, None);
-                let _ = probs::data::parse_csv(bytes, path, Some(0.01));
+                let _ = probseg::data::parse_csv(bytes, path, None);
+                let _ = probseg::data::parse_csv(bytes, path, Some(0.01));
             }),
         },
         Target {
@@ -279,7 +279,7 @@ fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
                 b"}",
             ],
             run: Box::new(move |bytes| {
-                let _ = probs::data::parse_npy(bytes, path, None);
+                let _ = probseg::data::parse_npy(bytes, path, None);
             }),
         },
         Target {
@@ -300,7 +300,7 @@ fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
                 b":",
             ],
             run: Box::new(move |bytes| {
-                let _ = probs::Library::from_json(bytes, path);
+                let _ = probseg::Library::from_json(bytes, path);
             }),
         },
         Target {
@@ -317,7 +317,7 @@ fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
                     mutate_json(&mut rng, &mut mutated);
                 }
                 let text = mutated.to_string();
-                let _ = probs::Library::from_json(text.as_bytes(), path);
+                let _ = probseg::Library::from_json(text.as_bytes(), path);
             }),
         },
         Target {
@@ -332,7 +332,7 @@ fn targets<'a>(library: &'a probs::Library) -> Vec<Target<'a>> {
                 b"\x03",
             ],
             run: Box::new(move |bytes| {
-                let _ = probs::Library::from_bincode(bytes, path);
+                let _ = probseg::Library::from_bincode(bytes, path);
             }),
         },
         Target {

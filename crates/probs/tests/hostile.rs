@@ -222,7 +222,7 @@ fn integer_npy_is_converted_and_dt_is_a_flag() {
         ),
     )
     .unwrap();
-    let trajectory = probs::read_trajectory_with(&path, Some(0.01)).unwrap();
+    let trajectory = probseg::read_trajectory_with(&path, Some(0.01)).unwrap();
     assert_eq!(trajectory.data[(0, 0)], -3.0);
     assert_eq!(trajectory.data[(1, 0)], (1u64 << 40) as f64);
     assert_eq!(trajectory.data[(2, 1)], -1.0);
@@ -240,7 +240,7 @@ fn integer_npy_is_converted_and_dt_is_a_flag() {
         ),
     )
     .unwrap();
-    let trajectory = probs::read_trajectory(&path).unwrap();
+    let trajectory = probseg::read_trajectory(&path).unwrap();
     assert_eq!(trajectory.data[(0, 1)], 3.0);
     assert_eq!(trajectory.data[(1, 0)], 2.0);
     assert_eq!(trajectory.dt, 1.0);
@@ -265,7 +265,7 @@ fn npy_reader_agrees_with_npyz() {
         writer.finish().unwrap();
     }
     std::fs::write(&path, &bytes).unwrap();
-    let trajectory = probs::read_trajectory(&path).unwrap();
+    let trajectory = probseg::read_trajectory(&path).unwrap();
     for t in 0..4 {
         for d in 0..3 {
             assert_eq!(trajectory.data[(t, d)], f64::from(values[t * 3 + d]));
@@ -583,9 +583,9 @@ fn a_failed_write_leaves_the_old_folder_and_no_temporary() {
 }
 
 /// A small valid library, learned from the synthetic task.
-fn small_library() -> probs::Library {
+fn small_library() -> probseg::Library {
     let task = common::synthetic(6, 4, 3);
-    probs::Params::default()
+    probseg::Params::default()
         .max_iterations(1)
         .fit(&task.trajectories, &task.cuts())
         .unwrap()
@@ -598,8 +598,8 @@ fn library_files_that_lie_are_refused_with_the_field() {
     let library = small_library();
     let path = Path::new("lib.json");
     let refuse = |bytes: &[u8], needle: &str| {
-        let error = probs::Library::from_json(bytes, path).unwrap_err();
-        assert!(matches!(error, probs::Error::Library { .. }), "{error}");
+        let error = probseg::Library::from_json(bytes, path).unwrap_err();
+        assert!(matches!(error, probseg::Error::Library { .. }), "{error}");
         let message = error.to_string();
         assert!(
             message.contains(needle),
@@ -634,10 +634,10 @@ fn library_files_that_lie_are_refused_with_the_field() {
 
     // Bincode: trailing bytes, and a 13-byte file claiming a string of 2^60 bytes.
     let bytes = library.to_bincode();
-    assert!(probs::Library::from_bincode(&bytes, Path::new("lib.bin")).is_ok());
+    assert!(probseg::Library::from_bincode(&bytes, Path::new("lib.bin")).is_ok());
     let mut longer = bytes.clone();
     longer.extend_from_slice(b"xyz");
-    let message = probs::Library::from_bincode(&longer, Path::new("lib.bin"))
+    let message = probseg::Library::from_bincode(&longer, Path::new("lib.bin"))
         .unwrap_err()
         .to_string();
     assert!(message.contains("3 trailing bytes"), "{message}");
@@ -645,7 +645,7 @@ fn library_files_that_lie_are_refused_with_the_field() {
     lie.extend_from_slice(&(1u64 << 60).to_le_bytes());
     lie.extend_from_slice(&[0, 0]);
     assert_eq!(lie.len(), 13);
-    let message = probs::Library::from_bincode(&lie, Path::new("lie.bin"))
+    let message = probseg::Library::from_bincode(&lie, Path::new("lie.bin"))
         .unwrap_err()
         .to_string();
     assert!(

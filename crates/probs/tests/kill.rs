@@ -36,7 +36,7 @@ fn complete(files: &BTreeMap<PathBuf, Vec<u8>>, reference: &BTreeMap<PathBuf, Ve
     let report: Option<serde_json::Value> =
         serde_json::from_slice(&files[Path::new("report.json")]).ok();
     let library =
-        probs::Library::from_json(&files[Path::new("library.json")], Path::new("library.json"));
+        probseg::Library::from_json(&files[Path::new("library.json")], Path::new("library.json"));
     report.is_some_and(|r| r.get("method").is_some()) && library.is_ok()
 }
 

@@ -5,7 +5,7 @@
 
 mod common;
 
-use probs::{Library, Params, SegmentModel};
+use probseg::{Library, Params, SegmentModel};
 
 #[test]
 fn a_library_segments_its_training_data_as_training_did() {
@@ -155,7 +155,7 @@ fn predict_prepares_and_cuts_a_demonstration_as_the_library_says() {
     let (_, found) = library
         .predict(&task.trajectories[0], 0, Some(&cuts[0]))
         .unwrap();
-    let same = |a: &probs::TrajectorySegmentation, b: &probs::TrajectorySegmentation| {
+    let same = |a: &probseg::TrajectorySegmentation, b: &probseg::TrajectorySegmentation| {
         assert_eq!((&a.cuts, &a.segments), (&b.cuts, &b.segments));
         assert!((a.log_likelihood - b.log_likelihood).abs() < 1e-9 * b.log_likelihood.abs());
     };

@@ -4,12 +4,12 @@
 //! The expected file holds the libraries, segmentations and histories (without timings) of the
 //! ProbS run and of the EM-GMM baseline. Only the keys of the expected file are compared, so a
 //! field added to a result type does not break the pin; a changed value does. A deliberate
-//! change of behaviour re-blesses the file with `PROBS_BLESS=1 cargo test -p probs --test
+//! change of behaviour re-blesses the file with `PROBS_BLESS=1 cargo test -p probseg --test
 //! regression` and says why in its commit.
 
 mod common;
 
-use probs::{Fit, Likelihood, Params, SegmentModel, Start};
+use probseg::{Fit, Likelihood, Params, SegmentModel, Start};
 use serde_json::{Value, json};
 use std::path::PathBuf;
 
@@ -55,7 +55,7 @@ fn variants() -> Vec<(&'static str, Params)> {
     ]
 }
 
-fn model_json(model: &probs::Model) -> Value {
+fn model_json(model: &probseg::Model) -> Value {
     json!({
         "library": serde_json::to_value(&model.library).unwrap(),
         "segmentations": serde_json::to_value(&model.segmentations).unwrap(),

@@ -6,8 +6,8 @@
 mod common;
 
 use faer::Mat;
-use probs::sequencing::{Executed, Execution, SequenceVia, Transitions, execute, execute_at};
-use probs::{
+use probseg::sequencing::{Executed, Execution, SequenceVia, Transitions, execute, execute_at};
+use probseg::{
     AssignedSegment, DurationStats, Error, FORMAT_VERSION, Library, Model, Params, Preprocessing,
     Primitive, TrajectorySegmentation,
 };
@@ -90,8 +90,8 @@ fn hand_library() -> Library {
         },
         basis: basis.clone(),
         ridge: 1e-6,
-        scorer: probs::SegmentScorer {
-            likelihood: probs::Likelihood::PerStep,
+        scorer: probseg::SegmentScorer {
+            likelihood: probseg::Likelihood::PerStep,
             weight: 1.0,
             translation_invariant: false,
             residual_noise: Vec::new(),
@@ -952,12 +952,12 @@ fn samples_figure_has_one_polyline_per_executed_primitive() {
         assert_eq!(grey, demonstrations * sequences.len());
     };
     check(
-        &probs::plots::samples_svg(&[], &samples, &sequences, library.dt),
+        &probseg::plots::samples_svg(&[], &samples, &sequences, library.dt),
         0,
     );
     let task = common::synthetic(2, 3, 1);
     check(
-        &probs::plots::samples_svg(&task.trajectories, &samples, &sequences, library.dt),
+        &probseg::plots::samples_svg(&task.trajectories, &samples, &sequences, library.dt),
         2,
     );
     // 1-D samples are drawn over time; mismatched inputs do not panic.
@@ -969,9 +969,9 @@ fn samples_figure_has_one_polyline_per_executed_primitive() {
             starts: s.starts.clone(),
         })
         .collect();
-    let svg = probs::plots::samples_svg(&[], &one_dimensional, &sequences, library.dt);
+    let svg = probseg::plots::samples_svg(&[], &one_dimensional, &sequences, library.dt);
     check(&svg, 0);
-    let svg = probs::plots::samples_svg(&task.trajectories, &one_dimensional, &[vec![]], 0.0);
+    let svg = probseg::plots::samples_svg(&task.trajectories, &one_dimensional, &[vec![]], 0.0);
     assert!(svg.trim_end().ends_with("</svg>"));
 }
 
@@ -1002,7 +1002,7 @@ fn a_primitive_that_starts_at_rest_stays_in_its_band_after_a_moving_one() {
     library.scorer.translation_invariant = true;
     let mut rng = StdRng::seed_from_u64(0);
     let limited = Execution {
-        velocity_shift_limit: Some(probs::sequencing::VELOCITY_SHIFT_LIMIT),
+        velocity_shift_limit: Some(probseg::sequencing::VELOCITY_SHIFT_LIMIT),
         ..execution(true, Some(ROWS))
     };
     let executed = execute(&library, &[0, 1], &[], &limited, &mut rng).unwrap();
@@ -1024,7 +1024,7 @@ fn a_primitive_that_starts_at_rest_stays_in_its_band_after_a_moving_one() {
         }
     }
     assert!(
-        worst <= probs::sequencing::VELOCITY_SHIFT_LIMIT + 0.5,
+        worst <= probseg::sequencing::VELOCITY_SHIFT_LIMIT + 0.5,
         "{worst} σ from the primitive's mean"
     );
     // The exact condition, by hand, is what this guards against: many σ away.

@@ -1,12 +1,12 @@
 //! Learn a ProMP from a few demonstrations in one call, read its mean and spread over time,
 //! and condition it on a new end point.
 //!
-//! `cargo run -p probs-promp --example imitate`
+//! `cargo run -p probseg-promp --example imitate`
 
 use faer::Mat;
-use promp::{FitOptions, Promp, RbfBasis, ViaPoint};
+use probseg_promp::{FitOptions, Promp, RbfBasis, ViaPoint};
 
-fn main() -> Result<(), promp::Error> {
+fn main() -> Result<(), probseg_promp::Error> {
     // Five demonstrations of a 2-D reaching motion lasting 1.5 s, sampled at 100 Hz with
     // different durations (the phase makes them comparable).
     let demonstrations: Vec<Mat<f64>> = (0..5)

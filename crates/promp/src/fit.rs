@@ -24,7 +24,7 @@ impl ViaPoint {
     /// (`Σ* = diag(variances)`), without building a matrix.
     ///
     /// ```
-    /// use promp::ViaPoint;
+    /// use probseg_promp::ViaPoint;
     /// let via = ViaPoint::position_with_variances(1.0, &[0.3, -0.2], &[1e-6, 1e-6]);
     /// assert_eq!(via.covariance()[(1, 1)], 1e-6);
     /// assert_eq!(via.covariance()[(0, 1)], 0.0);
@@ -48,7 +48,7 @@ impl Promp {
     ///
     /// ```
     /// use faer::Mat;
-    /// use promp::{FitOptions, Promp, RbfBasis};
+    /// use probseg_promp::{FitOptions, Promp, RbfBasis};
     ///
     /// let demo = |n: usize, lift: f64| {
     ///     Mat::from_fn(n, 1, |t, _| lift + (3.0 * t as f64 / (n - 1) as f64).sin())
@@ -62,7 +62,7 @@ impl Promp {
     /// // The mean at the end of the movement is the demonstrations' mean end, sin 3 + 0.1,
     /// // to the accuracy of six basis functions.
     /// assert!((primitive.mean_at(1.0)[0] - (3f64.sin() + 0.1)).abs() < 5e-2);
-    /// # Ok::<(), promp::Error>(())
+    /// # Ok::<(), probseg_promp::Error>(())
     /// ```
     ///
     /// # Errors

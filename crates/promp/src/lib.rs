@@ -21,7 +21,7 @@
 //!
 //! ```
 //! use faer::Mat;
-//! use promp::{FitOptions, Projector, Promp, RbfBasis};
+//! use probseg_promp::{FitOptions, Projector, Promp, RbfBasis};
 //!
 //! // Project two noisy demonstrations of a 2-D movement (different durations).
 //! let projector = Projector::new(RbfBasis::new(6, 0.5)?, 1e-8)?;
@@ -45,7 +45,7 @@
 //! let score = marginals.log_likelihood(segment.as_ref(), 0..60);
 //! assert!((score - primitive.log_likelihood(segment.as_ref(), 0..60)?).abs() < 1e-9);
 //! assert!(score > primitive.log_likelihood(demo(60, 2.0).as_ref(), 0..60)?);
-//! # Ok::<(), promp::Error>(())
+//! # Ok::<(), probseg_promp::Error>(())
 //! ```
 
 mod basis;

@@ -3,7 +3,7 @@
 //!
 //! For matrices of a few to a few dozen rows that are factorised very often (the `D × D`
 //! per-step covariances of [`crate::StepMarginals`], the MNIW matrices of the BP-AR-HMM
-//! baseline in `probs-eval`): a loop on a flat buffer avoids the allocation and dispatch of a
+//! baseline in `probseg-eval`): a loop on a flat buffer avoids the allocation and dispatch of a
 //! general library, which dominate at these sizes. Larger matrices go through faer, which is
 //! the reference in the tests.
 
@@ -15,7 +15,7 @@
 /// positive and finite (NaN entries included). The buffer is then partly overwritten.
 ///
 /// ```
-/// use promp::linalg::cholesky_in_place;
+/// use probseg_promp::linalg::cholesky_in_place;
 /// // [[4, 2], [2, 5]] = L Lᵀ with L = [[2, 0], [1, 2]].
 /// let mut matrix = [4.0, 2.0, 2.0, 5.0];
 /// assert!(cholesky_in_place(&mut matrix, 2));

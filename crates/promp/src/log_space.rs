@@ -11,8 +11,8 @@
 /// ```
 /// // exp(-1e6) underflows to 0, its logarithm does not.
 /// let values = [-1e6, -1e6 + 2f64.ln()];
-/// assert!((promp::log_sum_exp(&values) - (-1e6 + 3f64.ln())).abs() < 1e-9);
-/// assert_eq!(promp::log_sum_exp(&[]), f64::NEG_INFINITY);
+/// assert!((probseg_promp::log_sum_exp(&values) - (-1e6 + 3f64.ln())).abs() < 1e-9);
+/// assert_eq!(probseg_promp::log_sum_exp(&[]), f64::NEG_INFINITY);
 /// ```
 #[inline]
 pub fn log_sum_exp(values: &[f64]) -> f64 {
@@ -27,8 +27,8 @@ pub fn log_sum_exp(values: &[f64]) -> f64 {
 /// ```
 /// let factors = [-3.0, -1.0];
 /// let messages = [-2.0, -4.0];
-/// let sum = promp::log_sum_exp_iter(factors.iter().zip(&messages).map(|(f, m)| f + m));
-/// assert_eq!(sum, promp::log_sum_exp(&[-5.0, -5.0]));
+/// let sum = probseg_promp::log_sum_exp_iter(factors.iter().zip(&messages).map(|(f, m)| f + m));
+/// assert_eq!(sum, probseg_promp::log_sum_exp(&[-5.0, -5.0]));
 /// ```
 #[inline]
 pub fn log_sum_exp_iter(values: impl Iterator<Item = f64> + Clone) -> f64 {

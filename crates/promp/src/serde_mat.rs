@@ -1,6 +1,6 @@
 //! Serde helper for `faer::Mat<f64>`: stored as `{ rows, cols, data }` with `data` row-major.
 //!
-//! Use as `#[serde(with = "promp::serde_mat")]` on a `Mat<f64>` field.
+//! Use as `#[serde(with = "probseg_promp::serde_mat")]` on a `Mat<f64>` field.
 
 use faer::Mat;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};

@@ -7,7 +7,7 @@ use common::{
     dense_step_features, gauss_solve, mat_to_rows, matmul_rows, random_promp, transpose_rows,
 };
 use faer::Mat;
-use promp::{Basis, Error, Promp, ViaKind, ViaPoint};
+use probseg_promp::{Basis, Error, Promp, ViaKind, ViaPoint};
 
 fn diagonal(values: &[f64]) -> Mat<f64> {
     Mat::from_fn(values.len(), values.len(), |i, j| {
@@ -259,12 +259,12 @@ fn near_exact_conditioning_of_a_rank_deficient_primitive_succeeds() {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
     let (dims, count) = (12, 8);
-    let basis = promp::RbfBasis::new(count, 1.0).unwrap();
+    let basis = probseg_promp::RbfBasis::new(count, 1.0).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
     let normal = Normal::new(0.0, 1.0).unwrap();
     // Five weight samples in 96 dimensions: the sample covariance has rank 4.
     let weights = Mat::from_fn(5, dims * count, |_, _| normal.sample(&mut rng));
-    let options = promp::FitOptions::new(dims)
+    let options = probseg_promp::FitOptions::new(dims)
         .regularization(1e-9)
         .noise(vec![1e-4; dims]);
     let primitive = Promp::fit(basis, dims, weights.as_ref(), &[1.0; 5], &options).unwrap();

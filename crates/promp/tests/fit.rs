@@ -3,7 +3,7 @@
 mod common;
 
 use faer::Mat;
-use promp::{Error, FitOptions, Promp, RbfBasis};
+use probseg_promp::{Error, FitOptions, Promp, RbfBasis};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};

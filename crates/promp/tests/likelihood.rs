@@ -4,7 +4,7 @@ mod common;
 
 use common::{dense_marginal, naive_log_density, random_promp};
 use faer::Mat;
-use promp::{Error, Promp};
+use probseg_promp::{Error, Promp};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};
@@ -214,7 +214,7 @@ fn weight_log_density_equals_gaussian_elimination() {
 
 #[test]
 fn batch_equals_one_segment_at_a_time_bit_for_bit() {
-    use promp::{BATCH_LANES, SegmentBatch};
+    use probseg_promp::{BATCH_LANES, SegmentBatch};
     for (seed, dims, count, n) in [(11, 1, 4, 9), (12, 3, 5, 23), (13, 7, 8, 60)] {
         let promp = random_promp(seed, dims, count);
         let marginals = promp.marginals(n).unwrap();

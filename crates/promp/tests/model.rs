@@ -4,7 +4,7 @@ mod common;
 
 use common::random_promp;
 use faer::Mat;
-use promp::{Error, FitOptions, Projector, Promp, RbfBasis, StepMarginals, ViaPoint};
+use probseg_promp::{Error, FitOptions, Projector, Promp, RbfBasis, StepMarginals, ViaPoint};
 
 #[test]
 fn types_are_send_and_sync() {
@@ -13,7 +13,7 @@ fn types_are_send_and_sync() {
     assert_send_sync::<Projector>();
     assert_send_sync::<StepMarginals>();
     assert_send_sync::<RbfBasis>();
-    assert_send_sync::<promp::ProjectionOperator>();
+    assert_send_sync::<probseg_promp::ProjectionOperator>();
     assert_send_sync::<Error>();
 }
 

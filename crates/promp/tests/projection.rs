@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use common::{gauss_solve, max_abs_diff};
 use faer::Mat;
-use promp::{Basis, Error, ProjectionOperator, Projector, RbfBasis};
+use probseg_promp::{Basis, Error, ProjectionOperator, Projector, RbfBasis};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;

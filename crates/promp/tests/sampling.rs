@@ -3,7 +3,7 @@
 mod common;
 
 use common::random_promp;
-use promp::{Basis, Error};
+use probseg_promp::{Basis, Error};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 

@@ -7,7 +7,7 @@ mod common;
 
 use common::{dense_marginal, random_promp, random_promp_of_width};
 use faer::Mat;
-use promp::{Error, Promp, RbfBasis, StepFeatures, feature_matrix};
+use probseg_promp::{Error, Promp, RbfBasis, StepFeatures, feature_matrix};
 
 #[test]
 fn both_evaluations_equal_the_dense_reference() {

@@ -1,11 +1,11 @@
 //! The posterior over all segmentations of one trajectory with three candidate cuts: the
 //! weight `α` of every possible segment (Eq. 12) and the most probable segmentation.
 //!
-//! `cargo run -p probs-segment-graph --example posterior`
+//! `cargo run -p probseg-segment-graph --example posterior`
 
-use segment_graph::{CutPrior, Cuts, SegmentGraph, most_probable, posterior};
+use probseg_segment_graph::{CutPrior, Cuts, SegmentGraph, most_probable, posterior};
 
-fn main() -> Result<(), segment_graph::Error> {
+fn main() -> Result<(), probseg_segment_graph::Error> {
     // 40 samples, candidate cuts at 10, 20 and 30; the "true" segments are 0–20 and 20–39.
     let graph = SegmentGraph::new(Cuts::new(40, vec![10, 20, 30])?, None)?;
     let points = [0, 10, 20, 30, 39];

@@ -24,7 +24,7 @@
 //!
 //! # Example
 //! ```
-//! use segment_graph::{posterior, most_probable, Cuts, CutPrior, SegmentGraph};
+//! use probseg_segment_graph::{posterior, most_probable, Cuts, CutPrior, SegmentGraph};
 //!
 //! // 10 samples, candidate cuts at samples 3 and 6.
 //! let graph = SegmentGraph::new(Cuts::new(10, vec![3, 6])?, None)?;
@@ -49,7 +49,7 @@
 //! assert!((covering - 1.0).abs() < 1e-12);
 //! let best = most_probable(&graph, &log_factors)?;
 //! assert_eq!(best.cuts(&graph), vec![6]); // s_{0,2} then s_{2,3}
-//! # Ok::<(), segment_graph::Error>(())
+//! # Ok::<(), probseg_segment_graph::Error>(())
 //! ```
 
 mod cuts;

@@ -11,13 +11,13 @@
 mod common;
 
 use common::{graph_from_gaps, pseudo_random};
+use probseg_segment_graph::reference::{self, Enumeration};
+use probseg_segment_graph::{
+    CutPrior, Cuts, Error, Segment, SegmentGraph, most_probable, posterior, sample,
+};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand::rngs::StdRng;
-use segment_graph::reference::{self, Enumeration};
-use segment_graph::{
-    CutPrior, Cuts, Error, Segment, SegmentGraph, most_probable, posterior, sample,
-};
 
 /// Bound `S` on the magnitude of any segmentation's score (see the module doc).
 fn score_scale(graph: &SegmentGraph, log_factors: &[f64]) -> f64 {

@@ -12,12 +12,12 @@
 mod common;
 
 use common::{graph_from_gaps, pseudo_random, row_scores};
-use proptest::prelude::*;
-use segment_graph::reference::{self, LabelledEnumeration};
-use segment_graph::semi_markov::{self, filter, most_probable};
-use segment_graph::{
+use probseg_segment_graph::reference::{self, LabelledEnumeration};
+use probseg_segment_graph::semi_markov::{self, filter, most_probable};
+use probseg_segment_graph::{
     Cuts, Error, LabelledPosterior, LabelledSegment, Segment, SegmentGraph, Transitions,
 };
+use proptest::prelude::*;
 
 const NEVER: f64 = f64::NEG_INFINITY;
 
@@ -269,7 +269,7 @@ proptest! {
             .map(|v| if ties { v.round() / 8.0 } else { *v })
             .collect();
         let transitions = Transitions::neutral(1).unwrap();
-        let paper = segment_graph::posterior(&graph, &log_factors).unwrap();
+        let paper = probseg_segment_graph::posterior(&graph, &log_factors).unwrap();
         let result = semi_markov::posterior(&graph, &log_factors, &transitions).unwrap();
         prop_assert!(close_log(result.log_z, paper.log_z));
         for (a, b) in result.alpha.iter().zip(&paper.alpha) {
@@ -281,7 +281,7 @@ proptest! {
             prop_assert!(close_log(result.log_backward[j], paper.log_backward[j]));
         }
         let best = most_probable(&graph, &log_factors, &transitions).unwrap();
-        let paper_best = segment_graph::most_probable(&graph, &log_factors).unwrap();
+        let paper_best = probseg_segment_graph::most_probable(&graph, &log_factors).unwrap();
         prop_assert_eq!(&best.segments(), &paper_best.segments);
         prop_assert_eq!(best.log_score, paper_best.log_score);
         prop_assert!(best.labels().iter().all(|&k| k == 0));

@@ -32,7 +32,7 @@
 //! job; [`differences`] does it), AR order 1 or 2.
 //!
 //! ```
-//! use eval::bparhmm::BpArHmm;
+//! use probseg_eval::bparhmm::BpArHmm;
 //! use faer::Mat;
 //! // Two regimes of a scalar AR(1) process, switching once (deterministic pseudo-noise).
 //! let mut values = vec![1.0f64; 200];

@@ -1,7 +1,7 @@
 //! `probs inspect`: a learned library in a few lines (primitives, weights, durations, where
 //! each starts and ends).
 
-use probs::Library;
+use probseg::Library;
 use std::path::Path;
 
 /// Prints the library at `path`: its size, basis and columns, and one line per primitive.

@@ -6,7 +6,7 @@ pub mod predict;
 pub mod recognize;
 
 use clap::Args;
-use probs::{Library, Trajectory};
+use probseg::{Library, Trajectory};
 use segment_graph::Cuts;
 use std::path::{Path, PathBuf};
 
@@ -26,12 +26,12 @@ pub struct CutOptions {
 /// Reads the inputs (files or directories, as `probs segment` does) and prepares each one as
 /// the library's training data were ([`Library::prepare`]).
 pub fn load(library: &Library, inputs: &[PathBuf]) -> Result<Vec<Trajectory>, String> {
-    let files = probs::expand_inputs(inputs).map_err(|e| e.to_string())?;
+    let files = probseg::expand_inputs(inputs).map_err(|e| e.to_string())?;
     files
         .iter()
         .enumerate()
         .map(|(index, file)| {
-            let trajectory = probs::read_trajectory(file).map_err(|e| e.to_string())?;
+            let trajectory = probseg::read_trajectory(file).map_err(|e| e.to_string())?;
             library
                 .prepare(&trajectory, index)
                 .map_err(|e| e.to_string())
@@ -133,7 +133,7 @@ pub fn stem(trajectory: &Trajectory) -> String {
 
 /// Writes `bytes` to `path` atomically, the error as a one-line message.
 pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    probs::io::write_atomic(path, bytes).map_err(|e| e.to_string())
+    probseg::io::write_atomic(path, bytes).map_err(|e| e.to_string())
 }
 
 /// What `probs segment` stores in its library for applying it later: the heuristics that cut
@@ -146,8 +146,8 @@ pub fn application(
     quaternion: &[String],
     no_detection: bool,
     columns: &[String],
-) -> probs::Application {
-    use probs::orientation::{detect_quaternion_columns, parse_quaternion_spec};
+) -> probseg::Application {
+    use probseg::orientation::{detect_quaternion_columns, parse_quaternion_spec};
     let heuristics = if heuristics.is_empty() && !cuts_given {
         vec![crate::DEFAULT_HEURISTIC.to_string()]
     } else {
@@ -163,7 +163,7 @@ pub fn application(
     } else {
         detect_quaternion_columns(columns)
     };
-    probs::Application {
+    probseg::Application {
         heuristics,
         quaternions: groups
             .iter()

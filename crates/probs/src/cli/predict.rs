@@ -1,9 +1,9 @@
 //! `probs predict`: segment and label new demonstrations with a learned library
-//! ([`probs::Library::segment`]), as `probs segment` writes its results.
+//! ([`probseg::Library::segment`]), as `probs segment` writes its results.
 
 use super::CutOptions;
 use clap::Args;
-use probs::{Library, Model, TrajectorySegmentation};
+use probseg::{Library, Model, TrajectorySegmentation};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -67,7 +67,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
     super::write(
         &args.out.join("segmentation.csv"),
-        probs::segmentation_csv(&names, &model).as_bytes(),
+        probseg::segmentation_csv(&names, &model).as_bytes(),
     )?;
     let report = json!({
         "library": args.library.display().to_string(),
@@ -82,7 +82,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
             .as_bytes(),
     )?;
     for (i, trajectory) in trajectories.iter().enumerate() {
-        let svg = probs::plots::trajectory_svg(trajectory, cuts[i].interior(), &model, i);
+        let svg = probseg::plots::trajectory_svg(trajectory, cuts[i].interior(), &model, i);
         super::write(
             &plots.join(format!("trajectory_{i:03}_{}.svg", super::stem(trajectory))),
             svg.as_bytes(),
@@ -90,7 +90,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
     }
     super::write(
         &plots.join("primitives.svg"),
-        probs::plots::primitives_svg(&trajectories, &model).as_bytes(),
+        probseg::plots::primitives_svg(&trajectories, &model).as_bytes(),
     )?;
     if !args.quiet {
         let segments: usize = model.segmentations.iter().map(|s| s.segments.len()).sum();

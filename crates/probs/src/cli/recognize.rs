@@ -1,10 +1,10 @@
 //! `probs recognize`: online recognition of one demonstration with a learned library
-//! ([`probs::Library::recognize_samples`]): per sample, the probability of each primitive
+//! ([`probseg::Library::recognize_samples`]): per sample, the probability of each primitive
 //! running then, from the samples up to it only.
 
 use super::CutOptions;
 use clap::Args;
-use probs::Library;
+use probseg::Library;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -58,7 +58,7 @@ pub fn run(args: &RecognizeArgs) -> Result<(), String> {
         Some(out) => {
             std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
             super::write(&out.join("recognition.csv"), csv.as_bytes())?;
-            let svg = probs::recognition_plot::recognition_svg(
+            let svg = probseg::recognition_plot::recognition_svg(
                 trajectory,
                 cuts[0].interior(),
                 &recognition,

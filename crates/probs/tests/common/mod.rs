@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use faer::Mat;
-use probs::Trajectory;
+use probseg::Trajectory;
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use faer::Mat;
-use promp::{Basis, Promp, RbfBasis};
+use probseg_promp::{Basis, Promp, RbfBasis};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use rand_distr::{Distribution, StandardNormal};

@@ -48,7 +48,7 @@
 //!
 //! # Example
 //! ```
-//! use segment_graph::{semi_markov, Cuts, SegmentGraph, Transitions};
+//! use probseg_segment_graph::{semi_markov, Cuts, SegmentGraph, Transitions};
 //!
 //! // 10 samples, candidate cuts at samples 3 and 6; two labels.
 //! let graph = SegmentGraph::new(Cuts::new(10, vec![3, 6])?, None)?;
@@ -80,7 +80,7 @@
 //! assert!((best.log_score - 6.0).abs() < 1e-12);
 //! // Exactly one transition 0 → 1 in every allowed labelled segmentation.
 //! assert!((result.expected_transitions[1] - 1.0).abs() < 1e-12);
-//! # Ok::<(), segment_graph::Error>(())
+//! # Ok::<(), probseg_segment_graph::Error>(())
 //! ```
 
 mod filtering;

@@ -1,6 +1,6 @@
 //! Helpers shared by the integration tests.
 
-use segment_graph::{Cuts, SegmentGraph};
+use probseg_segment_graph::{Cuts, SegmentGraph};
 
 /// Uniform pseudo-random numbers in `[0, 1)` for fixed test inputs (a tiny LCG: no dependence
 /// on the code under test).
