@@ -39,7 +39,7 @@ _DEFAULTS = json.loads(default_params_json())
 
 
 def _settings(params):
-    """The nested settings JSON of ``probs::Params`` from flat keyword arguments.
+    """The nested settings JSON of ``probseg::Params`` from flat keyword arguments.
 
     A keyword is a top-level setting (``seed``, ``model``, ``threads``), a group given as a
     dict (``prior={"strength": 2}``), or a field name that belongs to exactly one group
@@ -97,7 +97,7 @@ class ProbS:
     verbose : bool
         Print one line per EM iteration to standard error.
     **params
-        Any field of ``probs::Params`` (see ``_settings``): e.g. ``seed=0``,
+        Any field of ``probseg::Params`` (see ``_settings``): e.g. ``seed=0``,
         ``model="semi-markov"``, ``strength=1`` (the cut prior: each segment costs
         ``kappa (D B / 2) ln n_bar`` nats, the log-odds of Eq. 8), ``count=8`` (basis
         functions), ``start="best"``, ``max_iterations=30``.
