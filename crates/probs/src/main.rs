@@ -162,6 +162,10 @@ struct SegmentArgs {
     /// Relative tolerance on the log-likelihood [default: 1e-6].
     #[arg(long, value_parser = positive_f64)]
     tol: Option<f64>,
+    /// Stop after this many seconds at the next iteration's or move's end, with the best
+    /// library so far (the result then depends on the machine's speed) [default: no limit].
+    #[arg(long, value_name = "SECONDS", value_parser = positive_f64)]
+    time_limit: Option<f64>,
     /// Where EM starts: all-cuts (the paper), all-segments, random-segmentation, best (those
     /// three, keeping the highest objective), or annealed (deterministic annealing from
     /// all-cuts: slower, often a higher objective) [default: best].
@@ -287,6 +291,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     set(&mut params.mixture.regularization, args.regularization);
     set(&mut params.em.max_iterations, args.max_iter);
     set(&mut params.em.tolerance, args.tol);
+    if args.time_limit.is_some() {
+        params.em.time_limit = args.time_limit;
+    }
     set(&mut params.search.start, args.start);
     if let Some(MaxSpan::Cuts(span)) = args.max_span {
         params.search.max_span = Some(span);
@@ -334,6 +341,7 @@ fn option_message(error: &Error) -> String {
                 "mixture.regularization" => "--regularization",
                 "em.max_iterations" => "--max-iter",
                 "em.tolerance" => "--tol",
+                "em.time_limit" => "--time-limit",
                 "search.restarts" => "--restarts",
                 "search.max_span" => "--max-span",
                 "seed" => "--seed",
@@ -595,6 +603,10 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             match fit.ending {
                 probseg::Ending::Stopped => eprintln!(
                     "probs: EM stopped where its next M-step would lower the objective; the library is not a fixed point of EM (report.json, last iteration)"
+                ),
+                probseg::Ending::TimeLimit => eprintln!(
+                    "probs: the time limit (--time-limit {} s) ran out; the library is the best found by then and depends on this machine's speed",
+                    params.em.time_limit.unwrap_or(0.0)
                 ),
                 probseg::Ending::IterationCap => eprintln!(
                     "probs: EM did not converge in --max-iter {}; raise it to continue",

@@ -206,6 +206,11 @@ pub struct EmSettings {
     pub tolerance: f64,
     /// Maximum number of ProbS iterations after iteration 0.
     pub max_iterations: usize,
+    /// Seconds after which the fit stops at the next iteration's or move's end and returns the
+    /// best library so far ([`Ending::TimeLimit`](crate::Ending::TimeLimit); `None`: no limit).
+    /// A bound on time for large inputs, not a setting of the method: where it stops depends
+    /// on the machine's speed, so a run it stops is not reproducible.
+    pub time_limit: Option<f64>,
 }
 
 impl Default for EmSettings {
@@ -213,6 +218,7 @@ impl Default for EmSettings {
         Self {
             tolerance: 1e-6,
             max_iterations: 30,
+            time_limit: None,
         }
     }
 }
@@ -379,6 +385,8 @@ setters! {
     tolerance: f64 => em.tolerance,
     /// Sets [`EmSettings::max_iterations`].
     max_iterations: usize => em.max_iterations,
+    /// Sets [`EmSettings::time_limit`].
+    time_limit: Option<f64> => em.time_limit,
     /// Sets [`SearchSettings::start`].
     start: Start => search.start,
     /// Sets [`SearchSettings::max_span`].
@@ -532,6 +540,14 @@ impl Params {
             "extensions.covariance_prior",
             self.extensions.covariance_prior,
         )?;
+        if let Some(limit) = self.em.time_limit
+            && !(limit.is_finite() && limit > 0.0)
+        {
+            return Err(Error::config(
+                "em.time_limit",
+                format!("{limit}: need a positive number of seconds"),
+            ));
+        }
         if self.memory_limit == Some(0) {
             return Err(Error::config(
                 "memory_limit",

@@ -220,6 +220,10 @@ pub enum Ending {
     Stopped,
     /// [`EmSettings::max_iterations`](crate::params::EmSettings::max_iterations) M-steps were made without either of the above.
     IterationCap,
+    /// [`EmSettings::time_limit`](crate::params::EmSettings::time_limit) ran out: the best
+    /// library found by then is returned (at an iteration's or a move's end; iteration 0 and
+    /// the first start always run), and which it is depends on the machine's speed.
+    TimeLimit,
 }
 
 /// A learned library with the segmentations that come with it.

@@ -42,6 +42,9 @@ impl Em<'_> {
             return Ok((mixture, e, Ending::NoIterations));
         }
         for _ in 0..settings.max_iterations {
+            if self.out_of_time() {
+                return Ok((mixture, e, Ending::TimeLimit));
+            }
             let iteration = history.len();
             let started = Instant::now();
             let previous = e.total();

@@ -47,6 +47,15 @@ pub(crate) struct Em<'a> {
     shapes: e_step::ShapeCache,
     /// Time spent in E- and M-steps.
     timers: Timers,
+    /// When [`EmSettings::time_limit`](crate::params::EmSettings::time_limit) runs out.
+    deadline: Option<Instant>,
+}
+
+impl Em<'_> {
+    /// Whether the time limit has run out.
+    pub(crate) fn out_of_time(&self) -> bool {
+        self.deadline.is_some_and(|d| Instant::now() >= d)
+    }
 }
 
 /// Nanoseconds and counts of the E- and M-steps of one [`Em`] ([`Profile`]).
@@ -276,6 +285,10 @@ fn run(
         context: Context::prepare(params, trajectories, cuts)?,
         shapes: Default::default(),
         timers: Timers::default(),
+        deadline: params
+            .em
+            .time_limit
+            .map(|seconds| clock + std::time::Duration::from_secs_f64(seconds)),
     };
     let prepare_seconds = clock.elapsed().as_secs_f64();
     let context = &em.context;
@@ -322,6 +335,9 @@ fn run(
     };
     let mut best: Option<Run> = None;
     for start in starts {
+        if best.is_some() && em.out_of_time() {
+            break;
+        }
         let mut history = vec![baseline_record.clone()];
         // A start other than the baseline: a library learned with weights `alpha` on the
         // segmentations `map`, then its E-step.

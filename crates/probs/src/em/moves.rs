@@ -74,6 +74,9 @@ impl Em<'_> {
             return Ok((mixture, e, Ending::NoIterations));
         }
         for _ in 0..max_iterations {
+            if self.out_of_time() {
+                return Ok((mixture, e, Ending::TimeLimit));
+            }
             let iteration = history.len();
             let started = Instant::now();
             let previous = e.total();
@@ -147,6 +150,9 @@ impl Em<'_> {
         }
         let cap = self.params.mixture.max_primitives.unwrap_or(usize::MAX);
         loop {
+            if self.out_of_time() {
+                return Ok((mixture, e, Ending::TimeLimit));
+            }
             let current = self.penalised(&mixture, &e);
             let k = mixture.promps.len();
             let mut actions: Vec<LibraryMove> = Vec::new();
@@ -167,6 +173,9 @@ impl Em<'_> {
             type Candidate = (LibraryMove, f64, Mixture, EStep, Vec<Iteration>);
             let mut best: Option<Candidate> = None;
             for action in actions {
+                if self.out_of_time() {
+                    return Ok((mixture, e, Ending::TimeLimit));
+                }
                 let Some(start) = self.moved(&mixture, &e, action, history.len())? else {
                     continue;
                 };

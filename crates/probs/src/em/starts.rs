@@ -65,6 +65,7 @@ impl Em<'_> {
             let (count, outcome) = match ending {
                 Ending::Stopped => (stage.len() - 1, "then stopped"),
                 Ending::IterationCap => (stage.len(), "the cap"),
+                Ending::TimeLimit => (stage.len(), "the time limit"),
                 Ending::Converged | Ending::NoIterations => (stage.len(), "converged"),
             };
             stages.push(format!("β = {beta}: {count} iterations, {outcome}"));
@@ -92,6 +93,9 @@ impl Em<'_> {
         let mut kept = None;
         let mut rng = StdRng::seed_from_u64(self.params.seed ^ RESTART_SEED);
         for round in 1..=self.params.search.restarts {
+            if self.out_of_time() {
+                break;
+            }
             let started = Instant::now();
             let segmentation: Vec<Vec<Segment>> = best
                 .e

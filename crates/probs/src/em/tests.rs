@@ -47,6 +47,7 @@ pub(super) fn small_problem(params: &Params) -> Em<'_> {
         context: Context::prepare(params, &trajectories, &cuts).unwrap(),
         shapes: Default::default(),
         timers: Default::default(),
+        deadline: None,
     }
 }
 
@@ -508,4 +509,59 @@ fn a_panic_in_a_worker_is_returned_as_an_error() {
     }
     // Without a panic the value passes through.
     assert_eq!(super::caught(|| Ok(3)).unwrap(), 3);
+}
+
+#[test]
+fn a_time_limit_ends_the_fit_with_the_best_library_so_far() {
+    let (trajectories, cuts) = small_trajectories();
+    for model in [crate::SegmentModel::SemiMarkov, crate::SegmentModel::Paper] {
+        let params = Params::default().model(model);
+        // A limit that is over before the first iteration: the first start's library, no
+        // iteration after it, and the ending says why.
+        let stopped = params
+            .clone()
+            .time_limit(Some(1e-9))
+            .fit(&trajectories, &cuts)
+            .unwrap();
+        assert_eq!(stopped.ending, Ending::TimeLimit, "{model:?}");
+        // Iteration 0, and for the semi-Markov model the record of its stage's first
+        // library; no M-step after them.
+        let expected = if model == crate::SegmentModel::SemiMarkov {
+            2
+        } else {
+            1
+        };
+        assert_eq!(
+            stopped.history.len(),
+            expected,
+            "{model:?}: {:?}",
+            stopped.history
+        );
+        assert_eq!(stopped.probs.segmentations.len(), trajectories.len());
+        // A limit that is never reached changes nothing.
+        let free = params.clone().fit(&trajectories, &cuts).unwrap();
+        let generous = params
+            .clone()
+            .time_limit(Some(1e6))
+            .fit(&trajectories, &cuts)
+            .unwrap();
+        assert_eq!(free.objective, generous.objective, "{model:?}");
+        assert_eq!(free.ending, generous.ending, "{model:?}");
+        assert_ne!(free.ending, Ending::TimeLimit);
+        let cuts_of = |fit: &crate::Fit| -> Vec<Vec<usize>> {
+            fit.probs
+                .segmentations
+                .iter()
+                .map(|s| s.cuts.clone())
+                .collect()
+        };
+        assert_eq!(cuts_of(&free), cuts_of(&generous), "{model:?}");
+    }
+    for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let error = Params::default()
+            .time_limit(Some(bad))
+            .validate()
+            .unwrap_err();
+        assert!(error.to_string().contains("em.time_limit"), "{error}");
+    }
 }
