@@ -107,7 +107,7 @@ pub fn check_dt(dt: f64, what: &'static str) -> Result<f64> {
     } else {
         Err(Error::config(
             what,
-            format!("{dt}: the sampling interval must be between {MIN_DT} and {MAX_DT}"),
+            format!("{dt:e}: the sampling interval must be between {MIN_DT:e} and {MAX_DT:e}"),
         ))
     }
 }
@@ -425,7 +425,7 @@ fn sampling_interval(times: &[f64]) -> std::result::Result<f64, (usize, String)>
         return Err((
             1,
             format!(
-                "time column step {dt}: the sampling interval must be between {MIN_DT} and {MAX_DT}"
+                "time column step {dt:e}: the sampling interval must be between {MIN_DT:e} and {MAX_DT:e}"
             ),
         ));
     }

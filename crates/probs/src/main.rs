@@ -560,7 +560,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         }
         None => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
     }
-    .map_err(|e| e.to_string())?;
+    .map_err(|e| option_message(&e))?;
     bar.finish_and_clear();
     fit.probs.library.application = cli::application(
         &args.heuristics,

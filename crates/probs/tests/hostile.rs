@@ -356,8 +356,29 @@ fn numeric_flags_take_negative_numbers_and_name_their_range() {
         (vec!["--noise", "inf"], vec!["--noise", "not finite"]),
         (vec!["--max-span", "-1"], vec!["--max-span", "or `auto`"]),
         (vec!["--memory-limit", "-1G"], vec!["--memory-limit"]),
+        (
+            vec!["--time-limit", "-3"],
+            vec!["--time-limit", "not positive"],
+        ),
     ] {
         scene.refuses(&mut scene.segment(&[file], &flags), &needles, 10);
+    }
+}
+
+#[test]
+fn settings_whose_product_with_the_data_overflows_are_refused_by_flag() {
+    let scene = Scene::new();
+    // Data of variance about 1e6: a relative setting of 1e308 is finite, its product is not.
+    let rows: String = (0..60)
+        .map(|i| format!("{i},{}\n", 1000.0 * (f64::from(i) * 0.3).sin()))
+        .collect();
+    let file = scene.write("large.csv", format!("t,x\n{rows}"));
+    for flag in ["--regularization", "--noise"] {
+        scene.refuses(
+            &mut scene.segment(&[file.as_path()], &[flag, "1e308"]),
+            &[flag, "not a finite number"],
+            10,
+        );
     }
 }
 

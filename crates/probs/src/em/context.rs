@@ -92,6 +92,25 @@ impl Context {
             .collect();
         let noise_floor: Vec<f64> = floored.iter().map(|v| LEARNED_NOISE_FLOOR * v).collect();
         let regularization = params.mixture.regularization * mean_variance.max(1e-300);
+        // Settings are relative to the data's variance; their product must still be a number.
+        if !regularization.is_finite() {
+            return Err(Error::config(
+                "mixture.regularization",
+                format!(
+                    "{:e} × the data's mean variance {mean_variance:e} is not a finite number",
+                    params.mixture.regularization
+                ),
+            ));
+        }
+        if let Some(d) = noise.iter().position(|v| !v.is_finite()) {
+            return Err(Error::config(
+                "likelihood.noise",
+                format!(
+                    "{:e} × the variance {:e} of dimension {d} is not a finite number",
+                    params.likelihood.noise, floored[d]
+                ),
+            ));
+        }
 
         let samples: usize = trajectories.iter().map(Trajectory::len).sum();
         let candidate_segments: usize = cuts.iter().map(|c| c.interior().len() + 1).sum();
