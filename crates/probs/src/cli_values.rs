@@ -127,10 +127,10 @@ pub(crate) fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<()
     Ok(())
 }
 
-/// Checks the EM's memory estimate against `--memory-limit` (`memory_limit`) and applies
-/// `--max-span auto` (`auto`), announcing the span unless `quiet`.
+/// Checks the EM's memory estimate against [`Params::memory_limit`] (`--memory-limit`) and
+/// applies `--max-span auto` (`auto`), announcing the span unless `quiet`. The fit checks the
+/// same budget again before it allocates.
 pub(crate) fn check_memory(
-    memory_limit: Option<u64>,
     auto: bool,
     quiet: bool,
     params: &mut Params,
@@ -139,10 +139,7 @@ pub(crate) fn check_memory(
 ) -> Result<(), String> {
     use probseg::limits;
     let dims = trajectories.first().map_or(0, Trajectory::dims);
-    let budget = memory_limit.unwrap_or_else(limits::default_budget);
-    // The fit checks the same budget again before it allocates (`None` stays `None`: the
-    // default budget, not this machine's number, is what the results record).
-    params.memory_limit = memory_limit;
+    let budget = params.memory_limit.unwrap_or_else(limits::default_budget);
     let announcement =
         limits::fit_in_memory(params, dims, cuts, budget, auto).map_err(|e| e.to_string())?;
     if let (Some(announcement), false) = (announcement, quiet) {

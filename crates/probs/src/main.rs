@@ -291,9 +291,8 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
     set(&mut params.mixture.regularization, args.regularization);
     set(&mut params.em.max_iterations, args.max_iter);
     set(&mut params.em.tolerance, args.tol);
-    if args.time_limit.is_some() {
-        params.em.time_limit = args.time_limit;
-    }
+    set(&mut params.em.time_limit, args.time_limit.map(Some));
+    set(&mut params.memory_limit, args.memory_limit.map(Some));
     set(&mut params.search.start, args.start);
     if let Some(MaxSpan::Cuts(span)) = args.max_span {
         params.search.max_span = Some(span);
@@ -501,14 +500,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .transpose()?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
     let auto = matches!(args.max_span, Some(MaxSpan::Auto));
-    check_memory(
-        args.memory_limit,
-        auto,
-        args.quiet,
-        &mut params,
-        &trajectories,
-        &cuts,
-    )?;
+    check_memory(auto, args.quiet, &mut params, &trajectories, &cuts)?;
     let params = params;
     let bar = if args.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()

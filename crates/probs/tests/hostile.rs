@@ -443,6 +443,26 @@ fn ten_thousand_candidates_are_refused_with_a_span_that_fits() {
 }
 
 #[test]
+fn a_memory_limit_in_the_settings_file_is_the_budget() {
+    let scene = Scene::new();
+    let file = scene.files[0].as_path();
+    let settings = scene.write("limit.json", r#"{"memory_limit": 1000}"#);
+    let settings = settings.to_str().unwrap();
+    let message = scene.refuses(
+        &mut scene.segment(&[file], &["--params", settings]),
+        &["budget of 1000 B", "--max-span"],
+        10,
+    );
+    // The flag overrides the file, as for every other setting.
+    scene.refuses(
+        &mut scene.segment(&[file], &["--params", settings, "--memory-limit", "2000"]),
+        &["budget of 2.0 KiB"],
+        10,
+    );
+    assert!(message.contains("segments would need"), "{message}");
+}
+
+#[test]
 fn special_files_are_refused_by_name() {
     let scene = Scene::new();
     let fifo = scene.path("pipe.csv");

@@ -247,10 +247,6 @@ impl Params {
     }
 }
 
-/// Algorithm 1: iteration 0 is the EM-GMM baseline (all candidate cuts active); EM then runs
-/// from every start of [`SearchSettings::start`](crate::params::SearchSettings::start) (or
-/// from the `initial` segmentation), the run with the highest objective is kept, and the
-/// optional restarts try to improve on it.
 /// `f()`, with a panic inside it (in any worker: rayon carries it to the caller) returned as
 /// [`Error::Worker`]. faer reports a failed allocation by panicking; nothing the fit holds is
 /// used after a panic, so no broken state is observed.
@@ -265,6 +261,10 @@ fn caught<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
     })
 }
 
+/// Algorithm 1: iteration 0 is the EM-GMM baseline (all candidate cuts active); EM then runs
+/// from every start of [`SearchSettings::start`](crate::params::SearchSettings::start) (or
+/// from the `initial` segmentation), the run with the highest objective is kept, and the
+/// optional restarts try to improve on it.
 fn run(
     params: &Params,
     trajectories: &[Trajectory],
