@@ -24,6 +24,11 @@ pub const ASSUMED_PRIMITIVES: u128 = 16;
 /// Bytes that do not depend on the number of segments (the program, the data, thread stacks).
 pub const FIXED_BYTES: u128 = 64 << 20;
 
+/// Bytes the EM may keep of the features of the segment lengths (8 bytes per row and basis
+/// function), computed once for the run instead of in every E-step; lengths beyond are
+/// computed when scored.
+pub const FEATURE_CACHE_BYTES: u128 = 64 << 20;
+
 /// Estimated peak bytes per segment for `dims` columns and `basis` functions per dimension:
 /// the projection row and its temporary (`2·D·B` values), a fixed part (prior, length, owner,
 /// weights, factors, the segment itself) and per assumed primitive a likelihood,
@@ -90,7 +95,9 @@ pub fn estimate(
         .sum();
     MemoryEstimate {
         segments,
-        bytes: FIXED_BYTES + segments * bytes_per_segment(dims, params.basis.count),
+        bytes: FIXED_BYTES
+            + FEATURE_CACHE_BYTES
+            + segments * bytes_per_segment(dims, params.basis.count),
     }
 }
 

@@ -14,6 +14,7 @@ use faer::{Mat, MatRef};
 use promp::{BATCH_LANES, Promp, RbfBasis, SegmentBatch, StepFeatures, StepMarginals};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
+use std::sync::Arc;
 
 /// How a segment is scored under one primitive.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -136,6 +137,20 @@ impl SegmentScorer {
         n: usize,
     ) -> Result<LengthScorer<'_>> {
         let features = StepFeatures::new(basis, n).map_err(|e| wrap(n, e))?;
+        self.at_length_with(primitives, Arc::new(features))
+    }
+
+    /// [`SegmentScorer::at_length`] with the features of the length given (computed once and
+    /// shared by every scorer of that length: they depend only on the basis and `n`).
+    ///
+    /// # Errors
+    /// [`Error::Promp`] when a marginal cannot be computed.
+    pub fn at_length_with<'p>(
+        &self,
+        primitives: impl IntoIterator<Item = &'p Promp>,
+        features: Arc<StepFeatures>,
+    ) -> Result<LengthScorer<'_>> {
+        let n = features.len();
         let marginals = primitives
             .into_iter()
             .map(|p| p.marginals_at(&features))
@@ -152,7 +167,7 @@ impl SegmentScorer {
 /// [`SegmentScorer`] prepared for one segment length and one library.
 pub struct LengthScorer<'a> {
     scorer: &'a SegmentScorer,
-    features: StepFeatures,
+    features: Arc<StepFeatures>,
     /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
 }

@@ -44,13 +44,14 @@ impl StepMarginals {
             marginals: StepMarginals {
                 dims,
                 len,
-                means: Vec::with_capacity(len * dims),
+                means: vec![0.0; len * dims],
                 cholesky: vec![0.0; len * dims * dims],
-                inverse_diagonals: Vec::with_capacity(len * dims),
-                log_normalisers: Vec::with_capacity(len),
+                inverse_diagonals: vec![0.0; len * dims],
+                log_normalisers: vec![0.0; len],
             },
             factor: vec![[0.0; TILE]; dims * (dims + 1) / 2],
             inverse: vec![[0.0; TILE]; dims],
+            pushed: 0,
         }
     }
 
@@ -224,6 +225,8 @@ pub(crate) struct Builder {
     factor: Vec<Lanes>,
     /// `1 / L[q(d, d)]` of the current tile.
     inverse: Vec<Lanes>,
+    /// Steps pushed so far.
+    pushed: usize,
 }
 
 impl Builder {
@@ -282,38 +285,171 @@ impl Builder {
         }
         let out = &mut self.marginals;
         let constant = -0.5 * dims as f64 * LN_2PI;
-        for i in 0..len {
-            let t = start + i;
-            out.means.extend(means.iter().map(|lanes| lanes[i]));
-            let block = &mut out.cholesky[t * dims * dims..(t + 1) * dims * dims];
-            let mut product = 1.0;
-            for d in 0..dims {
-                let dd = d * (d + 1) / 2;
-                block[d * dims..d * dims + d + 1]
-                    .iter_mut()
-                    .zip(&factor[dd..=dd + d])
-                    .for_each(|(slot, lanes)| *slot = lanes[i]);
-                product *= factor[dd + d][i];
-                out.inverse_diagonals.push(inverse[d][i]);
+        // ½ ln det C_t = ln Π_i (L_t)_ii, one logarithm of the product per step (all lanes at
+        // once) when the product is a normal number (no overflow or underflow), else term by
+        // term.
+        let mut product = [1.0; TILE];
+        for d in 0..dims {
+            let diagonal = &factor[d * (d + 1) / 2 + d];
+            for (p, &l) in product.iter_mut().zip(diagonal) {
+                *p *= l;
             }
-            // ½ ln det C_t as one logarithm of the product when that is a normal number (no
-            // overflow or underflow), else term by term.
-            let half_log_det = if product.is_normal() {
-                product.ln()
+        }
+        let logs = ln_lanes(&product);
+        let rows = start * dims..(start + len) * dims;
+        let (out_means, out_inverse) = (
+            &mut out.means[rows.clone()],
+            &mut out.inverse_diagonals[rows],
+        );
+        for d in 0..dims {
+            for i in 0..len {
+                out_means[i * dims + d] = means[d][i];
+                out_inverse[i * dims + d] = inverse[d][i];
+            }
+        }
+        let blocks = &mut out.cholesky[start * dims * dims..(start + len) * dims * dims];
+        for d in 0..dims {
+            let dd = d * (d + 1) / 2;
+            for e in 0..=d {
+                let lanes = &factor[dd + e];
+                for i in 0..len {
+                    blocks[i * dims * dims + d * dims + e] = lanes[i];
+                }
+            }
+        }
+        for i in 0..len {
+            let half_log_det = if product[i].is_normal() {
+                logs[i]
             } else {
                 (0..dims).map(|d| factor[d * (d + 1) / 2 + d][i].ln()).sum()
             };
-            out.log_normalisers.push(constant - half_log_det);
+            out.log_normalisers[start + i] = constant - half_log_det;
         }
+        self.pushed += len;
         Ok(())
     }
 
     /// The marginals, once every step is pushed.
     pub(crate) fn finish(self) -> StepMarginals {
-        debug_assert_eq!(
-            self.marginals.means.len(),
-            self.marginals.len * self.marginals.dims
-        );
+        debug_assert_eq!(self.pushed, self.marginals.len, "every step is pushed");
         self.marginals
+    }
+}
+
+/// `ln 2`, split so that `e · LN_2_HIGH` is exact for every binary exponent `e` of a double
+/// (its low 21 bits are zero, and `|e| < 2¹¹`), and `LN_2_HIGH + LN_2_LOW` is `ln 2` to about 2⁻¹⁰⁰.
+/// (fdlibm's `ln2_hi` and `ln2_lo`.)
+const LN_2_HIGH: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+const LN_2_LOW: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+
+/// `ln x` of every lane, for positive normal numbers (other lanes give values that must not be
+/// used; the caller checks [`f64::is_normal`]). Branch-free so that a tile's logarithms
+/// vectorise: `x = m · 2^e` with `m ∈ [√½, √2)`, `ln x = e ln 2 + ln m` and
+/// `ln m = 2 artanh(s) = 2 Σ_k s^{2k+1} / (2k+1)`, `s = (m − 1)/(m + 1)`, `|s| ≤ 0.1716`,
+/// summed to `k = 10` (truncation below 10⁻¹⁷ relative). Within a few units in the last place
+/// of [`f64::ln`] (tested).
+#[inline(always)]
+pub(crate) fn ln_lanes(x: &Lanes) -> Lanes {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    const ONE: u64 = 0x3ff0_0000_0000_0000;
+    // 2⁵² as a double: adding an integer below 2⁵² into its mantissa converts it exactly.
+    const TWO_52: u64 = 0x4330_0000_0000_0000;
+    let mut out = [0.0; TILE];
+    for (o, &value) in out.iter_mut().zip(x) {
+        let bits = value.to_bits();
+        let mut m = f64::from_bits((bits & MANTISSA) | ONE);
+        let biased = f64::from_bits(TWO_52 | (bits >> 52)) - f64::from_bits(TWO_52);
+        let high = m > std::f64::consts::SQRT_2;
+        m = if high { 0.5 * m } else { m };
+        let e = biased - 1023.0 + if high { 1.0 } else { 0.0 };
+        let s = (m - 1.0) / (m + 1.0);
+        let s2 = s * s;
+        let mut series = 1.0 / 21.0;
+        for k in (0..10).rev() {
+            series = series * s2 + 1.0 / (2 * k + 1) as f64;
+        }
+        let ln_m = 2.0 * s * series;
+        *o = e * LN_2_HIGH + (ln_m + e * LN_2_LOW);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Lanes, TILE, ln_lanes};
+    use proptest::prelude::*;
+
+    /// Units in the last place between `a` and `b`.
+    fn ulps(a: f64, b: f64) -> f64 {
+        let spacing = f64::from_bits(b.abs().to_bits() + 1) - b.abs();
+        (a - b).abs() / spacing
+    }
+
+    fn ln_of(x: f64) -> f64 {
+        let lanes: Lanes = [x; TILE];
+        ln_lanes(&lanes)[0]
+    }
+
+    #[test]
+    fn ln_2_splits_into_an_exact_high_part_and_a_low_part() {
+        use super::{LN_2_HIGH, LN_2_LOW};
+        assert_eq!(LN_2_HIGH.to_bits() & ((1 << 21) - 1), 0);
+        assert_eq!(LN_2_HIGH + LN_2_LOW, std::f64::consts::LN_2);
+        // The low part holds what the double nearest ln 2 rounds away (under half its ulp).
+        let rounded_away = LN_2_HIGH - std::f64::consts::LN_2 + LN_2_LOW;
+        assert!(rounded_away != 0.0 && rounded_away.abs() < 0.5 * f64::EPSILON * 0.5);
+    }
+
+    #[test]
+    fn the_lane_logarithm_agrees_with_the_library_at_the_edges() {
+        for x in [
+            1.0,
+            2.0,
+            0.5,
+            std::f64::consts::SQRT_2,
+            std::f64::consts::FRAC_1_SQRT_2,
+            std::f64::consts::E,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            1.0 + f64::EPSILON,
+            1.0 - f64::EPSILON / 2.0,
+            1e-300,
+            1e300,
+        ] {
+            let (fast, exact) = (ln_of(x), x.ln());
+            assert!(
+                fast == exact || ulps(fast, exact) <= 2.0,
+                "ln {x:e}: {fast:e} against {exact:e} ({} ulp)",
+                ulps(fast, exact)
+            );
+        }
+        assert_eq!(ln_of(1.0), 0.0);
+    }
+
+    proptest! {
+        #[test]
+        fn the_lane_logarithm_is_within_two_ulps_of_the_library(
+            mantissa in 1.0f64..2.0,
+            exponent in -1022i32..1023,
+        ) {
+            let x = mantissa * 2f64.powi(exponent);
+            prop_assume!(x.is_normal());
+            let (fast, exact) = (ln_of(x), x.ln());
+            prop_assert!(
+                fast == exact || ulps(fast, exact) <= 2.0,
+                "ln {x:e}: {fast:e} against {exact:e} ({} ulp)", ulps(fast, exact)
+            );
+        }
+
+        #[test]
+        fn the_lane_logarithm_is_accurate_near_one(offset in -0.3f64..0.4) {
+            let x = 1.0 + offset;
+            let (fast, exact) = (ln_of(x), x.ln());
+            // Near 1 the logarithm is small: its error is relative to itself.
+            prop_assert!(
+                fast == exact || ulps(fast, exact) <= 2.0,
+                "ln {x:e}: {fast:e} against {exact:e} ({} ulp)", ulps(fast, exact)
+            );
+        }
     }
 }

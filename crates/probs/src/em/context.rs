@@ -8,10 +8,11 @@ use crate::library::Preprocessing;
 use crate::params::{Likelihood, Params};
 use crate::scorer::SegmentScorer;
 use faer::Mat;
-use promp::{Projector, RbfBasis};
+use promp::{Projector, RbfBasis, StepFeatures};
 use rayon::prelude::*;
 use segment_graph::{CutPrior, Cuts, Segment, SegmentGraph};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// With [`Extensions::learn_noise`](crate::params::Extensions::learn_noise), the learned
 /// observation noise of a dimension is at least this fraction of the data's variance in that
@@ -35,6 +36,12 @@ pub(crate) struct Context {
     pub(crate) lengths: Vec<usize>,
     /// Global segment indices grouped by shape length.
     pub(crate) by_length: Vec<(usize, Vec<usize>)>,
+    /// The features of the lengths of `by_length` (same order), computed once for the run:
+    /// every E-step scores every length under new primitives, and the features depend only
+    /// on the basis and the length. The shortest lengths are kept, up to
+    /// [`limits::FEATURE_CACHE_BYTES`](crate::limits::FEATURE_CACHE_BYTES); the others
+    /// (`None`) are computed when scored.
+    pub(crate) length_features: Vec<Option<Arc<StepFeatures>>>,
     /// Number of scored rows of every global segment.
     pub(crate) scored_counts: Vec<usize>,
     /// `W` (Eq. 19): the projection of every global segment, one row each.
@@ -168,8 +175,10 @@ impl Context {
         let want_residuals = params.extensions.learn_noise || split;
         if want_residuals {
             for &n in groups.keys() {
-                let features = promp::feature_matrix(&basis, n)
-                    .map_err(promp_error(format!("features of length {n}")))?;
+                let features = promp::feature_matrix(&basis, n).map_err(|source| Error::Promp {
+                    context: format!("features of length {n}"),
+                    source: Box::new(source),
+                })?;
                 residual_features.insert(n, features);
             }
         }
@@ -213,6 +222,8 @@ impl Context {
             Vec::new()
         };
         let scored_counts = rows.iter().map(|r| r.scored).collect();
+        let by_length: Vec<(usize, Vec<usize>)> = groups.into_iter().collect();
+        let length_features = cached_features(&basis, &by_length)?;
         let shape_features = promp::feature_matrix(&basis, params.basis.count.max(2))
             .map_err(promp_error("shape features".into()))?;
         Ok(Context {
@@ -222,7 +233,8 @@ impl Context {
             offsets,
             owner,
             lengths,
-            by_length: groups.into_iter().collect(),
+            length_features,
+            by_length,
             scored_counts,
             projections,
             residuals,
@@ -394,4 +406,36 @@ fn per_dimension_moments(data: &[Mat<f64>]) -> (Vec<f64>, Vec<f64>) {
         .iter_mut()
         .for_each(|v| *v /= count.saturating_sub(1).max(1) as f64);
     (mean, variance)
+}
+
+/// The features of the shortest lengths of `by_length` whose total size stays within
+/// [`limits::FEATURE_CACHE_BYTES`](crate::limits::FEATURE_CACHE_BYTES), `None` for the rest.
+fn cached_features(
+    basis: &RbfBasis,
+    by_length: &[(usize, Vec<usize>)],
+) -> Result<Vec<Option<Arc<StepFeatures>>>> {
+    let bytes_per_row = 8 * basis.count() as u128;
+    let mut total = 0u128;
+    let kept = by_length
+        .iter()
+        .take_while(|(n, _)| {
+            total += *n as u128 * bytes_per_row;
+            total <= crate::limits::FEATURE_CACHE_BYTES
+        })
+        .count();
+    by_length
+        .par_iter()
+        .enumerate()
+        .map(|(i, (n, _))| {
+            if i >= kept {
+                return Ok(None);
+            }
+            StepFeatures::new(basis, *n)
+                .map(|f| Some(Arc::new(f)))
+                .map_err(|source| Error::Promp {
+                    context: format!("features of length {n}"),
+                    source: Box::new(source),
+                })
+        })
+        .collect()
 }

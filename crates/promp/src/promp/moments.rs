@@ -114,8 +114,15 @@ impl Promp {
             let len = TILE.min(n - start);
             for (b, tile) in phi.iter_mut().enumerate() {
                 let column = features.col(b);
-                for (i, slot) in tile.iter_mut().enumerate() {
-                    *slot = if i < len { column[start + i] } else { 0.0 };
+                match column.try_as_col_major() {
+                    Some(contiguous) if len == TILE => {
+                        tile.copy_from_slice(&contiguous.as_slice()[start..start + TILE]);
+                    }
+                    _ => {
+                        for (i, slot) in tile.iter_mut().enumerate() {
+                            *slot = if i < len { column[start + i] } else { 0.0 };
+                        }
+                    }
                 }
             }
             for (weights, slot) in self.mean.chunks_exact(size).zip(means.iter_mut()) {
