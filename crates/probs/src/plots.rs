@@ -417,6 +417,9 @@ fn draw_history(
         .iter()
         .map(|it| (it.iteration as i32, it.primitives as f64))
         .collect();
+    let has_events = EVENT_MARKS
+        .iter()
+        .any(|(_, _, matches)| history.iter().any(|it| it.events.iter().any(matches)));
     let panels = [
         (objective, "objective log p (Eq. 6)", "log p"),
         (cuts, "active cuts per trajectory", "cuts"),
@@ -431,6 +434,12 @@ fn draw_history(
                 range_of(series.iter().map(|p| p.1))
             } else {
                 (0.0, range_of(series.iter().map(|p| p.1)).1.max(1.0))
+            };
+            // The bottom panel's legend sits in its upper part, above the data.
+            let hi = if index == 2 && has_events {
+                (hi * LEGEND_HEADROOM).ceil()
+            } else {
+                hi
             };
             let decimals = tick_decimals(lo, hi);
             (
@@ -500,6 +509,7 @@ fn draw_history(
         if any {
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK.mix(0.3))
                 .draw()?;
@@ -509,10 +519,19 @@ fn draw_history(
     Ok(())
 }
 
+/// How much higher than the largest library size the primitives panel of [`history_svg`]
+/// reaches when it has a legend, so that the legend (upper right) covers no data.
+const LEGEND_HEADROOM: f64 = 1.8;
+
 /// How [`history_svg`] marks each kind of event: legend, colour, which events.
 type EventMark = (&'static str, RGBColor, fn(&Event) -> bool);
 
-const EVENT_MARKS: [EventMark; 4] = [
+const EVENT_MARKS: [EventMark; 5] = [
+    (
+        "library move (split, divide or remove), accepted",
+        RGBColor(120, 40, 190),
+        |e| matches!(e, Event::LibraryMove { .. }),
+    ),
     (
         "size changed (G-means, accepted)",
         RGBColor(0, 150, 60),
@@ -782,10 +801,24 @@ mod tests {
                 }],
             ),
             record(2, 3, vec![Event::Stopped { from: 2.0, to: 1.0 }]),
+            record(
+                3,
+                4,
+                vec![Event::LibraryMove {
+                    action: crate::results::LibraryMove::Split(1),
+                    from: 3,
+                    to: 4,
+                    gain: 5.0,
+                }],
+            ),
         ];
         let svg = history_svg(&history);
         assert!(svg.contains("size changed (G-means, accepted)"), "{svg}");
         assert!(svg.contains("stopped: the M-step would lower log p"));
+        assert!(svg.contains("library move (split, divide or remove), accepted"));
+        // The legend's headroom: the primitives axis reaches above the largest size (4).
+        let texts: Vec<&str> = svg.lines().map(str::trim).collect();
+        assert!(texts.contains(&"6"), "{svg}");
         assert!(!svg.contains("proposal rejected"));
         assert!(!svg.contains("components dropped"));
         // Without events, no legend at all.
