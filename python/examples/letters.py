@@ -82,7 +82,7 @@ def main():
         return 0
     demos, truth, names = words(letters(root / "character_trajectories"))
     train, test = slice(0, None, 2), slice(1, None, 2)
-    model = probs.ProbS(heuristic="velocity-extrema", seed=0)
+    model = probs.ProbS(heuristic="curvature", seed=0)
     started = time.perf_counter()
     model.fit(demos[train], dt=0.005)
     seconds = time.perf_counter() - started

@@ -30,12 +30,19 @@ import numpy as np
 from ._probs import Library, Primitive, default_params_json
 from ._probs import fit as _fit
 
-__all__ = ["ProbS", "Library", "Primitive", "DEFAULT_HEURISTIC"]
+__all__ = ["ProbS", "Library", "Primitive", "DEFAULT_HEURISTICS"]
 
-#: The heuristic used when neither ``heuristic`` nor ``cuts`` is given (as the CLI).
-DEFAULT_HEURISTIC = "velocity-extrema"
+#: The heuristics used when neither ``heuristic`` nor ``cuts`` is given (as the CLI): the
+#: union of their cuts.
+DEFAULT_HEURISTICS = ["curvature", "low-velocity"]
 
 _DEFAULTS = json.loads(default_params_json())
+
+
+def _default_heuristics(dims):
+    """``DEFAULT_HEURISTICS`` for data of ``dims`` columns: the curvature of a path needs at
+    least two, so 1-D data get ``low-velocity`` alone (as the CLI)."""
+    return [h for h in DEFAULT_HEURISTICS if dims >= 2 or h != "curvature"]
 
 
 def _settings(params):
@@ -93,7 +100,8 @@ class ProbS:
     heuristic : str or list of str, optional
         Over-segmentation heuristics ``NAME[:key=value,...]`` (``zero-velocity``,
         ``curvature``, ``velocity-extrema``, ``low-velocity``); the union of their cuts are
-        the candidates. Default ``velocity-extrema`` when ``fit`` gets no ``cuts``.
+        the candidates. Default ``curvature`` and ``low-velocity`` (``DEFAULT_HEURISTICS``;
+        ``low-velocity`` alone for 1-D data) when ``fit`` gets no ``cuts``.
     verbose : bool
         Print one line per EM iteration to standard error.
     **params
@@ -147,7 +155,7 @@ class ProbS:
         arrays = _float_arrays(demos)
         heuristics = self.heuristic
         if heuristics is None:
-            heuristics = [] if cuts is not None else [DEFAULT_HEURISTIC]
+            heuristics = [] if cuts is not None else _default_heuristics(arrays[0].shape[1] if arrays else 2)
         library, segmentations = _fit(
             arrays, _cut_lists(cuts), self._settings, heuristics, float(dt), self.verbose
         )

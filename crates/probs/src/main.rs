@@ -439,7 +439,7 @@ fn candidates(
 ) -> Result<Vec<Cuts>, String> {
     let mut specs = args.heuristics.clone();
     if specs.is_empty() && args.cuts.is_none() {
-        specs.push(DEFAULT_HEURISTIC.to_string());
+        specs.extend(default_heuristics(trajectories[0].dims()));
     }
     let parsed = specs
         .iter()
@@ -479,8 +479,20 @@ fn candidates(
     Ok(all)
 }
 
-/// Used when neither `--heuristic` nor `--cuts` is given.
-const DEFAULT_HEURISTIC: &str = "velocity-extrema";
+/// Used when neither `--heuristic` nor `--cuts` is given: the union of their cuts. Of the
+/// heuristics measured on pen data and on robot-like data, the one choice within reach of the
+/// best on both (`docs/experiments.md`, "The default heuristic").
+const DEFAULT_HEURISTICS: [&str; 2] = ["curvature", "low-velocity"];
+
+/// [`DEFAULT_HEURISTICS`] for data of `dims` columns: the curvature of a path needs at least
+/// two, so 1-D data get `low-velocity` alone.
+fn default_heuristics(dims: usize) -> Vec<String> {
+    DEFAULT_HEURISTICS
+        .iter()
+        .filter(|&&name| dims >= 2 || name != "curvature")
+        .map(|name| name.to_string())
+        .collect()
+}
 
 fn segment(args: &SegmentArgs) -> Result<(), String> {
     let mut params = params(args)?;

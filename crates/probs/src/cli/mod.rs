@@ -137,8 +137,8 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
 }
 
 /// What `probs segment` stores in its library for applying it later: the heuristics that cut
-/// the training data (`velocity-extrema` when neither heuristics nor cuts were given, as
-/// `segment` does), and the quaternion groups it made continuous (given by `--quaternion`, or
+/// the training data (`curvature` and `low-velocity`, or `low-velocity` alone for 1-D data,
+/// when neither heuristics nor cuts were given, as `segment` does), and the quaternion groups it made continuous (given by `--quaternion`, or
 /// detected from `columns` unless `no_detection`), by column name.
 pub fn application(
     heuristics: &[String],
@@ -149,7 +149,7 @@ pub fn application(
 ) -> probseg::Application {
     use probseg::orientation::{detect_quaternion_columns, parse_quaternion_spec};
     let heuristics = if heuristics.is_empty() && !cuts_given {
-        vec![crate::DEFAULT_HEURISTIC.to_string()]
+        crate::default_heuristics(columns.len())
     } else {
         heuristics.to_vec()
     };
