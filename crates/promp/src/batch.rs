@@ -8,6 +8,8 @@
 
 use std::ops::Range;
 
+use faer::MatRef;
+
 use crate::marginals::StepMarginals;
 
 /// Segments per [`SegmentBatch`].
@@ -77,6 +79,36 @@ impl SegmentBatch {
         for t in 0..self.len {
             for d in 0..self.dims {
                 self.values[t * self.dims + d][m] = value(t, d);
+            }
+        }
+        self.count += 1;
+    }
+
+    /// Adds the segment of rows `start .. start + len()` of `data` (`dims()` columns), each
+    /// value taken relative to the segment's first row when `relative`: the values of
+    /// [`SegmentBatch::push`] with `|t, d| data[(start + t, d)] - data[(start, d)]` (or
+    /// `data[(start + t, d)]`), bit for bit, read a column at a time.
+    ///
+    /// # Panics
+    /// If the batch is full, `data` has not `dims()` columns, or the rows pass its end.
+    pub fn push_rows(&mut self, data: MatRef<'_, f64>, start: usize, relative: bool) {
+        assert!(!self.is_full(), "a batch holds {BATCH_LANES} segments");
+        assert_eq!(data.ncols(), self.dims, "columns");
+        assert!(start + self.len <= data.nrows(), "rows past the data");
+        let (m, dims, len) = (self.count, self.dims, self.len);
+        for d in 0..dims {
+            let column = data.col(d);
+            let base = column[start];
+            let mut store = |t: usize, x: f64| {
+                self.values[t * dims + d][m] = if relative { x - base } else { x };
+            };
+            match column.try_as_col_major() {
+                Some(contiguous) => {
+                    for (t, &x) in contiguous.as_slice()[start..start + len].iter().enumerate() {
+                        store(t, x);
+                    }
+                }
+                None => (0..len).for_each(|t| store(t, column[start + t])),
             }
         }
         self.count += 1;

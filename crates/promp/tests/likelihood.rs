@@ -229,6 +229,34 @@ fn batch_equals_one_segment_at_a_time_bit_for_bit() {
                 batch.push(|t, d| r[(t, d)]);
             }
             assert_eq!(batch.count(), segments);
+            // The same rows pushed from a trajectory (absolute and relative to their first
+            // row) score as the closures that compute them.
+            let joined = Mat::from_fn(segments * n, dims, |i, d| rows[i / n][(i % n, d)]);
+            for relative in [false, true] {
+                let mut by_closure = SegmentBatch::new(n, dims);
+                let mut by_rows = SegmentBatch::new(n, dims);
+                for (s, r) in rows.iter().enumerate() {
+                    let base: Vec<f64> = (0..dims).map(|d| r[(0, d)]).collect();
+                    by_closure.push(|t, d| {
+                        if relative {
+                            r[(t, d)] - base[d]
+                        } else {
+                            r[(t, d)]
+                        }
+                    });
+                    by_rows.push_rows(joined.as_ref(), s * n, relative);
+                }
+                let (mut a, mut b) = (vec![0.0; BATCH_LANES], vec![0.0; BATCH_LANES]);
+                marginals.log_likelihood_batch(&by_closure, 0..n, &mut a);
+                marginals.log_likelihood_batch(&by_rows, 0..n, &mut b);
+                for m in 0..segments {
+                    assert_eq!(
+                        a[m].to_bits(),
+                        b[m].to_bits(),
+                        "segment {m}, relative {relative}"
+                    );
+                }
+            }
             for scored in [0..n, 1..n, 2..n - 1, 3..3] {
                 let mut out = vec![f64::NAN; BATCH_LANES];
                 marginals.log_likelihood_batch(&batch, scored.clone(), &mut out);

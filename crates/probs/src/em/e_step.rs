@@ -278,8 +278,12 @@ impl Em<'_> {
                 for &g in chunk {
                     let (t, k) = context.owner[g];
                     let (start, _) = context.graphs[t].rows(context.graphs[t].segments()[k]);
-                    let data = context.data[t].as_ref();
-                    batch.push(|i, d| context.scorer.shape_at(data, start, i, d));
+                    // The rows as `SegmentScorer::shape_at` gives them.
+                    batch.push_rows(
+                        context.data[t].as_ref(),
+                        start,
+                        context.scorer.translation_invariant,
+                    );
                 }
                 scorer.score_batch(&batch, range.clone(), &zeros, &mut values)?;
                 for (i, &g) in chunk.iter().enumerate() {
