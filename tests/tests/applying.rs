@@ -9,12 +9,28 @@ use eval::metrics::{boundary_scores_in_windows, label_matching};
 use probs::{Params, Trajectory};
 use segment_graph::Cuts;
 
-/// The demonstrations `range` of `task` with the generator's candidate cuts.
-fn part(task: &Task, range: std::ops::Range<usize>) -> (Vec<Trajectory>, Vec<Cuts>) {
+/// The demonstrations `range` of `task` with the generator's candidate cuts, or for a task
+/// without them the cuts of `heuristic` with the true cuts added (as the REPORT does for the
+/// real letters: recognition is measured at the true boundaries).
+fn part(
+    task: &Task,
+    range: std::ops::Range<usize>,
+    heuristic: Option<&str>,
+) -> (Vec<Trajectory>, Vec<Cuts>) {
     task.demonstrations[range]
         .iter()
         .map(|d| {
-            let cuts = Cuts::new(d.trajectory.len(), d.candidate_cuts.clone().unwrap()).unwrap();
+            let cuts = match (&d.candidate_cuts, heuristic) {
+                (Some(known), _) => Cuts::new(d.trajectory.len(), known.clone()).unwrap(),
+                (None, Some(spec)) => {
+                    let finder = heuristics::Candidates::new(vec![spec.parse().unwrap()]);
+                    let found = finder
+                        .find(d.trajectory.data.as_ref(), d.trajectory.dt)
+                        .unwrap();
+                    heuristics::merge_cuts(&found, d.true_cuts.as_ref().unwrap()).unwrap()
+                }
+                (None, None) => panic!("{}: no candidate cuts", d.trajectory.name),
+            };
             (d.trajectory.clone(), cuts)
         })
         .unzip()
@@ -52,11 +68,11 @@ fn row_labels(segments: &[probs::AssignedSegment], rows: usize) -> Vec<usize> {
 /// every true boundary of the held-out demonstrations, the samples after it until the
 /// recognised running primitive (the most probable one) is the true one's (matched to the
 /// library's labels on the training data), `None` if not within the next true segment.
-fn held_out(task: &Task) -> (f64, f64, Vec<Option<usize>>) {
+fn held_out(task: &Task, heuristic: Option<&str>) -> (f64, f64, Vec<Option<usize>>) {
     let count = task.demonstrations.len();
     let half = count / 2;
-    let (train, train_cuts) = part(task, 0..half);
-    let (test, test_cuts) = part(task, half..count);
+    let (train, train_cuts) = part(task, 0..half, heuristic);
+    let (test, test_cuts) = part(task, half..count, heuristic);
     let fit = Params::default().fit(&train, &train_cuts).unwrap();
     let library = &fit.probs.library;
     let fit_cuts: Vec<Vec<usize>> = fit
@@ -111,8 +127,8 @@ fn held_out(task: &Task) -> (f64, f64, Vec<Option<usize>>) {
 
 /// Prints the figures; asserts the held-out F1 and, with `share`, the share of boundaries
 /// recognised within 10 samples.
-fn report(task: &Task, share_at_least: f64) {
-    let (fit, held, delays) = held_out(task);
+fn report(task: &Task, heuristic: Option<&str>, share_at_least: f64) {
+    let (fit, held, delays) = held_out(task, heuristic);
     let within = delays.iter().filter(|d| d.is_some_and(|d| d <= 10)).count();
     let mut known: Vec<usize> = delays.iter().flatten().copied().collect();
     known.sort_unstable();
@@ -136,7 +152,7 @@ fn report(task: &Task, share_at_least: f64) {
 
 #[test]
 fn ordered_phases_held_out() {
-    report(&datasets::ordered_phases(4), 0.9);
+    report(&datasets::ordered_phases(4), None, 0.9);
 }
 
 /// A measurement (4 minutes in a debug build): swings start slowly out of a wait, and
@@ -145,5 +161,15 @@ fn ordered_phases_held_out() {
 #[test]
 #[ignore = "a measurement; minutes in a debug build"]
 fn swings_with_waits_held_out() {
-    report(&datasets::swings_with_waits(4), 0.0);
+    report(&datasets::swings_with_waits(4), None, 0.0);
+}
+
+/// The paper-like built-in tasks (their REPORT heuristics, true cuts added): a measurement.
+/// `cargo test --release -p probs-tests --test applying -- --ignored --nocapture paper_like`.
+#[test]
+#[ignore = "a measurement; minutes in a debug build"]
+fn paper_like_tasks_held_out() {
+    report(&datasets::writing(1), Some("curvature"), 0.0);
+    report(&datasets::chair_assembly(1), Some("velocity-extrema"), 0.0);
+    report(&datasets::table_tennis_swings(1), Some("low-velocity"), 0.0);
 }
