@@ -248,7 +248,9 @@ impl Builder {
     ) -> std::result::Result<(), usize> {
         let dims = self.marginals.dims;
         let (factor, inverse) = (&mut self.factor, &mut self.inverse);
-        let mut bad = [false; TILE];
+        // 1 while every pivot of the lane so far is positive and finite (NaN fails both
+        // comparisons), as numbers so that the check vectorises with the square roots.
+        let mut good = [1.0f64; TILE];
         for j in 0..dims {
             let jj = j * (j + 1) / 2;
             let mut diagonal = covariances[jj + j];
@@ -257,8 +259,9 @@ impl Builder {
                     *value = multiply_add::<FUSED>(-l, l, *value);
                 }
             }
-            for (value, bad) in diagonal.iter_mut().zip(bad.iter_mut()) {
-                *bad |= !(*value > 0.0 && value.is_finite());
+            for (value, good) in diagonal.iter_mut().zip(good.iter_mut()) {
+                let valid = *value > 0.0 && *value <= f64::MAX;
+                *good = if valid { *good } else { 0.0 };
                 *value = value.sqrt();
             }
             for (inv, &pivot) in inverse[j].iter_mut().zip(&diagonal) {
@@ -280,7 +283,7 @@ impl Builder {
                 factor[rr + j] = value;
             }
         }
-        if let Some(i) = bad[..len].iter().position(|&b| b) {
+        if let Some(i) = good[..len].iter().position(|&g| g == 0.0) {
             return Err(start + i);
         }
         let out = &mut self.marginals;
