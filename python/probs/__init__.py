@@ -155,7 +155,8 @@ class ProbS:
         arrays = _float_arrays(demos)
         heuristics = self.heuristic
         if heuristics is None:
-            heuristics = [] if cuts is not None else _default_heuristics(arrays[0].shape[1] if arrays else 2)
+            dims = arrays[0].shape[1] if arrays else 2
+            heuristics = [] if cuts is not None else _default_heuristics(dims)
         library, segmentations = _fit(
             arrays, _cut_lists(cuts), self._settings, heuristics, float(dt), self.verbose
         )

@@ -340,8 +340,8 @@ impl Builder {
 }
 
 /// `ln 2`, split so that `e · LN_2_HIGH` is exact for every binary exponent `e` of a double
-/// (its low 21 bits are zero, and `|e| < 2¹¹`), and `LN_2_HIGH + LN_2_LOW` is `ln 2` to about 2⁻¹⁰⁰.
-/// (fdlibm's `ln2_hi` and `ln2_lo`.)
+/// (its low 21 bits are zero, and `|e| < 2¹¹`), with `LN_2_LOW` holding the rest of `ln 2`
+/// beyond a double's precision (fdlibm's `ln2_hi` and `ln2_lo`).
 const LN_2_HIGH: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
 const LN_2_LOW: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
@@ -349,8 +349,8 @@ const LN_2_LOW: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 /// used; the caller checks [`f64::is_normal`]). Branch-free so that a tile's logarithms
 /// vectorise: `x = m · 2^e` with `m ∈ [√½, √2)`, `ln x = e ln 2 + ln m` and
 /// `ln m = 2 artanh(s) = 2 Σ_k s^{2k+1} / (2k+1)`, `s = (m − 1)/(m + 1)`, `|s| ≤ 0.1716`,
-/// summed to `k = 10` (truncation below 10⁻¹⁷ relative). Within a few units in the last place
-/// of [`f64::ln`] (tested).
+/// summed to `k = 10` (truncation below 10⁻¹⁷ relative). Within 2 units in the last place of
+/// [`f64::ln`] (tested).
 #[inline(always)]
 pub(crate) fn ln_lanes(x: &Lanes) -> Lanes {
     const MANTISSA: u64 = (1 << 52) - 1;

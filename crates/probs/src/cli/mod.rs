@@ -138,8 +138,9 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
 
 /// What `probs segment` stores in its library for applying it later: the heuristics that cut
 /// the training data (`curvature` and `low-velocity`, or `low-velocity` alone for 1-D data,
-/// when neither heuristics nor cuts were given, as `segment` does), and the quaternion groups it made continuous (given by `--quaternion`, or
-/// detected from `columns` unless `no_detection`), by column name.
+/// when neither heuristics nor cuts were given, as `segment` does), and the quaternion groups
+/// it made continuous (given by `--quaternion`, or detected from `columns` unless
+/// `no_detection`), by column name.
 pub fn application(
     heuristics: &[String],
     cuts_given: bool,

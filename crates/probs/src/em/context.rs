@@ -72,6 +72,21 @@ pub(crate) struct Context {
 }
 
 impl Context {
+    /// A scorer for the segments of `by_length[index]` under `promps`, from the run's
+    /// features of that length when they are kept ([`Context::length_features`]).
+    pub(crate) fn length_scorer<'p>(
+        &self,
+        index: usize,
+        promps: impl IntoIterator<Item = &'p promp::Promp>,
+    ) -> Result<crate::scorer::LengthScorer<'_>> {
+        match &self.length_features[index] {
+            Some(features) => self.scorer.at_length_with(promps, Arc::clone(features)),
+            None => self
+                .scorer
+                .at_length(promps, &self.basis, self.by_length[index].0),
+        }
+    }
+
     /// Preprocesses the data, builds the graphs and priors, and projects every segment (Eq. 1,
     /// Eq. 19). The input has been checked.
     pub(crate) fn prepare(
@@ -175,10 +190,8 @@ impl Context {
         let want_residuals = params.extensions.learn_noise || split;
         if want_residuals {
             for &n in groups.keys() {
-                let features = promp::feature_matrix(&basis, n).map_err(|source| Error::Promp {
-                    context: format!("features of length {n}"),
-                    source: Box::new(source),
-                })?;
+                let features = promp::feature_matrix(&basis, n)
+                    .map_err(promp_error(format!("features of length {n}")))?;
                 residual_features.insert(n, features);
             }
         }

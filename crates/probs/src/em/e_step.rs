@@ -182,58 +182,44 @@ impl Em<'_> {
         let scored: Vec<Vec<(usize, Vec<f64>)>> = context
             .by_length
             .par_iter()
-            .zip(&context.length_features)
-            .map(
-                |((n, members), features)| -> Result<Vec<(usize, Vec<f64>)>> {
-                    let scorer = match features {
-                        Some(features) => context
-                            .scorer
-                            .at_length_with(promps.iter().copied(), Arc::clone(features))?,
-                        None => {
-                            context
-                                .scorer
-                                .at_length(promps.iter().copied(), &context.basis, *n)?
+            .enumerate()
+            .map(|(index, (n, members))| -> Result<Vec<(usize, Vec<f64>)>> {
+                let scorer = context.length_scorer(index, promps.iter().copied())?;
+                if !split {
+                    return self.score_length_in_batches(&scorer, *n, members, k_count);
+                }
+                let mut out = Vec::with_capacity(members.len());
+                let mut weights = vec![0.0; context.projections.ncols()];
+                for &g in members {
+                    let (t, k) = context.owner[g];
+                    let segment = context.graphs[t].segments()[k];
+                    let (start, end) = context.graphs[t].rows(segment);
+                    let range = context.scored(t, segment);
+                    let projected = split.then(|| {
+                        for (j, w) in weights.iter_mut().enumerate() {
+                            *w = context.projections[(g, j)];
                         }
-                    };
-                    if !split {
-                        return self.score_length_in_batches(&scorer, *n, members, k_count);
-                    }
-                    let mut out = Vec::with_capacity(members.len());
-                    let mut weights = vec![0.0; context.projections.ncols()];
-                    for &g in members {
-                        let (t, k) = context.owner[g];
-                        let segment = context.graphs[t].segments()[k];
-                        let (start, end) = context.graphs[t].rows(segment);
-                        let range = context.scored(t, segment);
-                        let projected = split.then(|| {
-                            for (j, w) in weights.iter_mut().enumerate() {
-                                *w = context.projections[(g, j)];
-                            }
-                            context.residual_log_density[g]
-                        });
-                        let mut per_k = vec![0.0; k_count];
-                        context.scorer.with_shape(
-                            context.data[t].as_ref(),
-                            start,
-                            end,
-                            |shape| {
-                                scorer.score(
-                                    shape,
-                                    range,
-                                    projected.map(|residual_log_density| Projected {
-                                        weights: &weights,
-                                        residual_log_density,
-                                    }),
-                                    &zeros,
-                                    &mut per_k,
-                                )
-                            },
-                        )?;
-                        out.push((g, per_k));
-                    }
-                    Ok(out)
-                },
-            )
+                        context.residual_log_density[g]
+                    });
+                    let mut per_k = vec![0.0; k_count];
+                    context
+                        .scorer
+                        .with_shape(context.data[t].as_ref(), start, end, |shape| {
+                            scorer.score(
+                                shape,
+                                range,
+                                projected.map(|residual_log_density| Projected {
+                                    weights: &weights,
+                                    residual_log_density,
+                                }),
+                                &zeros,
+                                &mut per_k,
+                            )
+                        })?;
+                    out.push((g, per_k));
+                }
+                Ok(out)
+            })
             .collect::<Result<Vec<_>>>()?;
         let mut shape = vec![0.0; context.lengths.len() * k_count];
         for group in scored {
