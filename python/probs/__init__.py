@@ -27,22 +27,13 @@ import json
 
 import numpy as np
 
-from ._probs import Library, Primitive, default_params_json
+from ._probs import DEFAULT_HEURISTICS, Library, Primitive, default_params_json
+from ._probs import default_heuristics as _default_heuristics
 from ._probs import fit as _fit
 
 __all__ = ["ProbS", "Library", "Primitive", "DEFAULT_HEURISTICS"]
 
-#: The heuristics used when neither ``heuristic`` nor ``cuts`` is given (as the CLI): the
-#: union of their cuts.
-DEFAULT_HEURISTICS = ["curvature", "low-velocity"]
-
 _DEFAULTS = json.loads(default_params_json())
-
-
-def _default_heuristics(dims):
-    """``DEFAULT_HEURISTICS`` for data of ``dims`` columns: the curvature of a path needs at
-    least two, so 1-D data get ``low-velocity`` alone (as the CLI)."""
-    return [h for h in DEFAULT_HEURISTICS if dims >= 2 or h != "curvature"]
 
 
 def _settings(params):

@@ -175,6 +175,13 @@ fn fit<'py>(
     ))
 }
 
+/// The heuristics used for data of `dims` columns when neither heuristics nor cuts are given
+/// (`heuristics::default_heuristics`, as the command-line tool).
+#[pyfunction]
+fn default_heuristics(dims: usize) -> Vec<&'static str> {
+    heuristics::default_heuristics(dims)
+}
+
 /// The default settings (`probs.Params`) as JSON, for the keyword arguments of `ProbS`.
 #[pyfunction]
 fn default_params_json() -> String {
@@ -575,6 +582,8 @@ impl Primitive {
 fn _probs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(default_params_json, m)?)?;
+    m.add_function(wrap_pyfunction!(default_heuristics, m)?)?;
+    m.add("DEFAULT_HEURISTICS", heuristics::DEFAULT_HEURISTICS.to_vec())?;
     m.add_class::<Library>()?;
     m.add_class::<Primitive>()?;
     Ok(())

@@ -94,6 +94,20 @@ pub const HEURISTIC_NAMES: [&str; 4] = [
     "low-velocity",
 ];
 
+/// The candidates used when a user gives neither heuristics nor cuts: the union of their cuts.
+/// Of the heuristics measured on pen data and on robot-like data, the one choice within reach
+/// of the best on both (`docs/experiments.md`, "The default heuristic").
+pub const DEFAULT_HEURISTICS: [&str; 2] = ["curvature", "low-velocity"];
+
+/// [`DEFAULT_HEURISTICS`] for data of `dims` columns: the curvature of a path needs at least
+/// two, so 1-D data get `low-velocity` alone.
+pub fn default_heuristics(dims: usize) -> Vec<&'static str> {
+    DEFAULT_HEURISTICS
+        .into_iter()
+        .filter(|&name| dims >= 2 || name != "curvature")
+        .collect()
+}
+
 impl Heuristic {
     /// Default dead band of [`Heuristic::ZeroVelocity`]: 5 % of the peak `|velocity|`.
     pub const DEFAULT_HYSTERESIS: f64 = 0.05;
@@ -729,6 +743,18 @@ pub(crate) fn second_derivative(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn default_heuristics_drop_curvature_for_one_column_and_parse() {
+        assert_eq!(default_heuristics(1), ["low-velocity"]);
+        for dims in [2, 7] {
+            assert_eq!(default_heuristics(dims), DEFAULT_HEURISTICS);
+        }
+        for name in DEFAULT_HEURISTICS {
+            let parsed: Heuristic = name.parse().unwrap();
+            assert_eq!(parsed.name(), name);
+        }
+    }
 
     #[test]
     fn curvature_formula_matches_closed_forms() {

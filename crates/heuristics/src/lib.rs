@@ -75,7 +75,9 @@ mod io;
 pub use candidates::{Candidates, enforce_min_gap, merge_cuts};
 pub use derivative::{Smoothing, derivative};
 pub use error::{Error, Result};
-pub use heuristic::{ExtremaKind, HEURISTIC_NAMES, Heuristic};
+pub use heuristic::{
+    DEFAULT_HEURISTICS, ExtremaKind, HEURISTIC_NAMES, Heuristic, default_heuristics,
+};
 pub use io::{MAX_CUTS_BYTES, parse_cuts_csv, read_cuts_csv};
 
 // The crates whose types the public API uses, so that users need no matching versions.

@@ -479,18 +479,11 @@ fn candidates(
     Ok(all)
 }
 
-/// Used when neither `--heuristic` nor `--cuts` is given: the union of their cuts. Of the
-/// heuristics measured on pen data and on robot-like data, the one choice within reach of the
-/// best on both (`docs/experiments.md`, "The default heuristic").
-const DEFAULT_HEURISTICS: [&str; 2] = ["curvature", "low-velocity"];
-
-/// [`DEFAULT_HEURISTICS`] for data of `dims` columns: the curvature of a path needs at least
-/// two, so 1-D data get `low-velocity` alone.
+/// [`heuristics::default_heuristics`] as specifications.
 fn default_heuristics(dims: usize) -> Vec<String> {
-    DEFAULT_HEURISTICS
-        .iter()
-        .filter(|&&name| dims >= 2 || name != "curvature")
-        .map(|name| name.to_string())
+    heuristics::default_heuristics(dims)
+        .into_iter()
+        .map(str::to_string)
         .collect()
 }
 
