@@ -426,11 +426,12 @@ fn e_step(model: &GaussianMixture, data: &Weighted, joint: &mut Mat<f64>) -> f64
         sum += data.weights[i] * norm[i];
         weight += data.weights[i];
     }
-    for k in 0..model.k() {
-        let mut column = joint.col_mut(k);
+    // Columns in parallel, every value by the same operations whatever the thread count.
+    let columns: Vec<_> = joint.as_mut().col_iter_mut().collect();
+    columns.into_par_iter().for_each(|mut column| {
         for i in 0..n {
             column[i] = data.weights[i] * (column[i] - norm[i]).exp();
         }
-    }
+    });
     sum / weight
 }

@@ -352,15 +352,20 @@ impl GaussianMixture {
 }
 
 /// Row-wise log-sum-exp of an `n × K` matrix.
+///
+/// Rows in parallel, each by the same operations whatever the number of threads.
 pub(crate) fn row_log_sum_exp(joint: MatRef<'_, f64>) -> Vec<f64> {
     let k = joint.ncols();
-    let mut row = vec![0.0; k];
     (0..joint.nrows())
-        .map(|i| {
-            for c in 0..k {
-                row[c] = joint[(i, c)];
-            }
-            log_sum_exp(&row)
-        })
+        .into_par_iter()
+        .map_init(
+            || vec![0.0; k],
+            |row, i| {
+                for c in 0..k {
+                    row[c] = joint[(i, c)];
+                }
+                log_sum_exp(row)
+            },
+        )
         .collect()
 }

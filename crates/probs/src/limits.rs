@@ -2,8 +2,9 @@
 //! of segments of the segment graphs, against a budget (by default a fraction of the machine's
 //! memory, read from `/proc/meminfo`), and the largest maximum span that fits.
 //!
-//! The EM keeps, for every segment of every graph, its projection `W` (Eq. 19, `D·B` values),
-//! its prior, length and owner, and per primitive its likelihood and responsibilities; the
+//! The EM keeps, for every segment of every graph, its prior, length and owner, and per
+//! primitive its likelihood and responsibilities; an M-step gathers the projections `W`
+//! (Eq. 19, `D·B` values) of the segments it uses, all of them in the worst case; the
 //! per-segment cost is [`bytes_per_segment`]. Without a maximum span a trajectory of `N`
 //! candidate cuts has `(N+1)(N+2)/2` segments, so 10⁴ candidates would need some 10⁸ segments.
 
@@ -28,6 +29,11 @@ pub const FIXED_BYTES: u128 = 64 << 20;
 /// function), computed once for the run instead of in every E-step; lengths beyond are
 /// computed when scored.
 pub const FEATURE_CACHE_BYTES: u128 = 64 << 20;
+
+/// Bytes the EM may keep of the projections `W` of all segments (`8·D·B` per segment) for the
+/// run; beyond, each M-step projects the segments it uses (the split likelihood and learned
+/// noise keep them whatever their size).
+pub const PROJECTION_CACHE_BYTES: u128 = 256 << 20;
 
 /// Estimated peak bytes per segment for `dims` columns and `basis` functions per dimension:
 /// the projection row and its temporary (`2·D·B` values), a fixed part (prior, length, owner,

@@ -7,7 +7,7 @@ use crate::error::{Error, Result};
 use crate::library::Preprocessing;
 use crate::params::{Likelihood, Params};
 use crate::scorer::SegmentScorer;
-use faer::Mat;
+use faer::{Mat, MatRef};
 use promp::{Projector, RbfBasis, StepFeatures};
 use rayon::prelude::*;
 use segment_graph::{CutPrior, Cuts, Segment, SegmentGraph};
@@ -19,11 +19,63 @@ use std::sync::Arc;
 /// dimension (keeps `Σ_y` positive for segments the basis represents exactly).
 const LEARNED_NOISE_FLOOR: f64 = 1e-6;
 
+/// The trajectories as the EM sees them: the caller's own when the preprocessing changes
+/// nothing (no copy of what may be gigabytes of fleet data), otherwise the preprocessed copy.
+pub(crate) enum Data<'a> {
+    /// The caller's trajectories, unchanged.
+    Borrowed(&'a [Trajectory]),
+    /// The preprocessed copies.
+    Owned(Vec<Mat<f64>>),
+}
+
+impl Data<'_> {
+    /// Trajectory `t`.
+    pub(crate) fn get(&self, t: usize) -> MatRef<'_, f64> {
+        match self {
+            Data::Borrowed(trajectories) => trajectories[t].data.as_ref(),
+            Data::Owned(data) => data[t].as_ref(),
+        }
+    }
+
+    /// Every trajectory, in order.
+    fn all(&self) -> Vec<MatRef<'_, f64>> {
+        match self {
+            Data::Borrowed(trajectories) => trajectories.iter().map(|t| t.data.as_ref()).collect(),
+            Data::Owned(data) => data.iter().map(Mat::as_ref).collect(),
+        }
+    }
+}
+
+/// `W` (Eq. 19): the projections of the segments, `D·B` weights each (dimension-major). They
+/// are kept for the run, one row per global segment, when all of them fit in
+/// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES) or the residuals
+/// are wanted; otherwise each step computes those it asks for
+/// ([`Context::projection_rows`]), bit-identical to the kept ones (the same operator applied
+/// to the same shape), so that memory does not grow with segments × weights.
+pub(crate) struct Projections {
+    /// `D·B`.
+    pub(crate) width: usize,
+    /// Row-major, segments × `width`, when kept.
+    stored: Option<Vec<f64>>,
+}
+
+impl Projections {
+    /// The kept projection of global segment `g`.
+    ///
+    /// # Panics
+    /// When the projections are not kept: the split likelihood and learned noise always keep
+    /// them; other users go through [`Context::projection_rows`].
+    pub(crate) fn stored_row(&self, g: usize) -> &[f64] {
+        let stored = self.stored.as_ref().expect("projections kept");
+        &stored[g * self.width..(g + 1) * self.width]
+    }
+}
+
 /// Everything that does not change between iterations. Segments are numbered globally: the
 /// segments of trajectory `t` are `offsets[t] ..` in the order of its graph.
-pub(crate) struct Context {
+pub(crate) struct Context<'a> {
     /// The preprocessed trajectories.
-    pub(crate) data: Vec<Mat<f64>>,
+    pub(crate) data: Data<'a>,
     /// One segment graph per trajectory.
     pub(crate) graphs: Vec<SegmentGraph>,
     /// `log p(c_s)` (Eq. 8) of every segment of every graph.
@@ -44,8 +96,10 @@ pub(crate) struct Context {
     pub(crate) length_features: Vec<Option<Arc<StepFeatures>>>,
     /// Number of scored rows of every global segment.
     pub(crate) scored_counts: Vec<usize>,
-    /// `W` (Eq. 19): the projection of every global segment, one row each.
-    pub(crate) projections: Mat<f64>,
+    /// `W` (Eq. 19): the projection of every global segment.
+    pub(crate) projections: Projections,
+    /// Projects segments (Eq. 1) with the run's basis and ridge.
+    projector: Projector,
     /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection over
     /// its scored rows, per dimension (segments × D): what the basis cannot represent. Only for
     /// the users: learned noise and the split likelihood.
@@ -71,7 +125,7 @@ pub(crate) struct Context {
     pub(crate) segment_cost: f64,
 }
 
-impl Context {
+impl<'a> Context<'a> {
     /// A scorer for the segments of `by_length[index]` under `promps`, from the run's
     /// features of that length when they are kept ([`Context::length_features`]).
     pub(crate) fn length_scorer<'p>(
@@ -88,19 +142,44 @@ impl Context {
     }
 
     /// Preprocesses the data, builds the graphs and priors, and projects every segment (Eq. 1,
-    /// Eq. 19). The input has been checked.
+    /// Eq. 19), keeping the projections when they fit in
+    /// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES). The input
+    /// has been checked.
     pub(crate) fn prepare(
         params: &Params,
-        trajectories: &[Trajectory],
+        trajectories: &'a [Trajectory],
         cuts: &[Cuts],
-    ) -> Result<Context> {
+    ) -> Result<Context<'a>> {
+        Self::prepare_within(
+            params,
+            trajectories,
+            cuts,
+            crate::limits::PROJECTION_CACHE_BYTES,
+        )
+    }
+
+    /// [`Context::prepare`], keeping the projections when they fit in `projection_bytes`.
+    pub(crate) fn prepare_within(
+        params: &Params,
+        trajectories: &'a [Trajectory],
+        cuts: &[Cuts],
+        projection_bytes: u128,
+    ) -> Result<Context<'a>> {
         let dims = trajectories[0].dims();
         let preprocessing = preprocessing(params, trajectories);
-        let data: Vec<Mat<f64>> = trajectories
-            .iter()
-            .map(|t| Mat::from_fn(t.len(), dims, |i, d| preprocessing.apply(d, t.data[(i, d)])))
-            .collect();
-        let variance = per_dimension_moments(&data).1;
+        let data = if preprocessing == Preprocessing::identity(dims) {
+            Data::Borrowed(trajectories)
+        } else {
+            Data::Owned(
+                trajectories
+                    .iter()
+                    .map(|t| {
+                        Mat::from_fn(t.len(), dims, |i, d| preprocessing.apply(d, t.data[(i, d)]))
+                    })
+                    .collect(),
+            )
+        };
+        let variance = per_dimension_moments(&data.all()).1;
         let mean_variance = variance.iter().sum::<f64>() / dims as f64;
         // Each dimension's variance, kept above a tiny fraction of the mean one (a constant
         // dimension would otherwise get zero noise).
@@ -195,30 +274,39 @@ impl Context {
                 residual_features.insert(n, features);
             }
         }
-        let rows = project_all(
-            trajectories,
-            &data,
-            &graphs,
-            &owner,
-            &projector,
-            &scorer,
-            &residual_features,
-        )?;
-        let projections = Mat::from_fn(rows.len(), width, |i, j| rows[i].weights[j]);
-        let residuals = want_residuals
-            .then(|| Mat::from_fn(rows.len(), dims, |i, d| rows[i].squared_residuals[d]));
+        let scored_counts: Vec<usize> = owner
+            .iter()
+            .map(|&(t, k)| scored(&scorer, &graphs[t], graphs[t].segments()[k]).len())
+            .collect();
+        let keep = want_residuals || owner.len() as u128 * width as u128 * 8 <= projection_bytes;
+        let (projections, residuals) = if keep {
+            let (weights, residuals) = project_all(
+                trajectories,
+                &data,
+                &graphs,
+                &owner,
+                &projector,
+                &scorer,
+                &residual_features,
+            )?;
+            (Some(weights), residuals)
+        } else {
+            check_projectable(trajectories, &graphs, &owner, &projector, &groups)?;
+            (None, None)
+        };
         // σ_r² of the split likelihood: the mean squared residual of the segments between
         // consecutive candidate cuts, at least the observation noise.
         if split {
+            let residuals = residuals.as_ref().expect("kept for the split likelihood");
             let mut sums = vec![0.0; dims];
             let mut count = 0usize;
             for (t, graph) in graphs.iter().enumerate() {
                 for segment in all_cuts_segmentation(graph) {
                     let g = offsets[t] + graph.index(segment).expect("segment of this graph");
-                    for (sum, r) in sums.iter_mut().zip(&rows[g].squared_residuals) {
+                    for (sum, r) in sums.iter_mut().zip(&residuals[g * dims..(g + 1) * dims]) {
                         *sum += r;
                     }
-                    count += rows[g].scored;
+                    count += scored_counts[g];
                 }
             }
             scorer.residual_noise = noise
@@ -227,14 +315,19 @@ impl Context {
                 .map(|(v, sum)| v.max(sum / count.max(1) as f64))
                 .collect();
         }
-        let residual_log_density: Vec<f64> = if split {
-            rows.iter()
-                .map(|row| scorer.residual_log_density(&row.squared_residuals, row.scored))
-                .collect()
-        } else {
-            Vec::new()
+        let residual_log_density: Vec<f64> = match (&residuals, split) {
+            (Some(residuals), true) => residuals
+                .chunks(dims)
+                .zip(&scored_counts)
+                .map(|(squared, &count)| scorer.residual_log_density(squared, count))
+                .collect(),
+            _ => Vec::new(),
         };
-        let scored_counts = rows.iter().map(|r| r.scored).collect();
+        let residuals = residuals.map(|r| Mat::from_fn(owner.len(), dims, |g, d| r[g * dims + d]));
+        let projections = Projections {
+            width,
+            stored: projections,
+        };
         let by_length: Vec<(usize, Vec<usize>)> = groups.into_iter().collect();
         let length_features = cached_features(&basis, &by_length)?;
         let shape_features = promp::feature_matrix(&basis, params.basis.count.max(2))
@@ -250,6 +343,7 @@ impl Context {
             by_length,
             scored_counts,
             projections,
+            projector,
             residuals,
             residual_log_density,
             basis,
@@ -278,71 +372,143 @@ impl Context {
 
     /// Number of dimensions `D`.
     pub(crate) fn dims(&self) -> usize {
-        self.data[0].ncols()
+        self.data.get(0).ncols()
+    }
+
+    /// The projections `W` (Eq. 19) of the global segments `globals`, one row each: the kept
+    /// rows, or computed now in parallel ([`Projections`]).
+    pub(crate) fn projection_rows(&self, globals: &[usize]) -> Result<Mat<f64>> {
+        let width = self.projections.width;
+        if let Some(stored) = &self.projections.stored {
+            return Ok(Mat::from_fn(globals.len(), width, |i, j| {
+                stored[globals[i] * width + j]
+            }));
+        }
+        // In chunks, so that the row-major buffer stays small next to the matrix.
+        const CHUNK: usize = 4096;
+        let mut out = Mat::zeros(globals.len(), width);
+        let mut rows = vec![0.0; CHUNK.min(globals.len()) * width];
+        for (index, chunk) in globals.chunks(CHUNK).enumerate() {
+            rows.par_chunks_mut(width)
+                .zip(chunk.par_iter())
+                .try_for_each(|(row, &g)| -> Result<()> {
+                    let (t, k) = self.owner[g];
+                    let graph = &self.graphs[t];
+                    let (start, end) = graph.rows(graph.segments()[k]);
+                    let operator = self.projector.operator(end - start + 1).map_err(|source| {
+                        Error::Promp {
+                            context: format!(
+                                "projection of rows {start}..={end} of trajectory {t}"
+                            ),
+                            source: Box::new(source),
+                        }
+                    })?;
+                    self.scorer
+                        .with_shape(self.data.get(t), start, end, |shape| {
+                            operator.project_into(shape, row)
+                        });
+                    Ok(())
+                })?;
+            let first = index * CHUNK;
+            for (i, row) in rows.chunks(width).take(chunk.len()).enumerate() {
+                for (j, &value) in row.iter().enumerate() {
+                    out[(first + i, j)] = value;
+                }
+            }
+        }
+        Ok(out)
     }
 }
 
-/// The projection of one segment and what the basis leaves of it.
-struct SegmentProjection {
-    /// `w = v(s)` (Eq. 1), `D·B` weights, dimension-major.
-    weights: Vec<f64>,
-    /// `Σ_t (s_{t,d} − φ_tᵀ w_d)²` over the scored rows, per dimension (zero unless the
-    /// features of its length are given).
-    squared_residuals: Vec<f64>,
-    /// Number of scored rows.
-    scored: usize,
+/// The error of a segment that cannot be projected (Eq. 1): shorter than the basis with no
+/// ridge.
+fn unprojectable(
+    trajectories: &[Trajectory],
+    t: usize,
+    start: usize,
+    end: usize,
+    source: promp::Error,
+) -> Error {
+    Error::Trajectory {
+        index: t,
+        name: trajectories[t].name.clone(),
+        message: format!(
+            "the segment of rows {start}..={end} cannot be projected (raise basis.ridge above 0 or use fewer basis functions): {source}"
+        ),
+    }
 }
 
 /// Eq. 19: `W = {v(s) : s ∈ A_τ, τ ∈ T}`, the projection (Eq. 1) of every segment of every
 /// trajectory, in global segment order (`owner`), each of its shape as the scorer sees it
-/// ([`SegmentScorer::with_shape`]); with the features of its length in `residual_features`,
-/// also its squared residual.
+/// ([`SegmentScorer::with_shape`]), row-major (`D·B` weights per segment); with the features
+/// of its length in `residual_features`, also its squared residuals (segments × `D`,
+/// row-major).
 fn project_all(
     trajectories: &[Trajectory],
-    data: &[Mat<f64>],
+    data: &Data<'_>,
     graphs: &[SegmentGraph],
     owner: &[(usize, usize)],
     projector: &Projector,
     scorer: &SegmentScorer,
     residual_features: &BTreeMap<usize, Mat<f64>>,
-) -> Result<Vec<SegmentProjection>> {
-    let (width, dims) = (projector.basis().count() * data[0].ncols(), data[0].ncols());
-    owner
-    .par_iter()
-    .map(|&(t, k)| -> Result<SegmentProjection> {
-            let graph = &graphs[t];
-            let segment = graph.segments()[k];
-            let (start, end) = graph.rows(segment);
-            let n = end - start + 1;
-            // A segment shorter than the basis with no ridge has no unique projection.
-            let operator = projector.operator(n).map_err(|source| Error::Trajectory {
-                index: t,
-                name: trajectories[t].name.clone(),
-                message: format!(
-                    "the segment of rows {start}..={end} cannot be projected (raise basis.ridge above 0 or use fewer basis functions): {source}"
-                ),
-            })?;
-            let range = scored(scorer, graph, segment);
-            let mut w = vec![0.0; width];
-            let mut residual = vec![0.0; dims];
-            scorer.with_shape(data[t].as_ref(), start, end, |shape| {
-                operator.project_into(shape, &mut w);
-                if let Some(features) = residual_features.get(&n) {
-                    residual = SegmentScorer::squared_residuals(
-                        features.as_ref(),
-                        shape,
-                        &w,
-                        range.clone(),
-                    );
-                }
-            });
-            Ok(SegmentProjection {
-                weights: w,
-                squared_residuals: residual,
-                scored: range.len(),
-            })
-        })
-        .collect()
+) -> Result<(Vec<f64>, Option<Vec<f64>>)> {
+    let dims = data.get(0).ncols();
+    let width = projector.basis().count() * dims;
+    let mut weights = vec![0.0; owner.len() * width];
+    let mut residuals = (!residual_features.is_empty()).then(|| vec![0.0; owner.len() * dims]);
+    let project = |(t, k): (usize, usize), w: &mut [f64], residual: Option<&mut [f64]>| {
+        let graph = &graphs[t];
+        let segment = graph.segments()[k];
+        let (start, end) = graph.rows(segment);
+        let n = end - start + 1;
+        let operator = projector
+            .operator(n)
+            .map_err(|source| unprojectable(trajectories, t, start, end, source))?;
+        let range = scored(scorer, graph, segment);
+        scorer.with_shape(data.get(t), start, end, |shape| {
+            operator.project_into(shape, w);
+            if let (Some(features), Some(residual)) = (residual_features.get(&n), residual) {
+                residual.copy_from_slice(&SegmentScorer::squared_residuals(
+                    features.as_ref(),
+                    shape,
+                    w,
+                    range.clone(),
+                ));
+            }
+        });
+        Ok(())
+    };
+    match &mut residuals {
+        Some(residuals) => weights
+            .par_chunks_mut(width)
+            .zip(residuals.par_chunks_mut(dims))
+            .zip(owner.par_iter())
+            .try_for_each(|((w, r), &segment)| project(segment, w, Some(r)))?,
+        None => weights
+            .par_chunks_mut(width)
+            .zip(owner.par_iter())
+            .try_for_each(|(w, &segment)| project(segment, w, None))?,
+    }
+    Ok((weights, residuals))
+}
+
+/// Checks that every segment length of `groups` can be projected (Eq. 1), naming a segment
+/// of the first length that cannot, when the projections are not kept ([`Projections`]).
+fn check_projectable(
+    trajectories: &[Trajectory],
+    graphs: &[SegmentGraph],
+    owner: &[(usize, usize)],
+    projector: &Projector,
+    groups: &BTreeMap<usize, Vec<usize>>,
+) -> Result<()> {
+    for (&n, members) in groups {
+        if let Err(source) = projector.operator(n) {
+            let (t, k) = owner[members[0]];
+            let (start, end) = graphs[t].rows(graphs[t].segments()[k]);
+            return Err(unprojectable(trajectories, t, start, end, source));
+        }
+    }
+    Ok(())
 }
 
 /// The scored rows of `segment` of `graph`.
@@ -370,7 +536,7 @@ fn preprocessing(params: &Params, trajectories: &[Trajectory]) -> Preprocessing 
     let dims = trajectories[0].dims();
     let mut pre = Preprocessing::identity(dims);
     if params.data.scale {
-        let raw: Vec<Mat<f64>> = trajectories.iter().map(|t| t.data.clone()).collect();
+        let raw: Vec<MatRef<'_, f64>> = trajectories.iter().map(|t| t.data.as_ref()).collect();
         let (mean, variance) = per_dimension_moments(&raw);
         for d in 0..dims {
             pre.offset[d] = mean[d];
@@ -395,7 +561,7 @@ pub(crate) fn all_cuts_segmentation(graph: &SegmentGraph) -> Vec<Segment> {
 }
 
 /// Mean and (unbiased) variance of every dimension over all rows of all trajectories.
-fn per_dimension_moments(data: &[Mat<f64>]) -> (Vec<f64>, Vec<f64>) {
+fn per_dimension_moments(data: &[MatRef<'_, f64>]) -> (Vec<f64>, Vec<f64>) {
     let dims = data[0].ncols();
     let count: usize = data.iter().map(|m| m.nrows()).sum();
     let mut mean = vec![0.0; dims];

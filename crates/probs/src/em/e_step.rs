@@ -179,32 +179,32 @@ impl Em<'_> {
         let k_count = promps.len();
         let split = context.scorer.likelihood == Likelihood::Split;
         let zeros = vec![0.0; k_count];
-        let scored: Vec<Vec<(usize, Vec<f64>)>> = context
+        // Per length: its segments and their scores, `K` per segment, in one buffer (not one
+        // allocation per segment: fleets have millions of segments).
+        let scored: Vec<(Vec<usize>, Vec<f64>)> = context
             .by_length
             .par_iter()
             .enumerate()
-            .map(|(index, (n, members))| -> Result<Vec<(usize, Vec<f64>)>> {
+            .map(|(index, (n, members))| -> Result<(Vec<usize>, Vec<f64>)> {
                 let scorer = context.length_scorer(index, promps.iter().copied())?;
                 if !split {
                     return self.score_length_in_batches(&scorer, *n, members, k_count);
                 }
-                let mut out = Vec::with_capacity(members.len());
-                let mut weights = vec![0.0; context.projections.ncols()];
+                let mut out = (Vec::with_capacity(members.len()), Vec::new());
+                let mut weights = vec![0.0; context.projections.width];
                 for &g in members {
                     let (t, k) = context.owner[g];
                     let segment = context.graphs[t].segments()[k];
                     let (start, end) = context.graphs[t].rows(segment);
                     let range = context.scored(t, segment);
                     let projected = split.then(|| {
-                        for (j, w) in weights.iter_mut().enumerate() {
-                            *w = context.projections[(g, j)];
-                        }
+                        weights.copy_from_slice(context.projections.stored_row(g));
                         context.residual_log_density[g]
                     });
                     let mut per_k = vec![0.0; k_count];
                     context
                         .scorer
-                        .with_shape(context.data[t].as_ref(), start, end, |shape| {
+                        .with_shape(context.data.get(t), start, end, |shape| {
                             scorer.score(
                                 shape,
                                 range,
@@ -216,15 +216,16 @@ impl Em<'_> {
                                 &mut per_k,
                             )
                         })?;
-                    out.push((g, per_k));
+                    out.0.push(g);
+                    out.1.extend_from_slice(&per_k);
                 }
                 Ok(out)
             })
             .collect::<Result<Vec<_>>>()?;
         let mut shape = vec![0.0; context.lengths.len() * k_count];
-        for group in scored {
-            for (g, per_k) in group {
-                shape[g * k_count..(g + 1) * k_count].copy_from_slice(&per_k);
+        for (members, values) in scored {
+            for (&g, per_k) in members.iter().zip(values.chunks(k_count)) {
+                shape[g * k_count..(g + 1) * k_count].copy_from_slice(per_k);
             }
         }
         Ok(shape)
@@ -233,15 +234,15 @@ impl Em<'_> {
 
 impl Em<'_> {
     /// The per-step scores of the segments `members` (all of `n` rows) under the primitives
-    /// of `scorer`, [`BATCH_LANES`] segments with the same scored rows at a time: `(g, c · log
-    /// p(s_g | θ_k) for every k)`.
+    /// of `scorer`, [`BATCH_LANES`] segments with the same scored rows at a time: the segments
+    /// `g` and, `K` per segment in the same order, `c · log p(s_g | θ_k)`.
     fn score_length_in_batches(
         &self,
         scorer: &LengthScorer<'_>,
         n: usize,
         members: &[usize],
         k_count: usize,
-    ) -> Result<Vec<(usize, Vec<f64>)>> {
+    ) -> Result<(Vec<usize>, Vec<f64>)> {
         let context = &self.context;
         let zeros = vec![0.0; k_count];
         // The members by their scored rows (a trajectory's last segment may score one more).
@@ -257,7 +258,10 @@ impl Em<'_> {
         let dims = context.dims();
         let mut batch = SegmentBatch::new(n, dims);
         let mut values = vec![0.0; BATCH_LANES * k_count];
-        let mut out = Vec::with_capacity(members.len());
+        let mut out = (
+            Vec::with_capacity(members.len()),
+            Vec::with_capacity(members.len() * k_count),
+        );
         for (range, list) in by_rows {
             for chunk in list.chunks(BATCH_LANES) {
                 batch.clear();
@@ -266,15 +270,14 @@ impl Em<'_> {
                     let (start, _) = context.graphs[t].rows(context.graphs[t].segments()[k]);
                     // The rows as `SegmentScorer::shape_at` gives them.
                     batch.push_rows(
-                        context.data[t].as_ref(),
+                        context.data.get(t),
                         start,
                         context.scorer.translation_invariant,
                     );
                 }
                 scorer.score_batch(&batch, range.clone(), &zeros, &mut values)?;
-                for (i, &g) in chunk.iter().enumerate() {
-                    out.push((g, values[i * k_count..(i + 1) * k_count].to_vec()));
-                }
+                out.0.extend_from_slice(chunk);
+                out.1.extend_from_slice(&values[..chunk.len() * k_count]);
             }
         }
         Ok(out)

@@ -137,7 +137,7 @@ impl Em<'_> {
         if !semi_markov && !self.params.extensions.library_penalty {
             return 0.0;
         }
-        let width = self.context.projections.ncols() as f64;
+        let width = self.context.projections.width as f64;
         let k = mixture.promps.len() as f64;
         let parameters = if mixture.order.is_some() {
             // Per primitive what the likelihood can identify: the mean (DB), the per-step

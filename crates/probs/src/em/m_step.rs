@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 use faer::Mat;
 use mixture::{GMeans, Init, WeightedEm};
 use promp::Promp;
+use rayon::prelude::*;
 use segment_graph::Segment;
 
 /// Segments whose weight `α` is below this are left out of the M-step's weighted EM: their
@@ -55,10 +56,7 @@ impl Em<'_> {
                 .enumerate()
                 .flat_map(|(t, segments)| segments.iter().map(move |s| context.global(t, *s)))
                 .collect();
-            let width = context.projections.ncols();
-            let map_points = Mat::from_fn(map_rows.len(), width, |i, j| {
-                context.projections[(map_rows[i], j)]
-            });
+            let map_points = context.projection_rows(&map_rows)?;
             let gmeans = GMeans::new()
                 .critical_value(self.params.mixture.critical_value)
                 .split_starts(self.params.extensions.gmeans_split_starts)
@@ -68,9 +66,7 @@ impl Em<'_> {
             let active: Vec<usize> = (0..alpha.len())
                 .filter(|&g| alpha[g] > ALPHA_FLOOR)
                 .collect();
-            let points = Mat::from_fn(active.len(), width, |i, j| {
-                context.projections[(active[i], j)]
-            });
+            let points = context.projection_rows(&active)?;
             let weights: Vec<f64> = active.iter().map(|&g| alpha[g]).collect();
             let (init, proposed) = match current {
                 Some(mixture) if keep_size => (Init::Model(mixture.gmm.clone()), mixture.gmm.k()),
@@ -178,6 +174,7 @@ impl Em<'_> {
             Some(mixture) if mixture.gmm.k() == k => Init::Model(mixture.gmm.clone()),
             _ => Init::Labels(
                 (0..points.nrows())
+                    .into_par_iter()
                     .map(|i| {
                         (0..k)
                             .map(|c| {

@@ -42,7 +42,7 @@ use std::time::Instant;
 /// One run's settings and prepared context; the steps of EM are its methods, one file each.
 pub(crate) struct Em<'a> {
     params: &'a Params,
-    context: Context,
+    context: Context<'a>,
     /// Segment scores of the primitives met most recently.
     shapes: e_step::ShapeCache,
     /// Time spent in E- and M-steps.

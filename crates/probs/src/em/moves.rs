@@ -11,7 +11,6 @@ use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
 use crate::results::{Ending, Event, Iteration, LibraryMove};
 use crate::transitions::Transitions;
-use faer::Mat;
 use mixture::KMeans;
 use segment_graph::Segment;
 use std::time::Instant;
@@ -273,9 +272,7 @@ impl Em<'_> {
                     .iter()
                     .map(|&g| step.gamma[g * k_count + k])
                     .collect();
-                let points = Mat::from_fn(active.len(), context.projections.ncols(), |i, j| {
-                    context.projections[(active[i], j)]
-                });
+                let points = context.projection_rows(&active)?;
                 let fit = KMeans::new(2)
                     .seed(self.params.seed.wrapping_add(iteration as u64))
                     .fit(points.as_ref(), Some(&weights))

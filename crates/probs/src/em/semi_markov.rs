@@ -14,7 +14,6 @@ use super::m_step::{ALPHA_FLOOR, Mixture, weighted_covariance};
 use super::{Em, Step};
 use crate::duration::Duration;
 use crate::error::{Error, Result};
-use faer::Mat;
 use promp::{Promp, log_sum_exp};
 use rayon::prelude::*;
 use segment_graph::{Transitions, semi_markov};
@@ -172,7 +171,7 @@ impl Em<'_> {
         self.timers.time(Step::M, || {
             let context = &self.context;
             let total = context.lengths.len();
-            let width = context.projections.ncols();
+            let width = context.projections.width;
             // A primitive's mass counts only the segments the M-step uses (`γ` above the floor),
             // so a kept primitive always has segments to be estimated from.
             let mass: Vec<f64> = (0..labels)
@@ -204,9 +203,7 @@ impl Em<'_> {
                     .filter(|&g| gamma[g * labels + k] > ALPHA_FLOOR)
                     .collect();
                 let weights: Vec<f64> = active.iter().map(|&g| gamma[g * labels + k]).collect();
-                let points = Mat::from_fn(active.len(), width, |i, j| {
-                    context.projections[(active[i], j)]
-                });
+                let points = context.projection_rows(&active)?;
                 let sum: f64 = weights.iter().sum();
                 let mean: Vec<f64> = (0..width)
                     .map(|j| {

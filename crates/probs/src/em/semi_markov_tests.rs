@@ -104,13 +104,13 @@ fn m_step_on_a_labelled_segmentation_is_the_closed_form() {
     }
     let mixture = em.semi_markov_m_step(&gamma, &counts, 2, 0).unwrap();
     let order = mixture.order.as_ref().unwrap();
-    let width = context.projections.ncols();
+    let width = context.projections.width;
     for (k, rows) in members.iter().enumerate() {
         let n = rows.len() as f64;
         for j in 0..width {
             let mean = rows
                 .iter()
-                .map(|&g| context.projections[(g, j)])
+                .map(|&g| context.projections.stored_row(g)[j])
                 .sum::<f64>()
                 / n;
             assert!((mixture.promps[k].mean()[j] - mean).abs() < 1e-12);

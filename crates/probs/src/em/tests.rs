@@ -2,7 +2,7 @@
 //! hand-computed values, promp's own marginals).
 
 use super::Em;
-use super::context::{Context, all_cuts_segmentation};
+use super::context::{Context, Data, all_cuts_segmentation};
 use super::m_step::{Mixture, to_shapes, weighted_covariance};
 use super::starts::{perturbed, random_segmentation_weights, segmentation_weights};
 use crate::data::Trajectory;
@@ -42,9 +42,11 @@ pub(super) fn all_segmentations(graph: &SegmentGraph) -> Vec<Vec<Segment>> {
 /// `params`.
 pub(super) fn small_problem(params: &Params) -> Em<'_> {
     let (trajectories, cuts) = small_trajectories();
+    // The context borrows the trajectories; a test's problem lives as long as the test.
+    let trajectories: &'static [Trajectory] = Vec::leak(trajectories);
     Em {
         params,
-        context: Context::prepare(params, &trajectories, &cuts).unwrap(),
+        context: Context::prepare(params, trajectories, &cuts).unwrap(),
         shapes: Default::default(),
         timers: Default::default(),
         deadline: None,
@@ -84,6 +86,50 @@ fn small_trajectories() -> (Vec<Trajectory>, Vec<Cuts>) {
         .map(|c| Cuts::new(60, c).unwrap())
         .collect();
     (trajectories, cuts)
+}
+
+#[test]
+fn projections_computed_on_demand_equal_the_kept_ones() {
+    for scale in [false, true] {
+        let params = Params::default().scale(scale);
+        let (trajectories, cuts) = small_trajectories();
+        let kept = Context::prepare_within(&params, &trajectories, &cuts, u128::MAX).unwrap();
+        let computed = Context::prepare_within(&params, &trajectories, &cuts, 0).unwrap();
+        // The caller's trajectories are used as they are unless the preprocessing changes them.
+        assert_eq!(matches!(kept.data, Data::Borrowed(_)), !scale);
+        let all: Vec<usize> = (0..kept.lengths.len()).rev().collect();
+        let (a, b) = (
+            kept.projection_rows(&all).unwrap(),
+            computed.projection_rows(&all).unwrap(),
+        );
+        assert_eq!((a.nrows(), a.ncols()), (all.len(), 2 * params.basis.count));
+        for (i, &g) in all.iter().enumerate() {
+            for j in 0..a.ncols() {
+                assert_eq!(a[(i, j)].to_bits(), b[(i, j)].to_bits());
+                assert_eq!(
+                    a[(i, j)].to_bits(),
+                    kept.projections.stored_row(g)[j].to_bits()
+                );
+            }
+        }
+        // So every M-step is the same.
+        let on_demand = Em {
+            params: &params,
+            context: computed,
+            shapes: Default::default(),
+            timers: Default::default(),
+            deadline: None,
+        };
+        let (x, y) = (
+            all_cuts_mixture(&small_problem(&params)),
+            all_cuts_mixture(&on_demand),
+        );
+        assert_eq!(x.promps.len(), y.promps.len());
+        for (p, q) in x.promps.iter().zip(&y.promps) {
+            assert_eq!(p.mean(), q.mean());
+        }
+        assert_eq!(x.log_weights, y.log_weights);
+    }
 }
 
 #[test]
@@ -152,10 +198,10 @@ fn split_likelihood_by_hand() {
         let range = context.scored(t, segment);
         let features = promp::feature_matrix(&context.basis, n).unwrap();
         let b = features.ncols();
-        let w = |d: usize, j: usize| context.projections[(g, d * b + j)];
+        let w = |d: usize, j: usize| context.projections.stored_row(g)[d * b + j];
         let fit = |i: usize, d: usize| (0..b).map(|j| features[(i, j)] * w(d, j)).sum::<f64>();
         let represented = Mat::from_fn(n, dims, fit);
-        let data = &context.data[t];
+        let data = context.data.get(t);
         let mut residual = 0.0;
         for i in range.clone() {
             for d in 0..dims {
