@@ -1,7 +1,6 @@
 //! The Gaussian mixture model `p(w | Θ) = Σ_k λ_k N(w | μ_k, Σ_k)` (Eq. 21).
 
-use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
-use faer::{Mat, MatMut, MatRef, Par, Side};
+use faer::{Mat, MatMut, MatRef, Side};
 use promp::log_sum_exp;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -298,44 +297,60 @@ impl GaussianMixture {
 
     /// Fills `out` (n × K) with `ln λ_k + ln N(x_i | μ_k, Σ_k)`.
     ///
-    /// Batched: for a block of points and each component, `Z = L_k⁻¹ (X − μ_k)` by one
-    /// triangular solve with many right-hand sides; the Mahalanobis term is `‖z_i‖²`.
+    /// Batched: [`LANES`] points at a time, one per vector lane, `z = L_k⁻¹ (x − μ_k)` by one
+    /// forward substitution over `L_k` for all of them (fused multiply-adds); the Mahalanobis
+    /// term is `‖z‖²`. Every point is computed by the same operations whatever its tile or the
+    /// number of threads.
     pub(crate) fn log_joint(&self, points: &Points, mut out: MatMut<'_, f64>) {
         let dim = self.dim();
         let k_count = self.k();
-        // Blocks of points in parallel, each into its own buffer: every value is computed by
-        // the same operations whatever the number of threads.
+        // Each factor's rows packed (row `i` holds `L_i0 … L_i,i−1`), and `1 / L_ii`.
+        let factors: Vec<(Vec<f64>, Vec<f64>)> = self
+            .cholesky
+            .iter()
+            .map(|l| {
+                let packed = (0..dim)
+                    .flat_map(|i| (0..i).map(move |j| l[(i, j)]))
+                    .collect();
+                let inverse_diagonal = (0..dim).map(|i| 1.0 / l[(i, i)]).collect();
+                (packed, inverse_diagonal)
+            })
+            .collect();
+        // Blocks of points in parallel, each into its own buffer.
         let starts: Vec<usize> = (0..points.n).step_by(BLOCK).collect();
         let blocks: Vec<Vec<f64>> = starts
             .par_iter()
             .map(|&start| {
                 let end = (start + BLOCK).min(points.n);
-                let count = end - start;
-                let source = &points.values[start * dim..end * dim];
-                let mut values = vec![0.0; count * k_count];
-                let mut work = vec![0.0; dim * count];
-                for k in 0..k_count {
-                    let constant = self.log_constants[k];
-                    if constant == f64::NEG_INFINITY {
-                        for i in 0..count {
-                            values[i * k_count + k] = f64::NEG_INFINITY;
-                        }
-                        continue;
-                    }
-                    let mean = &self.means[k];
-                    for (column, x) in work.chunks_exact_mut(dim).zip(source.chunks_exact(dim)) {
-                        for ((z, xv), m) in column.iter_mut().zip(x).zip(mean) {
-                            *z = xv - m;
+                let mut values = vec![0.0; (end - start) * k_count];
+                let mut tile = vec![[0.0; LANES]; dim];
+                for first in (start..end).step_by(LANES) {
+                    let count = LANES.min(end - first);
+                    for (j, lanes) in tile.iter_mut().enumerate() {
+                        for (m, lane) in lanes.iter_mut().enumerate() {
+                            // Unused lanes repeat the first point (finite, then ignored).
+                            let i = first + if m < count { m } else { 0 };
+                            *lane = points.values[i * dim + j];
                         }
                     }
-                    solve_lower_triangular_in_place(
-                        self.cholesky[k].as_ref(),
-                        MatMut::from_column_major_slice_mut(&mut work, dim, count),
-                        Par::Seq,
-                    );
-                    for (offset, column) in work.chunks_exact(dim).enumerate() {
-                        let squared: f64 = column.iter().map(|z| z * z).sum();
-                        values[offset * k_count + k] = constant - 0.5 * squared;
+                    for k in 0..k_count {
+                        let constant = self.log_constants[k];
+                        let offset = (first - start) * k_count + k;
+                        if constant == f64::NEG_INFINITY {
+                            for m in 0..count {
+                                values[offset + m * k_count] = f64::NEG_INFINITY;
+                            }
+                            continue;
+                        }
+                        let squared = pulp::Arch::new().dispatch(Mahalanobis {
+                            tile: &tile,
+                            mean: &self.means[k],
+                            packed: &factors[k].0,
+                            inverse_diagonal: &factors[k].1,
+                        });
+                        for m in 0..count {
+                            values[offset + m * k_count] = constant - 0.5 * squared[m];
+                        }
                     }
                 }
                 values
@@ -348,6 +363,50 @@ impl GaussianMixture {
                 }
             }
         }
+    }
+}
+
+/// Points per tile of [`GaussianMixture::log_joint`]: one per vector lane.
+const LANES: usize = 8;
+
+/// `‖L⁻¹ (x − μ)‖²` of the [`LANES`] points of a tile (`tile[j][m]` is coordinate `j` of point
+/// `m`) by forward substitution, as an operation `pulp` compiles once per instruction set.
+struct Mahalanobis<'a> {
+    tile: &'a [[f64; LANES]],
+    mean: &'a [f64],
+    /// Rows of `L` below the diagonal, packed.
+    packed: &'a [f64],
+    inverse_diagonal: &'a [f64],
+}
+
+impl pulp::WithSimd for Mahalanobis<'_> {
+    type Output = [f64; LANES];
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> [f64; LANES] {
+        let dim = self.mean.len();
+        let mut whitened = vec![[0.0; LANES]; dim];
+        let mut squared = [0.0; LANES];
+        let mut row = 0;
+        for i in 0..dim {
+            let mut value = [0.0; LANES];
+            for m in 0..LANES {
+                value[m] = self.tile[i][m] - self.mean[i];
+            }
+            for (l, w) in self.packed[row..row + i].iter().zip(&whitened) {
+                for m in 0..LANES {
+                    value[m] = (-l).mul_add(w[m], value[m]);
+                }
+            }
+            row += i;
+            let scale = self.inverse_diagonal[i];
+            for m in 0..LANES {
+                value[m] *= scale;
+                squared[m] = value[m].mul_add(value[m], squared[m]);
+            }
+            whitened[i] = value;
+        }
+        squared
     }
 }
 
@@ -368,4 +427,87 @@ pub(crate) fn row_log_sum_exp(joint: MatRef<'_, f64>) -> Vec<f64> {
             },
         )
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand::rngs::StdRng;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// `ln N(x | μ, Σ)` by Gaussian elimination with partial pivoting on the dense `Σ`
+    /// (`ln |Σ|` from the pivots, the Mahalanobis term from the solve): independent of the
+    /// Cholesky factor and of the batched substitution.
+    fn dense_log_normal(x: &[f64], mean: &[f64], covariance: &Mat<f64>) -> f64 {
+        let p = x.len();
+        let mut a: Vec<Vec<f64>> = (0..p)
+            .map(|i| {
+                let mut row: Vec<f64> = (0..p).map(|j| covariance[(i, j)]).collect();
+                row.push(x[i] - mean[i]);
+                row
+            })
+            .collect();
+        let mut log_det = 0.0;
+        for c in 0..p {
+            let pivot = (c..p)
+                .max_by(|&r, &s| a[r][c].abs().total_cmp(&a[s][c].abs()))
+                .unwrap();
+            a.swap(c, pivot);
+            log_det += a[c][c].abs().ln();
+            for r in c + 1..p {
+                let f = a[r][c] / a[c][c];
+                for j in c..=p {
+                    a[r][j] -= f * a[c][j];
+                }
+            }
+        }
+        let mut y = vec![0.0; p];
+        for r in (0..p).rev() {
+            let tail: f64 = (r + 1..p).map(|j| a[r][j] * y[j]).sum();
+            y[r] = (a[r][p] - tail) / a[r][r];
+        }
+        let quadratic: f64 = (0..p).map(|i| (x[i] - mean[i]) * y[i]).sum();
+        -0.5 * (p as f64 * (2.0 * std::f64::consts::PI).ln() + log_det + quadratic)
+    }
+
+    /// The batched log density against a dense reference, summed over components by a plain
+    /// log-sum-exp: dimensions across the lane count, point counts that leave partial tiles
+    /// and blocks.
+    #[test]
+    fn log_density_matches_a_dense_reference() {
+        let mut rng = StdRng::seed_from_u64(5);
+        let mut normal = || -> f64 { StandardNormal.sample(&mut rng) };
+        for (dim, k, n) in [(1, 2, 3), (5, 3, 37), (13, 2, BLOCK + 11)] {
+            let means: Vec<Vec<f64>> = (0..k)
+                .map(|_| (0..dim).map(|_| normal()).collect())
+                .collect();
+            let covariances: Vec<Mat<f64>> = (0..k)
+                .map(|_| {
+                    let a = Mat::from_fn(dim, dim, |_, _| normal());
+                    Mat::from_fn(dim, dim, |i, j| {
+                        (0..dim).map(|m| a[(i, m)] * a[(j, m)]).sum::<f64>()
+                            + if i == j { 0.5 } else { 0.0 }
+                    })
+                })
+                .collect();
+            let total = (k * (k + 1) / 2) as f64;
+            let weights: Vec<f64> = (1..=k).map(|w| w as f64 / total).collect();
+            let model =
+                GaussianMixture::new(weights.clone(), means.clone(), covariances.clone()).unwrap();
+            let points = Mat::from_fn(n, dim, |_, _| 2.0 * normal());
+            let density = model.log_density(points.as_ref()).unwrap();
+            for (i, &found) in density.iter().enumerate() {
+                let x: Vec<f64> = (0..dim).map(|j| points[(i, j)]).collect();
+                let terms: Vec<f64> = (0..k)
+                    .map(|c| weights[c].ln() + dense_log_normal(&x, &means[c], &covariances[c]))
+                    .collect();
+                let expected = log_sum_exp(&terms);
+                assert!(
+                    (found - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+                    "dim {dim}, point {i}: {found} against {expected}"
+                );
+            }
+        }
+    }
 }
