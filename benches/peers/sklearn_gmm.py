@@ -11,14 +11,14 @@ Reports
   * `fit(max_iter=1)`: the public call with weights_init/means_init/precisions_init
     (it also runs an initialisation M-step and a final E-step, so it is about two iterations).
 
-Usage:  OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 python sklearn_gmm.py [rust_ms]
+Usage:  OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 python sklearn_gmm.py [rust_ms] [--json OUT]
 If the Rust figure (ms per iteration, from `cargo bench -p probs-benches --bench mixture`) is
-given, the ratio sklearn / Rust is printed.
+given, the ratio sklearn / Rust is printed; `--json OUT` writes the figures (for run.py).
 """
 import os
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(var, "1")
-import sys, time, warnings
+import json, sys, time, warnings
 import numpy as np
 from sklearn.mixture import GaussianMixture
 from sklearn.exceptions import ConvergenceWarning
@@ -62,6 +62,16 @@ print(f"scikit-learn {sklearn.__version__}, numpy {np.__version__}, BLAS: "
       + ", ".join(f"{i['internal_api']} {i.get('num_threads')} thread(s)" for i in threadpoolctl.threadpool_info()))
 print(f"one EM iteration (E+M), n={N} p={DIM} K={K}: best {best*1e3:.1f} ms, median {median*1e3:.1f} ms")
 print(f"fit(max_iter=1) incl. init M-step and final E-step: best {fit_best*1e3:.1f} ms, median {fit_median*1e3:.1f} ms")
-if len(sys.argv) > 1:
-    rust = float(sys.argv[1])
+args = sys.argv[1:]
+json_out = None
+if "--json" in args:
+    json_out = args[args.index("--json") + 1]
+    del args[args.index("--json"):args.index("--json") + 2]
+if json_out:
+    with open(json_out, "w") as f:
+        json.dump({"iteration_best_seconds": best, "iteration_median_seconds": median,
+                   "fit_best_seconds": fit_best, "fit_median_seconds": fit_median,
+                   "version": sklearn.__version__, "numpy": np.__version__}, f)
+if args:
+    rust = float(args[0])
     print(f"Rust WeightedEm::step: {rust:.1f} ms  ->  scikit-learn / Rust = {best*1e3/rust:.2f}x")

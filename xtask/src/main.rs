@@ -99,6 +99,10 @@ enum Task {
         /// Internal: run one size and print its measurements as JSON.
         #[arg(long, hide = true)]
         child: Option<usize>,
+        /// Write every size's demonstrations, candidate cuts and Rust fit results to
+        /// `DIR/n<N>/` (for `benches/peers/numpy_probs.py`) instead of the table.
+        #[arg(long, value_name = "DIR")]
+        export: Option<PathBuf>,
     },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
@@ -155,9 +159,11 @@ fn main() -> ExitCode {
             demonstrations,
             shape,
             child,
-        } => match child {
-            Some(n) => scale::child(n, &shape),
-            None => scale::run(&demonstrations, &shape),
+            export,
+        } => match (child, export) {
+            (_, Some(dir)) => scale::export(&demonstrations, &shape, &dir),
+            (Some(n), None) => scale::child(n, &shape),
+            (None, None) => scale::run(&demonstrations, &shape),
         },
     };
     match result {

@@ -7,12 +7,21 @@
 //! amplitude uniform in 0.9–1.1, continuous with the previous segment) plus white noise of
 //! 1e-3; its candidates are the four true boundaries and sixteen random cuts at least five
 //! samples from any other.
+//!
+//! `--export DIR` writes, for every size, the generated demonstrations and candidate cuts
+//! (plain CSV) and the Rust fit's results (`rust.json`: the settings, the objective of every
+//! iteration, each trajectory's `log Z`, the libraries' weights and means, the most probable
+//! cuts, and `log p(s|Θ)` and `α_s` of every segment of the first trajectories under the final
+//! library) into `DIR/n<N>/`, so that another implementation can be run on the same input and
+//! checked against this one (`benches/peers/numpy_probs.py`).
 
 use probs::faer::Mat;
 use probs::rand::rngs::StdRng;
 use probs::rand::{RngExt, SeedableRng};
 use probs::{Params, SegmentModel, Start, Trajectory};
-use segment_graph::Cuts;
+use segment_graph::{CutPrior, Cuts, SegmentGraph};
+use std::fmt::Write as _;
+use std::path::Path;
 use std::process::Command;
 
 /// What one size's run measured (one JSON line from the child process).
@@ -56,6 +65,9 @@ pub struct Shape {
     /// Generator seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Worker threads of the fit (default: as many as cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 /// The model named by `--model`.
@@ -83,24 +95,28 @@ pub fn run(sizes: &[usize], shape: &Shape) -> Result<(), String> {
     let mut rows = Vec::new();
     for &n in sizes {
         eprintln!("xtask: scale: {n} demonstrations ...");
-        let output = Command::new(&exe)
-            .args([
-                "scale",
-                "--child",
-                &n.to_string(),
-                "--samples",
-                &shape.samples.to_string(),
-                "--dims",
-                &shape.dims.to_string(),
-                "--candidates",
-                &shape.candidates.to_string(),
-                "--primitives",
-                &shape.primitives.to_string(),
-                "--model",
-                model_name(shape.model),
-                "--seed",
-                &shape.seed.to_string(),
-            ])
+        let mut command = Command::new(&exe);
+        command.args([
+            "scale",
+            "--child",
+            &n.to_string(),
+            "--samples",
+            &shape.samples.to_string(),
+            "--dims",
+            &shape.dims.to_string(),
+            "--candidates",
+            &shape.candidates.to_string(),
+            "--primitives",
+            &shape.primitives.to_string(),
+            "--model",
+            model_name(shape.model),
+            "--seed",
+            &shape.seed.to_string(),
+        ]);
+        if let Some(threads) = shape.threads {
+            command.args(["--threads", &threads.to_string()]);
+        }
+        let output = command
             .output()
             .map_err(|e| format!("cannot run the child for {n} demonstrations: {e}"))?;
         if !output.status.success() {
@@ -181,11 +197,7 @@ pub fn child(n: usize, shape: &Shape) -> Result<(), String> {
             sum
         })
         .sum();
-    let params = Params::default()
-        .model(shape.model)
-        .start(Start::AllCuts)
-        .max_iterations(1)
-        .max_primitives(Some(shape.primitives));
+    let params = params(shape);
     let cpu = cpu_seconds();
     let fit = params
         .fit(&trajectories, &cuts)
@@ -208,6 +220,170 @@ pub fn child(n: usize, shape: &Shape) -> Result<(), String> {
         "cpu_seconds": cpu,
     });
     println!("{json}");
+    Ok(())
+}
+
+/// The settings of every run: `model`, EM from all cuts for one iteration, `K ≤ primitives`.
+fn params(shape: &Shape) -> Params {
+    Params::default()
+        .model(shape.model)
+        .start(Start::AllCuts)
+        .max_iterations(1)
+        .max_primitives(Some(shape.primitives))
+        .threads(shape.threads)
+}
+
+/// Trajectories whose every segment's `log p(s|Θ)` and `α_s` `--export` writes.
+const CHECKED_TRAJECTORIES: usize = 3;
+
+/// `--export DIR`: for every size, the generated input and the Rust fit's results in
+/// `DIR/n<N>/` (`demonstrations.csv`: every demonstration's rows in turn, one column per
+/// dimension; `cuts.csv`: one line of interior candidate cuts per demonstration; `rust.json`).
+pub fn export(sizes: &[usize], shape: &Shape, dir: &Path) -> Result<(), String> {
+    for &n in sizes {
+        let out = dir.join(format!("n{n}"));
+        std::fs::create_dir_all(&out)
+            .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+        let (trajectories, cuts) = generate(n, shape)?;
+        let write = |name: &str, text: String| {
+            let path = out.join(name);
+            std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        };
+        let mut text = String::new();
+        let header: Vec<String> = (0..shape.dims).map(|d| format!("x{d}")).collect();
+        text.push_str(&header.join(","));
+        text.push('\n');
+        for trajectory in &trajectories {
+            for i in 0..trajectory.len() {
+                for d in 0..shape.dims {
+                    if d > 0 {
+                        text.push(',');
+                    }
+                    // `{}` of an f64 is the shortest text that reads back to the same value.
+                    let _ = write!(text, "{}", trajectory.data[(i, d)]);
+                }
+                text.push('\n');
+            }
+        }
+        write("demonstrations.csv", text)?;
+        let cut_lines: Vec<String> = cuts
+            .iter()
+            .map(|c| {
+                c.interior()
+                    .iter()
+                    .map(usize::to_string)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect();
+        write("cuts.csv", cut_lines.join("\n") + "\n")?;
+        let params = params(shape);
+        let fit = params
+            .fit(&trajectories, &cuts)
+            .map_err(|e| e.to_string())?;
+        let library_json = |model: &probs::Model| {
+            serde_json::json!({
+                "weights": model.library.primitives.iter().map(|p| p.weight).collect::<Vec<_>>(),
+                "means": model.library.primitives.iter().map(|p| p.promp.mean().to_vec()).collect::<Vec<_>>(),
+                "log_z": model.segmentations.iter().map(|s| s.log_likelihood).collect::<Vec<_>>(),
+                "map_cuts": model.segmentations.iter().map(|s| s.cuts.clone()).collect::<Vec<_>>(),
+                "map_primitives": model.segmentations.iter().map(|s| s.segments.iter().map(|a| a.primitive).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            })
+        };
+        // `log p(s|Θ)` (Eq. 4) and `α_s` (Eq. 12) of every segment of the first trajectories
+        // under the final library, from the public API: the library's scorer and the message
+        // passing over the segment graph with the cut prior of the fit.
+        let prior = CutPrior::from_cost(fit.segment_cost).map_err(|e| e.to_string())?;
+        let library = &fit.probs.library;
+        let mut checked = Vec::new();
+        for (t, (trajectory, cut)) in trajectories
+            .iter()
+            .zip(&cuts)
+            .enumerate()
+            .take(CHECKED_TRAJECTORIES)
+        {
+            let graph = SegmentGraph::new(cut.clone(), None).map_err(|e| e.to_string())?;
+            let last = graph.point_count() - 1;
+            let mut log_p = Vec::with_capacity(graph.len());
+            let mut rows = Vec::with_capacity(graph.len());
+            for segment in graph.segments() {
+                let (start, end) = graph.rows(*segment);
+                log_p.push(
+                    library
+                        .segment_log_likelihood(
+                            trajectory.data.as_ref(),
+                            start,
+                            end,
+                            segment.end == last,
+                        )
+                        .map_err(|e| e.to_string())?,
+                );
+                rows.push([start, end]);
+            }
+            let factors: Vec<f64> = log_p
+                .iter()
+                .zip(graph.log_priors(&prior))
+                .map(|(l, p)| l + p)
+                .collect();
+            let posterior =
+                segment_graph::posterior(&graph, &factors).map_err(|e| e.to_string())?;
+            checked.push(serde_json::json!({
+                "trajectory": t,
+                "rows": rows,
+                "log_p": log_p,
+                "alpha": posterior.alpha,
+                "log_z": posterior.log_z,
+            }));
+        }
+        let json = serde_json::json!({
+            "demonstrations": n,
+            "samples": shape.samples,
+            "dims": shape.dims,
+            "candidates": shape.candidates,
+            "primitives": shape.primitives,
+            "seed": shape.seed,
+            "model": model_name(shape.model),
+            "threads": shape.threads,
+            "params": {
+                "basis_count": params.basis.count,
+                "basis_width": params.basis.width,
+                "ridge": params.basis.ridge,
+                "noise": params.likelihood.noise,
+                "likelihood_weight": params.likelihood.weight,
+                "translation_invariant": params.data.translation_invariant,
+                "scale": params.data.scale,
+                "prior_strength": params.prior.strength,
+                "p_cut": params.prior.p_cut,
+                "critical_value": params.mixture.critical_value,
+                "min_cluster_size": params.mixture.min_cluster_size,
+                "max_primitives": params.mixture.max_primitives,
+                "regularization": params.mixture.regularization,
+                "em_tolerance": params.mixture.em_tolerance,
+                "em_max_iterations": params.mixture.em_max_iterations,
+                "tolerance": params.em.tolerance,
+                "max_iterations": params.em.max_iterations,
+                "seed": params.seed,
+            },
+            "likelihood_weight": fit.likelihood_weight,
+            "segment_cost": fit.segment_cost,
+            "objective": fit.objective,
+            "ending": fit.ending,
+            "seconds": fit.seconds,
+            "profile": fit.profile,
+            "history": fit.history,
+            "baseline": library_json(&fit.baseline),
+            "final": library_json(&fit.probs),
+            "checked_segments": checked,
+        });
+        write("rust.json", json.to_string())?;
+        println!(
+            "scale: exported {n} demonstrations to {} (fit {:.1} s, objective {:.9e}, K {})",
+            out.display(),
+            fit.seconds,
+            fit.objective,
+            fit.probs.library.len()
+        );
+    }
     Ok(())
 }
 
