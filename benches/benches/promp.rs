@@ -1,8 +1,8 @@
 //! ProMP hot paths: projecting one 7-DoF, 60-sample segment with 10 basis functions per DoF
 //! (Eq. 1), and its log-likelihood under a library of 10 primitives.
 //!
-//! For scale: the Python library `movement_primitives` takes 183 ms to project such a segment
-//! (it builds the dense block-diagonal Φ).
+//! The peer is `movement_primitives`' `ProMP.weights`, which builds the dense block-diagonal Φ
+//! and a pseudo-inverse on every call (`benches/peers/run.py`; its time is in `BENCHMARKS.md`).
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};

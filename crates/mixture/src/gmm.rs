@@ -393,10 +393,25 @@ impl pulp::WithSimd for Mahalanobis<'_> {
             for m in 0..LANES {
                 value[m] = self.tile[i][m] - self.mean[i];
             }
-            for (l, w) in self.packed[row..row + i].iter().zip(&whitened) {
-                for m in 0..LANES {
-                    value[m] = (-l).mul_add(w[m], value[m]);
+            // Four partial sums, so that the multiply-adds do not wait on each other.
+            let mut partial = [[0.0; LANES]; 4];
+            let lower = &self.packed[row..row + i];
+            let mut ls = lower.chunks_exact(4);
+            let mut ws = whitened[..i].chunks_exact(4);
+            for (l, w) in ls.by_ref().zip(ws.by_ref()) {
+                for (q, sum) in partial.iter_mut().enumerate() {
+                    for m in 0..LANES {
+                        sum[m] = l[q].mul_add(w[q][m], sum[m]);
+                    }
                 }
+            }
+            for (l, w) in ls.remainder().iter().zip(ws.remainder()) {
+                for m in 0..LANES {
+                    partial[0][m] = l.mul_add(w[m], partial[0][m]);
+                }
+            }
+            for m in 0..LANES {
+                value[m] -= (partial[0][m] + partial[1][m]) + (partial[2][m] + partial[3][m]);
             }
             row += i;
             let scale = self.inverse_diagonal[i];
