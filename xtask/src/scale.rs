@@ -68,6 +68,9 @@ pub struct Shape {
     /// Worker threads of the fit (default: as many as cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// `mixture.em_tolerance` of the fit (default: the library's default).
+    #[arg(long)]
+    pub em_tolerance: Option<f64>,
 }
 
 /// The model named by `--model`.
@@ -115,6 +118,9 @@ pub fn run(sizes: &[usize], shape: &Shape) -> Result<(), String> {
         ]);
         if let Some(threads) = shape.threads {
             command.args(["--threads", &threads.to_string()]);
+        }
+        if let Some(tolerance) = shape.em_tolerance {
+            command.args(["--em-tolerance", &tolerance.to_string()]);
         }
         let output = command
             .output()
@@ -225,12 +231,16 @@ pub fn child(n: usize, shape: &Shape) -> Result<(), String> {
 
 /// The settings of every run: `model`, EM from all cuts for one iteration, `K ≤ primitives`.
 fn params(shape: &Shape) -> Params {
-    Params::default()
+    let params = Params::default()
         .model(shape.model)
         .start(Start::AllCuts)
         .max_iterations(1)
         .max_primitives(Some(shape.primitives))
-        .threads(shape.threads)
+        .threads(shape.threads);
+    match shape.em_tolerance {
+        Some(tolerance) => params.em_tolerance(tolerance),
+        None => params,
+    }
 }
 
 /// Trajectories whose every segment's `log p(s|Θ)` and `α_s` `--export` writes.
