@@ -834,7 +834,7 @@ pub fn run(
         if quick {
             "About 1.5 minutes on 2 cores."
         } else {
-            "About 7 minutes on 2 idle cores, under 9 beside another busy process; progress lines below."
+            "About 5 minutes on 2 idle cores, under 9 beside another busy process; progress lines below."
         }
     ));
     for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
