@@ -583,7 +583,10 @@ fn _probs(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit, m)?)?;
     m.add_function(wrap_pyfunction!(default_params_json, m)?)?;
     m.add_function(wrap_pyfunction!(default_heuristics, m)?)?;
-    m.add("DEFAULT_HEURISTICS", heuristics::DEFAULT_HEURISTICS.to_vec())?;
+    m.add(
+        "DEFAULT_HEURISTICS",
+        heuristics::DEFAULT_HEURISTICS.to_vec(),
+    )?;
     m.add_class::<Library>()?;
     m.add_class::<Primitive>()?;
     Ok(())

@@ -16,9 +16,11 @@
 //!
 //! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`); what they share lives in
 //! `tasks.rs` (the task table, candidate cuts, the scoring of one fit), `sensitivity.rs` (the
-//! one-at-a-time table and the heat maps) and `seeds.rs` (the generator-seed table). The task
+//! one-at-a-time table and the heat maps), `seeds.rs` (the generator-seed table) and
+//! `objectives.rs` (objectives compared up to rounding). The task
 //! files import from those, never from each other.
 
+mod objectives;
 mod progress;
 mod reproduce;
 mod scale;

@@ -1,6 +1,7 @@
 //! `cargo xtask reproduce-paper`: the paper's evaluation on the built-in tasks and on real data,
 //! written up as `REPORT.md` with SVG figures.
 
+use crate::objectives;
 use crate::progress::{Stage, fit_reporter, say};
 use crate::seeds::{Draw, seed_table};
 use crate::tasks::{Cell, TOLERANCE, boundary_scores, prepare};
@@ -350,7 +351,9 @@ fn evaluate(
             text,
             " Under the objective ProbS maximises (`Fit::objective`), the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
             draw.truth_primitives,
-            if !at_least(found, true_one) {
+            if objectives::same(found, true_one) {
+                "the objective scores them the same (within rounding)."
+            } else if true_one > found {
                 "the objective prefers the truth, so the search missed it."
             } else {
                 "the objective prefers ProbS's answer, so a better search alone would not find the truth (with this way of sizing the library)."
@@ -361,7 +364,7 @@ fn evaluate(
         let _ = write!(
             text,
             " A stronger search, deterministic annealing (`--start annealed`), reaches {annealed_objective:.4e} ({}) with boundary F1 {:.2}, {:.1} cuts per demonstration and {} primitives{}.",
-            against_both(annealed_objective, found, true_one),
+            objectives::against_both(annealed_objective, found, true_one),
             annealed.f1,
             annealed.cuts,
             annealed.primitives,
@@ -972,34 +975,6 @@ pub fn run(
     Ok(())
 }
 
-/// Whether objective `value` is at least `other`, counting a difference within `1e-9`
-/// relative (rounding, not another answer) as equal.
-pub(crate) fn at_least(value: f64, other: f64) -> bool {
-    value >= other || (value - other).abs() <= 1e-9 * value.abs().max(other.abs())
-}
-
-/// How an objective `value` compares with `other`, in words: equal within `1e-9` relative
-/// (rounding, not another answer) is "the same as".
-fn relative_word(value: f64, other: f64) -> &'static str {
-    if (value - other).abs() <= 1e-9 * value.abs().max(other.abs()) {
-        "the same as"
-    } else if value > other {
-        "above"
-    } else {
-        "below"
-    }
-}
-
-/// The annealed objective `value` against the defaults' answer and the truth, in words.
-fn against_both(value: f64, defaults: f64, truth: f64) -> String {
-    let (first, second) = (relative_word(value, defaults), relative_word(value, truth));
-    if first == second {
-        format!("{first} both")
-    } else {
-        format!("{first} the defaults' answer, {second} the truth")
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1132,19 +1107,5 @@ mod tests {
         let mut blind = words(0.96, 3.5, 9.0);
         blind.rows[0].truth = None;
         assert!(LettersGoal::of(&blind).is_none());
-    }
-
-    #[test]
-    fn objectives_equal_to_rounding_are_the_same_answer() {
-        assert_eq!(against_both(2.0, 1.0, 1.5), "above both");
-        assert_eq!(against_both(1.0, 2.0, 1.5), "below both");
-        assert_eq!(
-            against_both(1.5007e4 * (1.0 + 1e-12), 1.5007e4, 1.452e4),
-            "the same as the defaults' answer, above the truth"
-        );
-        assert_eq!(
-            against_both(1.2, 1.0, 1.5),
-            "above the defaults' answer, below the truth"
-        );
     }
 }

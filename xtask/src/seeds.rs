@@ -146,12 +146,12 @@ pub(crate) fn seed_table(
         for (seed, (name, draw, after)) in SEEDS.iter().zip(&draws) {
             let (defaults, annealed) = (&draw.defaults, &draw.annealed);
             let truth_best = draw.truth.objective.max(after.objective);
-            let highest = if crate::reproduce::at_least(
+            let highest = if crate::objectives::at_least(
                 truth_best,
                 defaults.objective.max(annealed.objective),
             ) {
                 "from the truth"
-            } else if crate::reproduce::at_least(defaults.objective, annealed.objective) {
+            } else if crate::objectives::at_least(defaults.objective, annealed.objective) {
                 "defaults"
             } else {
                 "annealed"

@@ -324,6 +324,8 @@ impl GaussianMixture {
                 let end = (start + BLOCK).min(points.n);
                 let mut values = vec![0.0; (end - start) * k_count];
                 let mut tile = vec![[0.0; LANES]; dim];
+                let mut whitened = vec![[0.0; LANES]; dim];
+                let arch = pulp::Arch::new();
                 for first in (start..end).step_by(LANES) {
                     let count = LANES.min(end - first);
                     for (j, lanes) in tile.iter_mut().enumerate() {
@@ -342,8 +344,9 @@ impl GaussianMixture {
                             }
                             continue;
                         }
-                        let squared = pulp::Arch::new().dispatch(Mahalanobis {
+                        let squared = arch.dispatch(Mahalanobis {
                             tile: &tile,
+                            whitened: &mut whitened,
                             mean: &self.means[k],
                             packed: &factors[k].0,
                             inverse_diagonal: &factors[k].1,
@@ -366,13 +369,20 @@ impl GaussianMixture {
     }
 }
 
-/// Points per tile of [`GaussianMixture::log_joint`]: one per vector lane.
+/// Points per tile of [`GaussianMixture::log_joint`], each in its own lane of plain arrays that
+/// the compiler vectorises (two AVX2 registers of four): enough independent lanes to hide
+/// the latency of the multiply-adds.
 const LANES: usize = 8;
 
 /// `‖L⁻¹ (x − μ)‖²` of the [`LANES`] points of a tile (`tile[j][m]` is coordinate `j` of point
-/// `m`) by forward substitution, as an operation `pulp` compiles once per instruction set.
+/// `m`) by forward substitution, as an operation `pulp` compiles once per instruction set (it
+/// turns on the instruction set's features, so that the lanes vectorise and `mul_add` is one
+/// instruction; on a CPU without FMA it is the C library's correctly rounded `fma`, slower but
+/// the same numbers on glibc).
 struct Mahalanobis<'a> {
     tile: &'a [[f64; LANES]],
+    /// Work space, `dim` rows.
+    whitened: &'a mut [[f64; LANES]],
     mean: &'a [f64],
     /// Rows of `L` below the diagonal, packed.
     packed: &'a [f64],
@@ -385,7 +395,7 @@ impl pulp::WithSimd for Mahalanobis<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) -> [f64; LANES] {
         let dim = self.mean.len();
-        let mut whitened = vec![[0.0; LANES]; dim];
+        let whitened = self.whitened;
         let mut squared = [0.0; LANES];
         let mut row = 0;
         for i in 0..dim {
@@ -506,8 +516,9 @@ mod tests {
                     })
                 })
                 .collect();
-            let total = (k * (k + 1) / 2) as f64;
-            let weights: Vec<f64> = (1..=k).map(|w| w as f64 / total).collect();
+            // The first component without weight (its log constant is −∞).
+            let total = (k * (k - 1) / 2) as f64;
+            let weights: Vec<f64> = (0..k).map(|w| w as f64 / total).collect();
             let model =
                 GaussianMixture::new(weights.clone(), means.clone(), covariances.clone()).unwrap();
             let points = Mat::from_fn(n, dim, |_, _| 2.0 * normal());

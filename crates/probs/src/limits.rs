@@ -31,12 +31,13 @@ pub const FIXED_BYTES: u128 = 64 << 20;
 pub const FEATURE_CACHE_BYTES: u128 = 64 << 20;
 
 /// Bytes the EM may keep of the projections `W` of all segments (`8·D·B` per segment) for the
-/// run; beyond, each M-step projects the segments it uses (the split likelihood and learned
-/// noise keep them whatever their size).
+/// run; beyond, each M-step projects the segments it uses (the split likelihood keeps them
+/// whatever their size: it reads them in every E-step).
 pub const PROJECTION_CACHE_BYTES: u128 = 256 << 20;
 
 /// Estimated peak bytes per segment for `dims` columns and `basis` functions per dimension:
-/// the projection row and its temporary (`2·D·B` values), a fixed part (prior, length, owner,
+/// the projection row an M-step gathers and the weighted EM-GMM's copy of it (`2·D·B` values;
+/// a start on all segments gathers every one), a fixed part (prior, length, owner,
 /// weights, factors, the segment itself) and per assumed primitive a likelihood,
 /// responsibilities and the semi-Markov messages.
 pub fn bytes_per_segment(dims: usize, basis: usize) -> u128 {

@@ -1,6 +1,7 @@
 //! The prepared context of a run: everything that does not change between EM iterations —
 //! the preprocessed data, the segment graphs with their cut priors (Eq. 8), the projections
-//! `W` of all segments (Eq. 19, each by Eq. 1) and the segment scorer.
+//! `W` of all segments (Eq. 19, each by Eq. 1; kept, or computed when a step asks for them)
+//! and the segment scorer.
 
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
@@ -48,8 +49,8 @@ impl Data<'_> {
 
 /// `W` (Eq. 19): the projections of the segments, `D·B` weights each (dimension-major). They
 /// are kept for the run, one row per global segment, when all of them fit in
-/// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES) or the residuals
-/// are wanted; otherwise each step computes those it asks for
+/// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES) or the split
+/// likelihood reads them in every E-step; otherwise each step computes those it asks for
 /// ([`Context::projection_rows`]), bit-identical to the kept ones (the same operator applied
 /// to the same shape), so that memory does not grow with segments × weights.
 pub(crate) struct Projections {
@@ -60,11 +61,17 @@ pub(crate) struct Projections {
 }
 
 impl Projections {
+    /// Whether the projections are kept for the run.
+    #[cfg(test)]
+    pub(crate) fn kept(&self) -> bool {
+        self.stored.is_some()
+    }
+
     /// The kept projection of global segment `g`.
     ///
     /// # Panics
-    /// When the projections are not kept: the split likelihood and learned noise always keep
-    /// them; other users go through [`Context::projection_rows`].
+    /// When the projections are not kept: the split likelihood always keeps them; other users
+    /// go through [`Context::projection_rows`].
     pub(crate) fn stored_row(&self, g: usize) -> &[f64] {
         let stored = self.stored.as_ref().expect("projections kept");
         &stored[g * self.width..(g + 1) * self.width]
@@ -98,8 +105,9 @@ pub(crate) struct Context<'a> {
     pub(crate) scored_counts: Vec<usize>,
     /// `W` (Eq. 19): the projection of every global segment.
     pub(crate) projections: Projections,
-    /// Projects segments (Eq. 1) with the run's basis and ridge.
-    projector: Projector,
+    /// Projects segments (Eq. 1) with the run's basis and ridge, when the projections are not
+    /// kept (its operators, one per length, are then cached for the run).
+    projector: Option<Projector>,
     /// Squared residuals `Σ_t (s_{t,d} − φ_tᵀ w_d)²` of every global segment's projection over
     /// its scored rows, per dimension (segments × D): what the basis cannot represent. Only for
     /// the users: learned noise and the split likelihood.
@@ -141,9 +149,10 @@ impl<'a> Context<'a> {
         }
     }
 
-    /// Preprocesses the data, builds the graphs and priors, and projects every segment (Eq. 1,
-    /// Eq. 19), keeping the projections when they fit in
-    /// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES). The input
+    /// Preprocesses the data, builds the graphs and priors, checks that every segment can be
+    /// projected (Eq. 1), and projects them all (Eq. 19) when the projections are kept
+    /// ([`Projections`]: when they fit in
+    /// [`limits::PROJECTION_CACHE_BYTES`](crate::limits::PROJECTION_CACHE_BYTES)). The input
     /// has been checked.
     pub(crate) fn prepare(
         params: &Params,
@@ -278,9 +287,13 @@ impl<'a> Context<'a> {
             .iter()
             .map(|&(t, k)| scored(&scorer, &graphs[t], graphs[t].segments()[k]).len())
             .collect();
-        let keep = want_residuals || owner.len() as u128 * width as u128 * 8 <= projection_bytes;
-        let (projections, residuals) = if keep {
-            let (weights, residuals) = project_all(
+        // Every length first, so that an unprojectable segment is named the same way whatever
+        // is kept and however the threads run.
+        check_projectable(trajectories, &graphs, &owner, &projector, &groups)?;
+        // The split likelihood reads the projections in every E-step.
+        let keep = split || owner.len() as u128 * width as u128 * 8 <= projection_bytes;
+        let (projections, residuals) = if keep || want_residuals {
+            project_all(
                 trajectories,
                 &data,
                 &graphs,
@@ -288,12 +301,13 @@ impl<'a> Context<'a> {
                 &projector,
                 &scorer,
                 &residual_features,
-            )?;
-            (Some(weights), residuals)
+                keep,
+            )?
         } else {
-            check_projectable(trajectories, &graphs, &owner, &projector, &groups)?;
             (None, None)
         };
+        // The projector's operators (one per length) are needed later only to project on demand.
+        let projector = (!keep).then_some(projector);
         // σ_r² of the split likelihood: the mean squared residual of the segments between
         // consecutive candidate cuts, at least the observation noise.
         if split {
@@ -385,7 +399,8 @@ impl<'a> Context<'a> {
             }));
         }
         // In chunks, so that the row-major buffer stays small next to the matrix.
-        const CHUNK: usize = 4096;
+        // (Small in tests, so that the chunk loop runs on a small problem.)
+        const CHUNK: usize = if cfg!(test) { 5 } else { 4096 };
         let mut out = Mat::zeros(globals.len(), width);
         let mut rows = vec![0.0; CHUNK.min(globals.len()) * width];
         for (index, chunk) in globals.chunks(CHUNK).enumerate() {
@@ -395,14 +410,19 @@ impl<'a> Context<'a> {
                     let (t, k) = self.owner[g];
                     let graph = &self.graphs[t];
                     let (start, end) = graph.rows(graph.segments()[k]);
-                    let operator = self.projector.operator(end - start + 1).map_err(|source| {
-                        Error::Promp {
-                            context: format!(
-                                "projection of rows {start}..={end} of trajectory {t}"
-                            ),
-                            source: Box::new(source),
-                        }
-                    })?;
+                    let projector = self
+                        .projector
+                        .as_ref()
+                        .expect("kept when projecting on demand");
+                    let operator =
+                        projector
+                            .operator(end - start + 1)
+                            .map_err(|source| Error::Promp {
+                                context: format!(
+                                    "projection of rows {start}..={end} of trajectory {t}"
+                                ),
+                                source: Box::new(source),
+                            })?;
                     self.scorer
                         .with_shape(self.data.get(t), start, end, |shape| {
                             operator.project_into(shape, row)
@@ -438,11 +458,16 @@ fn unprojectable(
     }
 }
 
+/// The projections (row-major, when kept) and squared residuals (row-major, when wanted) of
+/// [`project_all`].
+type WeightsAndResiduals = (Option<Vec<f64>>, Option<Vec<f64>>);
+
 /// Eq. 19: `W = {v(s) : s ∈ A_τ, τ ∈ T}`, the projection (Eq. 1) of every segment of every
 /// trajectory, in global segment order (`owner`), each of its shape as the scorer sees it
-/// ([`SegmentScorer::with_shape`]), row-major (`D·B` weights per segment); with the features
-/// of its length in `residual_features`, also its squared residuals (segments × `D`,
-/// row-major).
+/// ([`SegmentScorer::with_shape`]), row-major (`D·B` weights per segment) when `keep`; with
+/// the features of its length in `residual_features`, also its squared residuals (segments ×
+/// `D`, row-major).
+#[allow(clippy::too_many_arguments)]
 fn project_all(
     trajectories: &[Trajectory],
     data: &Data<'_>,
@@ -451,10 +476,11 @@ fn project_all(
     projector: &Projector,
     scorer: &SegmentScorer,
     residual_features: &BTreeMap<usize, Mat<f64>>,
-) -> Result<(Vec<f64>, Option<Vec<f64>>)> {
+    keep: bool,
+) -> Result<WeightsAndResiduals> {
     let dims = data.get(0).ncols();
     let width = projector.basis().count() * dims;
-    let mut weights = vec![0.0; owner.len() * width];
+    let mut weights = keep.then(|| vec![0.0; owner.len() * width]);
     let mut residuals = (!residual_features.is_empty()).then(|| vec![0.0; owner.len() * dims]);
     let project = |(t, k): (usize, usize), w: &mut [f64], residual: Option<&mut [f64]>| {
         let graph = &graphs[t];
@@ -478,22 +504,31 @@ fn project_all(
         });
         Ok(())
     };
-    match &mut residuals {
-        Some(residuals) => weights
+    match (&mut weights, &mut residuals) {
+        (Some(weights), Some(residuals)) => weights
             .par_chunks_mut(width)
             .zip(residuals.par_chunks_mut(dims))
             .zip(owner.par_iter())
             .try_for_each(|((w, r), &segment)| project(segment, w, Some(r)))?,
-        None => weights
+        (Some(weights), None) => weights
             .par_chunks_mut(width)
             .zip(owner.par_iter())
             .try_for_each(|(w, &segment)| project(segment, w, None))?,
+        // Only the residuals are wanted: each projection in a scratch row.
+        (None, Some(residuals)) => residuals
+            .par_chunks_mut(dims)
+            .zip(owner.par_iter())
+            .try_for_each_init(
+                || vec![0.0; width],
+                |w, (r, &segment)| project(segment, w, Some(r)),
+            )?,
+        (None, None) => {}
     }
     Ok((weights, residuals))
 }
 
 /// Checks that every segment length of `groups` can be projected (Eq. 1), naming a segment
-/// of the first length that cannot, when the projections are not kept ([`Projections`]).
+/// of the first length that cannot.
 fn check_projectable(
     trajectories: &[Trajectory],
     graphs: &[SegmentGraph],

@@ -95,6 +95,7 @@ fn projections_computed_on_demand_equal_the_kept_ones() {
         let (trajectories, cuts) = small_trajectories();
         let kept = Context::prepare_within(&params, &trajectories, &cuts, u128::MAX).unwrap();
         let computed = Context::prepare_within(&params, &trajectories, &cuts, 0).unwrap();
+        assert!(kept.projections.kept() && !computed.projections.kept());
         // The caller's trajectories are used as they are unless the preprocessing changes them.
         assert_eq!(matches!(kept.data, Data::Borrowed(_)), !scale);
         let all: Vec<usize> = (0..kept.lengths.len()).rev().collect();
@@ -129,6 +130,19 @@ fn projections_computed_on_demand_equal_the_kept_ones() {
             assert_eq!(p.mean(), q.mean());
         }
         assert_eq!(x.log_weights, y.log_weights);
+    }
+    // Learned noise needs only the residuals: they are the same without the projections kept.
+    let params = Params::default().learn_noise(true);
+    let (trajectories, cuts) = small_trajectories();
+    let kept = Context::prepare_within(&params, &trajectories, &cuts, u128::MAX).unwrap();
+    let computed = Context::prepare_within(&params, &trajectories, &cuts, 0).unwrap();
+    assert!(kept.projections.kept() && !computed.projections.kept());
+    let (a, b) = (kept.residuals.unwrap(), computed.residuals.unwrap());
+    assert_eq!((a.nrows(), a.ncols()), (kept.lengths.len(), 2));
+    for g in 0..a.nrows() {
+        for d in 0..2 {
+            assert_eq!(a[(g, d)].to_bits(), b[(g, d)].to_bits());
+        }
     }
 }
 
