@@ -3,6 +3,7 @@
 use faer::{Mat, MatRef};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
+use rayon::prelude::*;
 
 use crate::data::{Points, check_weights, points_from, squared_distance};
 use crate::error::{Error, Result};
@@ -184,16 +185,20 @@ impl Lloyd {
 }
 
 /// Nearest centre of every point (lowest index on ties) and the weighted inertia.
+///
+/// The points are labelled in parallel when there are many (each label is computed alone);
+/// the inertia is summed in point order, so nothing depends on the number of threads.
 pub(crate) fn assign(
     points: &Points,
     weights: &[f64],
     centers: &[f64],
     labels: &mut [usize],
 ) -> f64 {
+    /// Fewer points than this are labelled on the calling thread.
+    const PARALLEL: usize = 4096;
     let dim = points.dim;
     let k = centers.len() / dim;
-    let mut inertia = 0.0;
-    for i in 0..points.n {
+    let nearest = |i: usize| {
         let x = points.point(i);
         let mut best = 0;
         let mut best_distance = f64::INFINITY;
@@ -204,8 +209,17 @@ pub(crate) fn assign(
                 best = c;
             }
         }
-        labels[i] = best;
-        inertia += weights[i] * best_distance;
+        (best, best_distance)
+    };
+    let found: Vec<(usize, f64)> = if points.n >= PARALLEL {
+        (0..points.n).into_par_iter().map(nearest).collect()
+    } else {
+        (0..points.n).map(nearest).collect()
+    };
+    let mut inertia = 0.0;
+    for (i, (label, distance)) in found.into_iter().enumerate() {
+        labels[i] = label;
+        inertia += weights[i] * distance;
     }
     inertia
 }
