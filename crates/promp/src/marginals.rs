@@ -347,9 +347,11 @@ const LN_2_LOW: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
 
 /// `ln x` of every lane, for positive normal numbers (other lanes give values that must not be
 /// used; the caller checks [`f64::is_normal`]). Branch-free so that a tile's logarithms
-/// vectorise: `x = m · 2^e` with `m ∈ [√½, √2)`, `ln x = e ln 2 + ln m` and
-/// `ln m = 2 artanh(s) = 2 Σ_k s^{2k+1} / (2k+1)`, `s = (m − 1)/(m + 1)`, `|s| ≤ 0.1716`,
-/// summed to `k = 10` (truncation below 10⁻¹⁷ relative). Within 2 units in the last place of
+/// vectorise: `x = m · 2^e` with `m ∈ [√½, √2)`, `ln x = e ln 2 + ln m`, and with `f = m − 1`
+/// (exact), `s = f / (2 + f)`, `|s| ≤ 0.1716`: `ln m = 2 artanh(s) = f − (f²/2 − s (f²/2 + R))`,
+/// `R = Σ_{k=1}^{10} 2 s^{2k} / (2k + 1)` (truncation below 10⁻¹⁷ relative). Written as
+/// fdlibm's `log` does, so that the exact `f` leads and only small corrections are rounded
+/// (accurate near `x = 1`, where the logarithm is small). Within 2 units in the last place of
 /// [`f64::ln`] (tested).
 #[inline(always)]
 pub(crate) fn ln_lanes(x: &Lanes) -> Lanes {
@@ -365,14 +367,16 @@ pub(crate) fn ln_lanes(x: &Lanes) -> Lanes {
         let high = m > std::f64::consts::SQRT_2;
         m = if high { 0.5 * m } else { m };
         let e = biased - 1023.0 + if high { 1.0 } else { 0.0 };
-        let s = (m - 1.0) / (m + 1.0);
-        let s2 = s * s;
-        let mut series = 1.0 / 21.0;
-        for k in (0..10).rev() {
-            series = series * s2 + 1.0 / (2 * k + 1) as f64;
+        let f = m - 1.0;
+        let s = f / (2.0 + f);
+        let z = s * s;
+        let mut series = 2.0 / 21.0;
+        for k in (1..10).rev() {
+            series = series * z + 2.0 / (2 * k + 1) as f64;
         }
-        let ln_m = 2.0 * s * series;
-        *o = e * LN_2_HIGH + (ln_m + e * LN_2_LOW);
+        let r = z * series;
+        let half_square = 0.5 * f * f;
+        *o = e * LN_2_HIGH - ((half_square - (s * (half_square + r) + e * LN_2_LOW)) - f);
     }
     out
 }
