@@ -401,6 +401,10 @@ impl<'a> Context<'a> {
         // In chunks, so that the row-major buffer stays small next to the matrix.
         // (Small in tests, so that the chunk loop runs on a small problem.)
         const CHUNK: usize = if cfg!(test) { 5 } else { 4096 };
+        let projector = self
+            .projector
+            .as_ref()
+            .expect("kept when projecting on demand");
         let mut out = Mat::zeros(globals.len(), width);
         let mut rows = vec![0.0; CHUNK.min(globals.len()) * width];
         for (index, chunk) in globals.chunks(CHUNK).enumerate() {
@@ -409,25 +413,19 @@ impl<'a> Context<'a> {
                 .try_for_each(|(row, &g)| -> Result<()> {
                     let (t, k) = self.owner[g];
                     let graph = &self.graphs[t];
-                    let (start, end) = graph.rows(graph.segments()[k]);
-                    let projector = self
-                        .projector
-                        .as_ref()
-                        .expect("kept when projecting on demand");
-                    let operator =
-                        projector
-                            .operator(end - start + 1)
-                            .map_err(|source| Error::Promp {
-                                context: format!(
-                                    "projection of rows {start}..={end} of trajectory {t}"
-                                ),
-                                source: Box::new(source),
-                            })?;
-                    self.scorer
-                        .with_shape(self.data.get(t), start, end, |shape| {
-                            operator.project_into(shape, row)
-                        });
-                    Ok(())
+                    project_segment(
+                        self.data.get(t),
+                        graph,
+                        graph.segments()[k],
+                        projector,
+                        &self.scorer,
+                        row,
+                        |_, _| {},
+                    )
+                    .map_err(|(start, end, source)| Error::Promp {
+                        context: format!("projection of rows {start}..={end} of trajectory {t}"),
+                        source: Box::new(source),
+                    })
                 })?;
             let first = index * CHUNK;
             for (i, row) in rows.chunks(width).take(chunk.len()).enumerate() {
@@ -485,24 +483,26 @@ fn project_all(
     let project = |(t, k): (usize, usize), w: &mut [f64], residual: Option<&mut [f64]>| {
         let graph = &graphs[t];
         let segment = graph.segments()[k];
-        let (start, end) = graph.rows(segment);
-        let n = end - start + 1;
-        let operator = projector
-            .operator(n)
-            .map_err(|source| unprojectable(trajectories, t, start, end, source))?;
-        let range = scored(scorer, graph, segment);
-        scorer.with_shape(data.get(t), start, end, |shape| {
-            operator.project_into(shape, w);
-            if let (Some(features), Some(residual)) = (residual_features.get(&n), residual) {
-                residual.copy_from_slice(&SegmentScorer::squared_residuals(
-                    features.as_ref(),
-                    shape,
-                    w,
-                    range.clone(),
-                ));
-            }
-        });
-        Ok(())
+        project_segment(
+            data.get(t),
+            graph,
+            segment,
+            projector,
+            scorer,
+            w,
+            |shape, w| {
+                let features = residual_features.get(&shape.nrows());
+                if let (Some(features), Some(residual)) = (features, residual) {
+                    residual.copy_from_slice(&SegmentScorer::squared_residuals(
+                        features.as_ref(),
+                        shape,
+                        w,
+                        scored(scorer, graph, segment),
+                    ));
+                }
+            },
+        )
+        .map_err(|(start, end, source)| unprojectable(trajectories, t, start, end, source))
     };
     match (&mut weights, &mut residuals) {
         (Some(weights), Some(residuals)) => weights
@@ -525,6 +525,33 @@ fn project_all(
         (None, None) => {}
     }
     Ok((weights, residuals))
+}
+
+/// Projects (Eq. 1) `segment` of `graph`, rows of `data`, into `w`, its shape as the scorer
+/// sees it ([`SegmentScorer::with_shape`]); `also` then sees the shape and the projection.
+/// The one way every projection of a run is made, kept or computed on demand, so that both
+/// are the same bit for bit.
+///
+/// # Errors
+/// The segment's first and last rows and why it cannot be projected.
+fn project_segment(
+    data: MatRef<'_, f64>,
+    graph: &SegmentGraph,
+    segment: Segment,
+    projector: &Projector,
+    scorer: &SegmentScorer,
+    w: &mut [f64],
+    also: impl FnOnce(MatRef<'_, f64>, &[f64]),
+) -> std::result::Result<(), (usize, usize, promp::Error)> {
+    let (start, end) = graph.rows(segment);
+    let operator = projector
+        .operator(end - start + 1)
+        .map_err(|source| (start, end, source))?;
+    scorer.with_shape(data, start, end, |shape| {
+        operator.project_into(shape, w);
+        also(shape, w);
+    });
+    Ok(())
 }
 
 /// Checks that every segment length of `groups` can be projected (Eq. 1), naming a segment

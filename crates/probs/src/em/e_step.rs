@@ -190,36 +190,24 @@ impl Em<'_> {
                 if !split {
                     return self.score_length_in_batches(&scorer, *n, members, k_count);
                 }
-                let mut out = (Vec::with_capacity(members.len()), Vec::new());
-                let mut weights = vec![0.0; context.projections.width];
-                for &g in members {
+                // The split likelihood: every segment alone, with its kept projection.
+                let mut values = vec![0.0; members.len() * k_count];
+                for (&g, per_k) in members.iter().zip(values.chunks_mut(k_count)) {
                     let (t, k) = context.owner[g];
                     let segment = context.graphs[t].segments()[k];
                     let (start, end) = context.graphs[t].rows(segment);
                     let range = context.scored(t, segment);
-                    let projected = split.then(|| {
-                        weights.copy_from_slice(context.projections.stored_row(g));
-                        context.residual_log_density[g]
-                    });
-                    let mut per_k = vec![0.0; k_count];
+                    let projected = Projected {
+                        weights: context.projections.stored_row(g),
+                        residual_log_density: context.residual_log_density[g],
+                    };
                     context
                         .scorer
                         .with_shape(context.data.get(t), start, end, |shape| {
-                            scorer.score(
-                                shape,
-                                range,
-                                projected.map(|residual_log_density| Projected {
-                                    weights: &weights,
-                                    residual_log_density,
-                                }),
-                                &zeros,
-                                &mut per_k,
-                            )
+                            scorer.score(shape, range, Some(projected), &zeros, per_k)
                         })?;
-                    out.0.push(g);
-                    out.1.extend_from_slice(&per_k);
                 }
-                Ok(out)
+                Ok((members.clone(), values))
             })
             .collect::<Result<Vec<_>>>()?;
         let mut shape = vec![0.0; context.lengths.len() * k_count];
