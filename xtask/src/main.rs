@@ -20,6 +20,7 @@
 //! `objectives.rs` (objectives compared up to rounding). The task
 //! files import from those, never from each other.
 
+mod exact;
 mod objectives;
 mod progress;
 mod reproduce;

@@ -333,6 +333,21 @@ fn evaluate(
         fit.start,
         fit.history.len() - 1
     );
+    let estimate: Vec<Vec<usize>> = fit
+        .probs
+        .segmentations
+        .iter()
+        .map(|s| s.cuts.clone())
+        .collect();
+    if let Some(shifted) = crate::tasks::shifted_boundary_scores(task, &estimate, &fit.candidates) {
+        let _ = write!(
+            text,
+            " ProbS's boundary F1 after the best constant shift of its cuts along the candidates (at most {} positions; issue 18 accepts a consistent shift of the joins): {:.2} (shift {:+}).",
+            crate::tasks::MAX_SHIFT,
+            shifted.scores.f1,
+            shifted.shift
+        );
+    }
     let mut defaults = None;
     let draw = if task.demonstrations.iter().all(|d| d.true_cuts.is_some()) {
         // Is the gap to the truth in the search or in the model? Score the true segmentation
@@ -404,42 +419,38 @@ fn mark(ok: bool) -> &'static str {
     if ok { "met" } else { "**not met**" }
 }
 
-/// The issues' goals, one row each, from the sections: boundary F1 ≥ 0.95 and fewer bits than
-/// EM-GMM on the built-in tasks, the real-letter goal, and mocap6 beside BP-AR-HMM (reported,
-/// not judged: the issue asks for the comparison, not for a margin). A goal whose task did not
-/// run, or lacks the rows it needs, gets a row that says so. `full` is false for `--quick` and
-/// `--only` runs, whose settings or task list differ.
-fn goals(sections: &[Section], full: bool) -> String {
+/// The issues' goals, one row each. Issue 18's quality goals on the built-in tasks, judged on
+/// the mean over generator seeds 1–3 when `seeds` has them (the full run), on seed 1 otherwise:
+/// writing label NMI ≥ 0.8, chair assembly and table tennis boundary F1 ≥ 0.95 with 4
+/// primitives; fewer bits than EM-GMM on the built-in tasks; the real-letter goal; mocap6's
+/// Hamming distance at or below BP-AR-HMM's; and on the generators with exact answers (`exact`)
+/// the exact answer on every draw, reaching EM from the truth. A goal whose task did not run, or
+/// lacks the rows it needs, gets a row that says so. `full` is false for `--quick` and `--only`
+/// runs, whose settings or task list differ.
+fn goals(
+    sections: &[Section],
+    full: bool,
+    seeds: Option<&crate::seeds::SeedSummary>,
+    exact: Option<&crate::exact::ExactSummary>,
+) -> String {
     let by_title = |title: &str| sections.iter().find(|s| s.title == title);
     let mut text = format!(
         "## Goals at a glance\n\nThe issues' goals, from the sections below{}.\n\n| goal | task | ProbS | reference | |\n|---|---|---|---|---|\n",
         if full {
-            " (defaults; built-in tasks drawn with seed 1, the seed table further down has seeds 1–3)"
+            " (defaults; the built-in tasks' quality goals over generator seeds 1–3, from the seed table further down; their bits from seed 1)"
         } else {
-            " of this smoke run (`--quick` or `--only`: not the defaults' full evaluation)"
+            " of this smoke run (`--quick` or `--only`: not the defaults' full evaluation; built-in tasks drawn with seed 1 only)"
         }
     );
     let not_run = "not run, or without the rows it needs";
     for (.., title) in crate::tasks::BUILT_IN {
+        let drawn = seeds.and_then(|s| s.get(title));
         let pair = by_title(title).and_then(|s| Some((s.row("ProbS")?, s.row("EM-GMM")?)));
+        text.push_str(&quality_goal(title, pair.map(|(p, _)| p), drawn));
         let Some((probs, baseline)) = pair else {
-            let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
             let _ = writeln!(text, "| fewer bits than EM-GMM | {title} | | | {not_run} |");
             continue;
         };
-        match &probs.truth {
-            Some(t) => {
-                let _ = writeln!(
-                    text,
-                    "| boundary F1 ≥ 0.95 | {title} | {:.2} | 0.95 | {} |",
-                    t.f1,
-                    mark(t.f1 >= 0.95)
-                );
-            }
-            None => {
-                let _ = writeln!(text, "| boundary F1 ≥ 0.95 | {title} | | | {not_run} |");
-            }
-        }
         let (bits, reference) = (probs.bits_per_observation, baseline.bits_per_observation);
         let verdict = match (bits < reference, bits == 0.0, reference == 0.0) {
             (true, true, _) => "met: ProbS's library has one primitive, 0 bits",
@@ -474,22 +485,96 @@ fn goals(sections: &[Section], full: bool) -> String {
             .and_then(|r| r.truth.as_ref())
             .map(|t| (t.f1, t.hamming))
     };
+    let goal = "Hamming distance ≤ BP-AR-HMM's";
     match by_title("mocap6").and_then(|s| Some((scores(s, "ProbS")?, scores(s, "BP-AR-HMM")?))) {
         Some(((f1, hamming), (bp_f1, bp_hamming))) => {
             let _ = writeln!(
                 text,
-                "| F1 and Hamming distance beside BP-AR-HMM | mocap6 | F1 {f1:.2}, Hamming {hamming:.2} | F1 {bp_f1:.2}, Hamming {bp_hamming:.2} | reported |"
+                "| {goal} | mocap6 | Hamming {hamming:.2} (F1 {f1:.2}) | Hamming {bp_hamming:.2} (F1 {bp_f1:.2}) | {} |",
+                mark(hamming <= bp_hamming)
             );
         }
         None => {
-            let _ = writeln!(
-                text,
-                "| F1 and Hamming distance beside BP-AR-HMM | mocap6 | | | {not_run} |"
-            );
+            let _ = writeln!(text, "| {goal} | mocap6 | | | {not_run} |");
+        }
+    }
+    let goal = "boundary F1 ≥ 0.99, the true K and consistent labels on every draw";
+    let reach = "the answer reaches EM from the truth";
+    match exact {
+        Some(summary) => {
+            for &(name, exact, reached, draws) in &summary.rows {
+                let _ = writeln!(
+                    text,
+                    "| {goal} | {name} | {exact} of {draws} draws | {draws} of {draws} | {} |",
+                    mark(exact == draws)
+                );
+                let _ = writeln!(
+                    text,
+                    "| {reach} | {name} | {reached} of {draws} draws | {draws} of {draws} | {} |",
+                    mark(reached == draws)
+                );
+            }
+        }
+        None => {
+            for (_, name) in crate::tasks::EXACT {
+                let _ = writeln!(text, "| {goal} | {name} | | | {not_run} |");
+            }
         }
     }
     text.push('\n');
     text
+}
+
+/// Issue 18's quality goal of a built-in task, one table row: writing label NMI ≥ 0.8, chair
+/// assembly and table tennis boundary F1 ≥ 0.95 with 4 primitives. Judged on the mean over the
+/// draws of the seed table (`drawn`, seeds 1–3) when there are any, else on the section's seed-1
+/// row `probs`, and said so.
+fn quality_goal(title: &str, probs: Option<&Row>, drawn: Option<&Vec<Cell>>) -> String {
+    let list = |values: &[String]| values.join(", ");
+    if title == "writing" {
+        let goal = "label NMI ≥ 0.8";
+        let nmis: Option<Vec<f64>> = drawn.and_then(|cells| cells.iter().map(|c| c.nmi).collect());
+        return match (nmis, probs.and_then(|p| p.truth.as_ref())) {
+            (Some(nmis), _) if !nmis.is_empty() => {
+                let mean = nmis.iter().sum::<f64>() / nmis.len() as f64;
+                let each: Vec<String> = nmis.iter().map(|v| format!("{v:.2}")).collect();
+                format!(
+                    "| {goal} | {title} | {mean:.2} over seeds 1–3 ({}) | 0.8 | {} |\n",
+                    list(&each),
+                    mark(mean >= 0.8)
+                )
+            }
+            (_, Some(t)) => format!(
+                "| {goal} | {title} | {:.2} (seed 1) | 0.8 | {} |\n",
+                t.nmi,
+                mark(t.nmi >= 0.8)
+            ),
+            _ => format!("| {goal} | {title} | | | not run, or without the rows it needs |\n"),
+        };
+    }
+    let goal = "boundary F1 ≥ 0.95 with 4 primitives";
+    match (drawn.filter(|c| !c.is_empty()), probs) {
+        (Some(cells), _) => {
+            let mean = cells.iter().map(|c| c.f1).sum::<f64>() / cells.len() as f64;
+            let f1s: Vec<String> = cells.iter().map(|c| format!("{:.2}", c.f1)).collect();
+            let ks: Vec<String> = cells.iter().map(|c| c.primitives.to_string()).collect();
+            format!(
+                "| {goal} | {title} | F1 {mean:.2} over seeds 1–3 ({}), K {} | 0.95, K 4 | {} |\n",
+                list(&f1s),
+                list(&ks),
+                mark(mean >= 0.95 && cells.iter().all(|c| c.primitives == 4))
+            )
+        }
+        (None, Some(row)) if row.truth.is_some() => {
+            let f1 = row.truth.as_ref().map_or(0.0, |t| t.f1);
+            format!(
+                "| {goal} | {title} | F1 {f1:.2}, K {} (seed 1) | 0.95, K 4 | {} |\n",
+                row.primitives,
+                mark(f1 >= 0.95 && row.primitives == 4)
+            )
+        }
+        _ => format!("| {goal} | {title} | | | not run, or without the rows it needs |\n"),
+    }
 }
 
 /// Issue 10's goal on the real-letter words: letter boundaries kept (recall ≥ 0.95), at most
@@ -896,13 +981,29 @@ pub fn run(
         )
     };
 
-    let seeds = if quick || only.is_some() {
-        "## Built-in tasks over generator seeds\n\nNot run by `--quick` or `--only`.\n\n"
-            .to_string()
+    let (seeds, seed_summary) = if quick || only.is_some() {
+        (
+            "## Built-in tasks over generator seeds\n\nNot run by `--quick` or `--only`.\n\n"
+                .to_string(),
+            None,
+        )
     } else {
         say("generator seeds ...");
-        seed_table(&params, &mut seed_one)?
+        let (text, summary) = seed_table(&params, &mut seed_one)?;
+        (text, Some(summary))
     };
+    // The generators with exact answers: 5 draws each (one in a smoke run).
+    let (exact, exact_summary) =
+        if only.is_none_or(|o| crate::tasks::EXACT.iter().any(|(_, name)| name.contains(o))) {
+            say("generators with exact answers ...");
+            let (text, summary) = crate::exact::section(&params, if quick { 1 } else { 5 })?;
+            (text, Some(summary))
+        } else {
+            (
+                "## Generators with exact answers\n\nNot run by `--only`.\n\n".to_string(),
+                None,
+            )
+        };
 
     let seconds = clock.elapsed().as_secs_f64();
     let mut report = String::new();
@@ -921,7 +1022,12 @@ pub fn run(
         report,
         "The paper (writing task): ProbS reduced 11 candidate cuts to about 4 per word, needing 15 bits per word against 48 for EM-GMM and 113 for BP-AR-HMM; LOOCV 9272 (ProbS) vs 1021 (EM-GMM) and 4610 (BP-AR-HMM) in its units.\n"
     );
-    report.push_str(&goals(&sections, !quick && only.is_none()));
+    report.push_str(&goals(
+        &sections,
+        !quick && only.is_none(),
+        seed_summary.as_ref(),
+        exact_summary.as_ref(),
+    ));
     for section in &sections {
         let _ = writeln!(
             report,
@@ -935,7 +1041,9 @@ pub fn run(
         }
         let _ = writeln!(report);
         for row in &section.rows {
-            if let (Some(t), "ProbS") = (&row.truth, row.method)
+            // Issue 18's boundary goal is the phase tasks' (writing's is its labels).
+            let phases = ["chair_assembly", "table_tennis"].contains(&section.title.as_str());
+            if let (Some(t), "ProbS", true) = (&row.truth, row.method, phases)
                 && t.f1 < 0.95
             {
                 let _ = writeln!(
@@ -951,6 +1059,7 @@ pub fn run(
             let _ = writeln!(report, "{}", goal.line());
         }
     }
+    report.push_str(&exact);
     report.push_str(&seeds);
     report.push_str(&sensitivity);
     let _ = writeln!(report, "## Using the learned libraries\n\n{usage}");
@@ -1034,16 +1143,20 @@ mod tests {
                 ],
             ),
         ];
-        let text = goals(&sections, true);
+        let text = goals(&sections, true, None, None);
         let line = |start: &str| {
             text.lines()
                 .find(|l| l.starts_with(start))
                 .unwrap_or_else(|| panic!("no line {start}: {text}"))
                 .to_string()
         };
-        assert!(line("| boundary F1 ≥ 0.95 | writing | 0.96").ends_with("| met |"));
+        // Without the seed table, seed 1's row is judged and said to be.
+        assert!(line("| label NMI ≥ 0.8 | writing | 0.00 (seed 1)").ends_with("| **not met** |"));
         assert!(line("| fewer bits than EM-GMM | writing | 10.0 | 20.0").ends_with("| met |"));
-        assert!(line("| boundary F1 ≥ 0.95 | chair_assembly | 0.50").contains("**not met**"));
+        assert!(
+            line("| boundary F1 ≥ 0.95 with 4 primitives | chair_assembly | F1 0.50, K 1 (seed 1)")
+                .contains("**not met**")
+        );
         assert!(
             line("| fewer bits than EM-GMM | chair_assembly")
                 .contains("EM-GMM's library has one primitive")
@@ -1053,14 +1166,76 @@ mod tests {
         );
         // Recall 0.97, one cut per word, a quarter of EM-GMM's bits.
         assert!(line("| recall ≥ 0.95").ends_with("| met |"), "{text}");
-        // Mocap did not run: said, not left out.
-        assert!(line("| F1 and Hamming distance beside BP-AR-HMM | mocap6").contains("not run"));
+        // Mocap and the generators did not run: said, not left out.
+        assert!(line("| Hamming distance ≤ BP-AR-HMM's | mocap6").contains("not run"));
+        for (_, name) in crate::tasks::EXACT {
+            assert!(
+                text.lines()
+                    .any(|l| l.contains(&format!("| {name} |")) && l.contains("not run")),
+                "{name}: {text}"
+            );
+        }
+        // With the seed table: the mean over the draws, and every draw's library size.
+        let cell = |f1: f64, primitives: usize, nmi: f64| Cell {
+            f1,
+            precision: f1,
+            recall: f1,
+            cuts: 3.0,
+            primitives,
+            bits_ratio: 0.5,
+            log_likelihood: 0.0,
+            objective: 0.0,
+            seconds: 0.0,
+            nmi: Some(nmi),
+        };
+        let mut drawn = crate::seeds::SeedSummary::new();
+        drawn.insert(
+            "writing".into(),
+            vec![cell(0.5, 3, 0.9), cell(0.5, 3, 0.8), cell(0.5, 3, 0.75)],
+        );
+        drawn.insert(
+            "chair_assembly".into(),
+            vec![cell(1.0, 4, 0.9), cell(0.96, 4, 0.9), cell(0.95, 4, 0.9)],
+        );
+        drawn.insert(
+            "table_tennis".into(),
+            vec![cell(1.0, 4, 0.9), cell(1.0, 3, 0.9), cell(1.0, 4, 0.9)],
+        );
+        let exact = crate::exact::ExactSummary {
+            rows: vec![("ordered_phases", 5, 5, 5), ("swings_with_waits", 4, 5, 5)],
+        };
+        let text = goals(&sections, true, Some(&drawn), Some(&exact));
+        let line = |start: &str| {
+            text.lines()
+                .find(|l| l.starts_with(start))
+                .unwrap_or_else(|| panic!("no line {start}: {text}"))
+                .to_string()
+        };
+        assert!(
+            line("| label NMI ≥ 0.8 | writing | 0.82 over seeds 1–3 (0.90, 0.80, 0.75)")
+                .ends_with("| met |")
+        );
+        assert!(
+            line("| boundary F1 ≥ 0.95 with 4 primitives | chair_assembly | F1 0.97")
+                .ends_with("| met |")
+        );
+        // One draw with 3 primitives misses the goal, whatever the F1.
+        assert!(
+            line("| boundary F1 ≥ 0.95 with 4 primitives | table_tennis | F1 1.00 over seeds 1–3 (1.00, 1.00, 1.00), K 4, 3, 4")
+                .ends_with("| **not met** |")
+        );
+        assert!(line("| boundary F1 ≥ 0.99, the true K and consistent labels on every draw | ordered_phases | 5 of 5").ends_with("| met |"));
+        assert!(line("| boundary F1 ≥ 0.99, the true K and consistent labels on every draw | swings_with_waits | 4 of 5").ends_with("| **not met** |"));
+        assert!(
+            line("| the answer reaches EM from the truth | swings_with_waits | 5 of 5")
+                .ends_with("| met |")
+        );
         // A library of one primitive needs no bits: fewer than EM-GMM's, and said why.
         let one = [section(
             "writing",
             vec![row("ProbS", 0.0, Some(0.5)), row("EM-GMM", 20.0, Some(0.4))],
         )];
-        let text = goals(&one, false);
+        let text = goals(&one, false, None, None);
         assert!(text.contains("| fewer bits than EM-GMM | writing | 0.0 | 20.0 | met: ProbS's library has one primitive"), "{text}");
         assert!(text.contains("smoke run"));
         for title in ["chair_assembly", "table_tennis", "real_letter_words"] {
@@ -1078,7 +1253,7 @@ mod tests {
                 row("EM-GMM", 20.0, Some(0.4)),
             ],
         )];
-        assert!(goals(&equal, true).contains("| 20.0 | 20.0 | **not met** |"));
+        assert!(goals(&equal, true, None, None).contains("| 20.0 | 20.0 | **not met** |"));
     }
 
     #[test]

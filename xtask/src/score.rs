@@ -4,13 +4,10 @@
 //! `--synthetic`, the generators with an exact answer instead (their own candidate cuts, so
 //! boundary F1 1 is reachable), over generator seeds, with per-sample label scores.
 
-use crate::tasks::{
-    BUILT_IN, Cell, EXACT, TOLERANCE, cell, fit_from_truth, label_scores, prepare, score,
-    truth_tasks,
-};
+use crate::exact::ExactDraw;
+use crate::tasks::{BUILT_IN, Cell, EXACT, TOLERANCE, fit_from_truth, prepare, score, truth_tasks};
 use probs::Params;
 use std::path::PathBuf;
-use std::time::Instant;
 
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
 /// fields take the defaults of [`Params`].
@@ -63,12 +60,7 @@ pub fn run(
         let (trajectories, cuts) = prepare(&task, heuristic, add_truth)?;
         let candidates =
             cuts.iter().map(|c| c.interior().len()).sum::<usize>() as f64 / cuts.len() as f64;
-        let truth = task
-            .demonstrations
-            .iter()
-            .map(|d| d.true_cuts.as_ref().map_or(0, Vec::len))
-            .sum::<usize>() as f64
-            / task.demonstrations.len() as f64;
+        let truth = crate::tasks::mean_true_cuts(&task);
         let Cell {
             f1,
             precision,
@@ -79,13 +71,16 @@ pub fn run(
             log_likelihood,
             objective,
             seconds,
+            nmi,
         } = score(&task, &trajectories, &cuts, params)?;
+        let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"));
         println!(
-            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
+            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}{nmi_text}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
             task.name
         );
         // The same task drawn from the other generator seeds.
         let mut scores = vec![f1];
+        let mut nmis = vec![nmi];
         if let Some(&(generate, _, name)) = BUILT_IN.get(index) {
             for seed in 2..=seeds {
                 let drawn = generate(seed);
@@ -96,14 +91,27 @@ pub fn run(
                     ));
                 }
                 let (trajectories, cuts) = prepare(&drawn, heuristic, add_truth)?;
-                scores.push(score(&drawn, &trajectories, &cuts, params)?.f1);
+                let drawn_cell = score(&drawn, &trajectories, &cuts, params)?;
+                scores.push(drawn_cell.f1);
+                nmis.push(drawn_cell.nmi);
             }
         }
         if scores.len() > 1 {
             let mean = scores.iter().sum::<f64>() / scores.len() as f64;
             let list: Vec<String> = scores.iter().map(|f| format!("{f:.2}")).collect();
+            let nmi_text = if nmis.iter().all(Option::is_some) {
+                let values: Vec<f64> = nmis.iter().flatten().copied().collect();
+                let list: Vec<String> = values.iter().map(|v| format!("{v:.2}")).collect();
+                format!(
+                    "  NMI {}  mean {:.3}",
+                    list.join(" "),
+                    values.iter().sum::<f64>() / values.len() as f64
+                )
+            } else {
+                String::new()
+            };
             println!(
-                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}",
+                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}{nmi_text}",
                 "",
                 list.join(" ")
             );
@@ -158,54 +166,32 @@ pub fn run_synthetic(params: &Params, oracle: bool, seeds: u64) -> Result<(), St
         let mut rows: Vec<[f64; 4]> = Vec::new();
         let mut reached = 0;
         for seed in 1..=seeds {
-            let task = generate(seed);
-            let (trajectories, cuts) = prepare(&task, "curvature", false)?;
-            let started = Instant::now();
-            let fit = params
-                .fit(&trajectories, &cuts)
-                .map_err(|e| format!("{name} seed {seed}: {e}"))?;
-            let Cell {
-                f1,
-                cuts: kept,
-                primitives,
-                log_likelihood,
-                seconds,
-                ..
-            } = cell(&task, &fit, started.elapsed().as_secs_f64());
-            let (nmi, hamming) = label_scores(&task, &fit)?;
-            let true_cuts = task
-                .demonstrations
-                .iter()
-                .map(|d| d.true_cuts.as_ref().map_or(0, Vec::len))
-                .sum::<usize>() as f64
-                / task.demonstrations.len() as f64;
+            let draw = ExactDraw::new(generate, name, seed, params, oracle)?;
             let mut line = format!(
-                "{name:<21} seed {seed}: F1 {f1:.3}  cuts {kept:.2} (truth {true_cuts:.2})  K {primitives} (truth {})  NMI {nmi:.3}  Hamming {hamming:.3}  log p {log_likelihood:.5e}  {seconds:.1} s",
-                true_primitives(&task)
+                "{name:<21} seed {seed}: F1 {:.3}  cuts {:.2} (truth {:.2})  K {} (truth {})  NMI {:.3}  Hamming {:.3}  log p {:.5e}  {:.1} s",
+                draw.f1,
+                draw.cuts,
+                draw.true_cuts,
+                draw.primitives,
+                draw.true_primitives,
+                draw.nmi,
+                draw.hamming,
+                draw.log_likelihood,
+                draw.seconds
             );
-            if oracle {
-                let truth = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;
-                let em = fit_from_truth(
-                    &task,
-                    &trajectories,
-                    &cuts,
-                    params,
-                    params.em.max_iterations,
-                )?;
-                // Compared by the objective the search maximises (for the semi-Markov model
-                // it includes the library's cost), not by log p.
-                let (truth, em) = (truth.objective, em.objective);
-                let reaches = reaches(fit.objective, em);
+            // Compared by the objective the search maximises (for the semi-Markov model it
+            // includes the library's cost), not by log p.
+            if let (Some((truth, em)), Some(reaches)) = (draw.truth, draw.reaches()) {
                 reached += usize::from(reaches);
                 line += &format!(
                     "\n{:<29} objective: answer {:.5e}  truth {truth:.5e}  EM from truth {em:.5e}  answer {}",
                     "",
-                    fit.objective,
+                    draw.answer,
                     if reaches { "reaches it" } else { "BELOW it" }
                 );
             }
             println!("{line}");
-            rows.push([f1, nmi, hamming, primitives as f64]);
+            rows.push([draw.f1, draw.nmi, draw.hamming, draw.primitives as f64]);
         }
         let mean = |column: usize| rows.iter().map(|r| r[column]).sum::<f64>() / rows.len() as f64;
         println!(
@@ -222,39 +208,4 @@ pub fn run_synthetic(params: &Params, oracle: bool, seeds: u64) -> Result<(), St
         );
     }
     Ok(())
-}
-
-/// Number of distinct true segment labels in the task.
-fn true_primitives(task: &datasets::Task) -> usize {
-    let labels: std::collections::BTreeSet<usize> = task
-        .demonstrations
-        .iter()
-        .flat_map(|d| d.segment_labels.iter().flatten().copied())
-        .collect();
-    labels.len()
-}
-
-/// Whether the objective `answer` reaches `target` up to a relative 1e-9 (rounding of the
-/// same segmentation's log-likelihood computed along two EM paths).
-fn reaches(answer: f64, target: f64) -> bool {
-    answer >= target - 1e-9 * target.abs().max(1.0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn reaching_allows_rounding_only() {
-        assert!(reaches(-100.0, -100.0));
-        assert!(reaches(-100.0 - 1e-8, -100.0));
-        assert!(!reaches(-100.001, -100.0));
-        assert!(reaches(5.0, -100.0));
-    }
-
-    #[test]
-    fn true_primitives_count_distinct_labels() {
-        assert_eq!(true_primitives(&datasets::swings_with_waits(1)), 3);
-        assert_eq!(true_primitives(&datasets::ordered_phases(1)), 4);
-    }
 }

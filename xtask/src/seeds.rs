@@ -79,7 +79,8 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 pub(crate) fn seed_table(
     params: &Params,
     seed_one: &mut BTreeMap<String, Draw>,
-) -> Result<String, String> {
+) -> Result<(String, SeedSummary), String> {
+    let mut summary = SeedSummary::new();
     let mut text = String::from(
         "## Built-in tasks over generator seeds\n\nBoundary F1 (cuts kept per demonstration, library size) with the task drawn from each generator seed; the sections above use seed 1.\n\n| task | settings |",
     );
@@ -127,6 +128,10 @@ pub(crate) fn seed_table(
             draws.push((task.name, draw, after));
         }
         let name = &draws[0].0;
+        summary.insert(
+            name.clone(),
+            draws.iter().map(|(_, d, _)| d.defaults.clone()).collect(),
+        );
         for (label, pick) in [
             ("defaults", (|d: &Draw| &d.defaults) as fn(&Draw) -> &Cell),
             ("start annealed", |d: &Draw| &d.annealed),
@@ -173,5 +178,8 @@ pub(crate) fn seed_table(
     text.push('\n');
     text.push_str(&objectives);
     text.push('\n');
-    Ok(text)
+    Ok((text, summary))
 }
+
+/// The defaults' scores on every draw of each built-in task ([`SEEDS`] in order), by task.
+pub(crate) type SeedSummary = BTreeMap<String, Vec<Cell>>;

@@ -205,6 +205,36 @@ pub(crate) fn boundary_scores<'a>(
     metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
 }
 
+/// The mean number of true cuts per demonstration.
+pub(crate) fn mean_true_cuts(task: &Task) -> f64 {
+    task.demonstrations
+        .iter()
+        .map(|d| d.true_cuts.as_ref().map_or(0, Vec::len))
+        .sum::<usize>() as f64
+        / task.demonstrations.len() as f64
+}
+
+/// Largest constant shift, in candidate positions, that [`shifted_boundary_scores`] tries.
+pub(crate) const MAX_SHIFT: usize = 2;
+
+/// Boundary scores of `cuts` (one list per demonstration, each cut one of its `candidates`)
+/// after the best constant shift along the candidates, `|shift| ≤` [`MAX_SHIFT`]
+/// (`metrics::best_shift_boundary_scores`): issue 18 accepts a consistent shift of the writing
+/// task's joins, where a letter's lead-in or exit stroke can go to either letter. `None` when
+/// a demonstration has no truth or a cut is not a candidate.
+pub(crate) fn shifted_boundary_scores(
+    task: &Task,
+    cuts: &[Vec<usize>],
+    candidates: &[Vec<usize>],
+) -> Option<metrics::ShiftedBoundaryScores> {
+    let truth: Vec<Vec<(usize, usize)>> = task
+        .demonstrations
+        .iter()
+        .map(|d| d.true_windows())
+        .collect::<Option<_>>()?;
+    metrics::best_shift_boundary_scores(&truth, cuts, candidates, TOLERANCE, MAX_SHIFT).ok()
+}
+
 /// ProbS's scores on one task with one set of settings.
 #[derive(Clone)]
 pub(crate) struct Cell {
@@ -218,6 +248,8 @@ pub(crate) struct Cell {
     /// The objective the run maximised (`Fit::objective`), which compares answers.
     pub objective: f64,
     pub seconds: f64,
+    /// Per-sample label NMI against the truth, where the task labels every sample.
+    pub nmi: Option<f64>,
 }
 
 /// Fits ProbS with `params` and scores it against the task's true cuts.
@@ -272,6 +304,7 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         log_likelihood: fit.probs.log_likelihood(),
         objective: fit.objective,
         seconds,
+        nmi: label_scores(task, fit).ok().map(|(nmi, _)| nmi),
     }
 }
 
@@ -348,6 +381,34 @@ mod tests {
                 assert_eq!(Some(c.interior()), demo.candidate_cuts.as_deref());
             }
         }
+    }
+
+    #[test]
+    fn a_consistent_shift_of_the_joins_is_undone() {
+        let task = datasets::writing(1);
+        let (_, cuts) = prepare(&task, "curvature", false).unwrap();
+        let truth = snapped_truth(&task, &cuts);
+        let candidates: Vec<Vec<usize>> = cuts.iter().map(|c| c.interior().to_vec()).collect();
+        let strict = shifted_boundary_scores(&task, &truth, &candidates).unwrap();
+        assert_eq!((strict.scores.f1, strict.shift), (1.0, 0));
+        // Every join one candidate later (where there is a later one).
+        let late: Vec<Vec<usize>> = truth
+            .iter()
+            .zip(&candidates)
+            .map(|(t, c)| {
+                t.iter()
+                    .map(|x| {
+                        let i = c.binary_search(x).unwrap();
+                        c[(i + 1).min(c.len() - 1)]
+                    })
+                    .collect()
+            })
+            .collect();
+        let moved = boundary_scores(&task, &late);
+        let undone = shifted_boundary_scores(&task, &late, &candidates).unwrap();
+        assert!(moved.f1 < 0.9, "strict F1 of the late joins {}", moved.f1);
+        assert_eq!(undone.shift, -1);
+        assert!(undone.scores.f1 > moved.f1 && undone.scores.f1 >= 0.95);
     }
 
     #[test]

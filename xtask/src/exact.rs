@@ -1,0 +1,182 @@
+//! The generators with an exact answer ([`EXACT`]): one draw scored against its truth
+//! ([`ExactDraw`]), printed by `cargo xtask score --synthetic` and tabulated in the REPORT's
+//! section "Generators with exact answers" with issue 18's goals (boundary F1 ≥ 0.99, the true
+//! number of primitives, consistent labels, and the defaults' answer at least the objective of
+//! EM started from the truth).
+
+use crate::progress::say;
+use crate::tasks::{EXACT, Generator, cell, fit_from_truth, label_scores, prepare};
+use probs::Params;
+use std::fmt::Write as _;
+use std::time::Instant;
+
+/// Label NMI at or above which the labels of a draw count as consistent with the truth.
+pub(crate) const CONSISTENT_NMI: f64 = 0.99;
+
+/// One draw of a generator with an exact answer, fitted with one set of settings.
+pub(crate) struct ExactDraw {
+    pub(crate) f1: f64,
+    pub(crate) cuts: f64,
+    pub(crate) true_cuts: f64,
+    pub(crate) primitives: usize,
+    pub(crate) true_primitives: usize,
+    pub(crate) nmi: f64,
+    pub(crate) hamming: f64,
+    pub(crate) log_likelihood: f64,
+    pub(crate) seconds: f64,
+    /// The objective of the answer (`Fit::objective`).
+    pub(crate) answer: f64,
+    /// With the oracle: the objective of the true segmentation (no EM) and of EM from it.
+    pub(crate) truth: Option<(f64, f64)>,
+}
+
+impl ExactDraw {
+    /// Draws `generate(seed)`, fits it with `params` and scores the answer; with `oracle`
+    /// also the true segmentation and EM started from it.
+    pub(crate) fn new(
+        generate: Generator,
+        name: &str,
+        seed: u64,
+        params: &Params,
+        oracle: bool,
+    ) -> Result<Self, String> {
+        let task = generate(seed);
+        let (trajectories, cuts) = prepare(&task, "curvature", false)?;
+        let started = Instant::now();
+        let fit = params
+            .fit(&trajectories, &cuts)
+            .map_err(|e| format!("{name} seed {seed}: {e}"))?;
+        let scores = cell(&task, &fit, started.elapsed().as_secs_f64());
+        let (nmi, hamming) = label_scores(&task, &fit)?;
+        let true_cuts = crate::tasks::mean_true_cuts(&task);
+        let truth = if oracle {
+            let before = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;
+            let after = fit_from_truth(
+                &task,
+                &trajectories,
+                &cuts,
+                params,
+                params.em.max_iterations,
+            )?;
+            Some((before.objective, after.objective))
+        } else {
+            None
+        };
+        Ok(Self {
+            f1: scores.f1,
+            cuts: scores.cuts,
+            true_cuts,
+            primitives: scores.primitives,
+            true_primitives: true_primitives(&task),
+            nmi,
+            hamming,
+            log_likelihood: scores.log_likelihood,
+            seconds: scores.seconds,
+            answer: fit.objective,
+            truth,
+        })
+    }
+
+    /// Whether the answer's objective reaches that of EM from the truth (`None` without the
+    /// oracle).
+    pub(crate) fn reaches(&self) -> Option<bool> {
+        self.truth.map(|(_, em)| reaches(self.answer, em))
+    }
+
+    /// Whether neither answer scores above what the truth reaches (the true segmentation or EM
+    /// from it), to rounding (`None` without the oracle).
+    pub(crate) fn truth_highest(&self) -> Option<bool> {
+        self.truth
+            .map(|(truth, em)| crate::objectives::at_least(truth.max(em), self.answer))
+    }
+
+    /// Whether the draw meets issue 18's goal: boundary F1 ≥ 0.99, the true number of
+    /// primitives and consistent labels.
+    pub(crate) fn exact(&self) -> bool {
+        self.f1 >= 0.99 && self.primitives == self.true_primitives && self.nmi >= CONSISTENT_NMI
+    }
+}
+
+/// Number of distinct true segment labels in the task.
+pub(crate) fn true_primitives(task: &datasets::Task) -> usize {
+    let labels: std::collections::BTreeSet<usize> = task
+        .demonstrations
+        .iter()
+        .flat_map(|d| d.segment_labels.iter().flatten().copied())
+        .collect();
+    labels.len()
+}
+
+/// Whether the objective `answer` reaches `target` up to a relative 1e-9 (rounding of the
+/// same segmentation's log-likelihood computed along two EM paths).
+pub(crate) fn reaches(answer: f64, target: f64) -> bool {
+    answer >= target - 1e-9 * target.abs().max(1.0)
+}
+
+/// Per generator: the draws meeting the goal, and those whose answer reaches EM from the
+/// truth, out of all draws.
+pub(crate) struct ExactSummary {
+    pub(crate) rows: Vec<(&'static str, usize, usize, usize)>,
+}
+
+/// The REPORT's section on the generators with exact answers: every generator drawn with
+/// seeds `1..=seeds`, fitted with `params`, with the truth under the objective.
+pub(crate) fn section(params: &Params, seeds: u64) -> Result<(String, ExactSummary), String> {
+    let drawn = if seeds == 1 {
+        "generator seed 1".to_string()
+    } else {
+        format!("generator seeds 1–{seeds}")
+    };
+    let mut text = format!(
+        "## Generators with exact answers\n\nSynthetic tasks whose true segmentation and labels are known exactly, each with its own candidate cuts (the true cuts plus 1–2 random false cuts inside every true segment, so boundary F1 1 is reachable), drawn with {drawn} and fitted with the run's settings. Goal (issue 18): boundary F1 ≥ 0.99, the true number of primitives and consistent labels (label NMI ≥ {CONSISTENT_NMI}) on every draw, and under the objective the truth (EM started from it) scores at least as high as the answer, which reaches it.\n\n| generator | seed | boundary F1 | cuts (truth) | K (truth) | label NMI | truth | EM from the truth | answer | answer reaches EM from the truth | truth highest |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+    );
+    let mut summary = ExactSummary { rows: Vec::new() };
+    for (generate, name) in EXACT {
+        let (mut exact, mut reached) = (0, 0);
+        for seed in 1..=seeds {
+            say(format!(
+                "generators with exact answers: {name}, seed {seed}"
+            ));
+            let draw = ExactDraw::new(generate, name, seed, params, true)?;
+            let (truth, em) = draw.truth.expect("drawn with the oracle");
+            let yes = |b: Option<bool>| if b == Some(true) { "yes" } else { "**no**" };
+            let _ = writeln!(
+                text,
+                "| {name} | {seed} | {:.3} | {:.2} ({:.2}) | {} ({}) | {:.3} | {truth:.4e} | {em:.4e} | {:.4e} | {} | {} |",
+                draw.f1,
+                draw.cuts,
+                draw.true_cuts,
+                draw.primitives,
+                draw.true_primitives,
+                draw.nmi,
+                draw.answer,
+                yes(draw.reaches()),
+                yes(draw.truth_highest()),
+            );
+            exact += usize::from(draw.exact());
+            reached += usize::from(draw.reaches() == Some(true));
+        }
+        summary.rows.push((name, exact, reached, seeds as usize));
+    }
+    text.push('\n');
+    Ok((text, summary))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reaching_allows_rounding_only() {
+        assert!(reaches(-100.0, -100.0));
+        assert!(reaches(-100.0 - 1e-8, -100.0));
+        assert!(!reaches(-100.001, -100.0));
+        assert!(reaches(5.0, -100.0));
+    }
+
+    #[test]
+    fn true_primitives_count_distinct_labels() {
+        assert_eq!(true_primitives(&datasets::swings_with_waits(1)), 3);
+        assert_eq!(true_primitives(&datasets::ordered_phases(1)), 4);
+    }
+}
