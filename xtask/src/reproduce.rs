@@ -362,14 +362,17 @@ fn evaluate(
         )?;
         defaults = Some(draw.defaults.clone());
         let (found, true_one) = (draw.defaults.objective, draw.truth.objective);
+        let from_truth = true_one.max(draw.after.objective);
         let _ = write!(
             text,
-            " Under the objective ProbS maximises (`Fit::objective`), the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e} and ProbS's answer {found:.4e}: {}",
+            " Under the objective ProbS maximises (`Fit::objective`), the true segmentation (its cuts snapped to the nearest candidate; a library of {} that G-means sizes from its segments) scores {true_one:.4e}, EM started from it {:.4e} (boundary F1 {:.2}), and ProbS's answer {found:.4e}: {}",
             draw.truth_primitives,
-            if objectives::same(found, true_one) {
-                "the objective scores them the same (within rounding)."
-            } else if true_one > found {
-                "the objective prefers the truth, so the search missed it."
+            draw.after.objective,
+            draw.after.f1,
+            if objectives::same(found, from_truth) {
+                "the objective scores the answer and the best from the truth the same (within rounding)."
+            } else if from_truth > found {
+                "EM from the truth scores higher, so the defaults' search stopped short of it here (a stronger search can go past both, further from the truth: `docs/experiments.md`, \"Merge and join moves\")."
             } else {
                 "the objective prefers ProbS's answer, so a better search alone would not find the truth (with this way of sizing the library)."
             }

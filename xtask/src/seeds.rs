@@ -28,9 +28,11 @@ impl Scored {
 }
 
 /// One draw of a task with ground truth under ProbS's objective: the true segmentation (no
-/// EM) and the answers of the defaults and of the annealed start.
+/// EM), EM started from it, and the answers of the defaults and of the annealed start.
 pub(crate) struct Draw {
     pub(crate) truth: Scored,
+    /// EM (the defaults' iterations and library moves) started from the true segmentation.
+    pub(crate) after: Scored,
     pub(crate) truth_primitives: usize,
     pub(crate) defaults: Cell,
     pub(crate) annealed: Cell,
@@ -47,6 +49,8 @@ impl Draw {
         defaults: Cell,
     ) -> Result<Self, String> {
         let truth = fit_from_truth(task, trajectories, cuts, params, 0)?;
+        let after = fit_from_truth(task, trajectories, cuts, params, params.em.max_iterations)
+            .map_err(|e| format!("{}: EM from the truth: {e}", task.name))?;
         let started = Instant::now();
         let stage = crate::progress::Stage::new(format!("{}: annealed start", task.name));
         let annealing = params.clone().start(probs::Start::Annealed);
@@ -60,6 +64,7 @@ impl Draw {
         drop(stage);
         Ok(Self {
             truth: Scored::of(task, &truth),
+            after: Scored::of(task, &after),
             truth_primitives: truth.probs.library.len(),
             defaults,
             annealed: cell(task, &annealed, started.elapsed().as_secs_f64()),
@@ -116,28 +121,19 @@ pub(crate) fn seed_table(
                     Draw::new(&task, &trajectories, &cuts, params, defaults)?
                 }
             };
-            let after = fit_from_truth(
-                &task,
-                &trajectories,
-                &cuts,
-                params,
-                params.em.max_iterations,
-            )
-            .map_err(|e| format!("seed {seed}: {e}"))?;
-            let after = Scored::of(&task, &after);
-            draws.push((task.name, draw, after));
+            draws.push((task.name, draw));
         }
         let name = &draws[0].0;
         summary.insert(
             name.clone(),
-            draws.iter().map(|(_, d, _)| d.defaults.clone()).collect(),
+            draws.iter().map(|(_, d)| d.defaults.clone()).collect(),
         );
         for (label, pick) in [
             ("defaults", (|d: &Draw| &d.defaults) as fn(&Draw) -> &Cell),
             ("start annealed", |d: &Draw| &d.annealed),
         ] {
             let _ = write!(text, "| {name} | {label} |");
-            for (_, draw, _) in &draws {
+            for (_, draw) in &draws {
                 let cell = pick(draw);
                 let _ = write!(
                     text,
@@ -145,10 +141,11 @@ pub(crate) fn seed_table(
                     cell.f1, cell.cuts, cell.primitives
                 );
             }
-            let mean = draws.iter().map(|(_, d, _)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
+            let mean = draws.iter().map(|(_, d)| pick(d).f1).sum::<f64>() / SEEDS.len() as f64;
             let _ = writeln!(text, " {mean:.2} |");
         }
-        for (seed, (name, draw, after)) in SEEDS.iter().zip(&draws) {
+        for (seed, (name, draw)) in SEEDS.iter().zip(&draws) {
+            let after = &draw.after;
             let (defaults, annealed) = (&draw.defaults, &draw.annealed);
             let truth_best = draw.truth.objective.max(after.objective);
             let highest = if crate::objectives::at_least(
