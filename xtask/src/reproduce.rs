@@ -458,8 +458,14 @@ fn goals(
         let verdict = match (bits < reference, bits == 0.0, reference == 0.0) {
             (true, true, _) => "met: ProbS's library has one primitive, 0 bits",
             (true, false, _) => "met",
-            (false, true, true) => "**not met**: both libraries have one primitive, 0 bits",
-            (false, _, true) => "**not met**: EM-GMM's library has one primitive, 0 bits",
+            // Issue 18: bits are compared only where EM-GMM's library has two primitives or
+            // more (one primitive needs no bits to name).
+            (false, true, true) => {
+                "not compared: both libraries have one primitive, 0 bits (compared only where EM-GMM's has two or more)"
+            }
+            (false, _, true) => {
+                "not compared: EM-GMM's library has one primitive, 0 bits (compared only where it has two or more)"
+            }
             (false, _, false) => "**not met**",
         };
         let _ = writeln!(
@@ -1160,10 +1166,10 @@ mod tests {
             line("| boundary F1 ≥ 0.95 with 4 primitives | chair_assembly | F1 0.50, K 1 (seed 1)")
                 .contains("**not met**")
         );
-        assert!(
-            line("| fewer bits than EM-GMM | chair_assembly")
-                .contains("EM-GMM's library has one primitive")
-        );
+        // Bits are not judged against an EM-GMM library of one primitive (issue 18).
+        let chair_bits = line("| fewer bits than EM-GMM | chair_assembly");
+        assert!(chair_bits.contains("not compared: EM-GMM's library has one primitive"));
+        assert!(!chair_bits.contains("not met"), "{chair_bits}");
         assert!(
             line("| fewer bits than EM-GMM | table_tennis").contains("both libraries have one")
         );
