@@ -27,6 +27,8 @@ struct Row {
     cuts_per_observation: f64,
     bits_per_observation: f64,
     loocv: Option<f64>,
+    /// Predictive LOOCV: the held-out `log p(τ | Θ)` over the task's candidates.
+    predictive: Option<f64>,
     truth: Option<TruthScores>,
     seconds: f64,
 }
@@ -81,12 +83,14 @@ fn truth_scores(task: &Task, cuts: &[Vec<usize>], labels: &[Vec<usize>]) -> Opti
     })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn model_row(
     method: &'static str,
     task: &Task,
     model: &probs::Model,
     params: &Params,
     trajectories: &[Trajectory],
+    candidates: &[Cuts],
     seconds: f64,
     stage: &Stage,
 ) -> Result<Row, String> {
@@ -107,13 +111,7 @@ fn model_row(
             )
         })
         .collect();
-    let loocv =
-        eval::loocv::loocv_with_progress(params, trajectories, &cuts, &mut |done, total| {
-            stage.report(
-                Some(done as f64 / total as f64),
-                format!("{method}: {done} of {total} trajectories held out"),
-            )
-        })
+    let (loocv, predictive) = held_out(params, trajectories, &cuts, candidates, stage, method)
         .map_err(|e| format!("{}: LOOCV: {e}", task.name))?;
     Ok(Row {
         method,
@@ -126,14 +124,40 @@ fn model_row(
             .sum::<f64>()
             / n,
         loocv: Some(loocv.mean),
+        predictive: Some(predictive.mean),
         truth: truth_scores(task, &cuts, &labels),
         seconds,
     })
 }
 
+/// LOOCV and the predictive held-out score of `method`'s segmentations `cuts`, reporting the
+/// held-out trajectories on `stage`.
+fn held_out(
+    params: &Params,
+    trajectories: &[Trajectory],
+    cuts: &[Vec<usize>],
+    candidates: &[Cuts],
+    stage: &Stage,
+    method: &str,
+) -> Result<(eval::loocv::Loocv, eval::loocv::Loocv), eval::loocv::LoocvError> {
+    eval::loocv::both_with_progress(
+        params,
+        trajectories,
+        cuts,
+        candidates,
+        &mut |done, total| {
+            stage.report(
+                Some(done as f64 / total as f64),
+                format!("{method}: {done} of {total} trajectories held out"),
+            )
+        },
+    )
+}
+
 fn bparhmm_row(
     task: &Task,
     trajectories: &[Trajectory],
+    candidates: &[Cuts],
     params: &Params,
     sampler: &BpArHmm,
 ) -> Result<Row, String> {
@@ -195,27 +219,31 @@ fn bparhmm_row(
     let n = trajectories.len() as f64;
     // A ProMP library over hundreds of tiny segments per observation costs minutes and says
     // little: leave the LOOCV out there (the report says so).
-    let loocv = if segments as f64 / n <= MAX_LOOCV_SEGMENTS {
+    let (loocv, predictive) = if segments as f64 / n <= MAX_LOOCV_SEGMENTS {
         let stage = Stage::new(format!(
             "{}: LOOCV of BP-AR-HMM's {:.0} segments per observation",
             task.name,
             segments as f64 / n
         ));
-        eval::loocv::loocv_with_progress(params, trajectories, &cuts, &mut |done, total| {
-            stage.report(
-                Some(done as f64 / total as f64),
-                format!("{done} of {total} trajectories held out"),
-            )
-        })
-        .ok()
-        .map(|l| l.mean)
+        let scores = held_out(params, trajectories, &cuts, candidates, &stage, "BP-AR-HMM");
+        match scores {
+            Ok((loocv, predictive)) => (Some(loocv.mean), Some(predictive.mean)),
+            // BP-AR-HMM's segments can be too short for a ProMP library: said, and left out.
+            Err(e) => {
+                say(format!(
+                    "  {}: no LOOCV for BP-AR-HMM's segments: {e}",
+                    task.name
+                ));
+                (None, None)
+            }
+        }
     } else {
         say(format!(
             "  {}: no LOOCV for BP-AR-HMM ({:.0} segments per observation, more than {MAX_LOOCV_SEGMENTS})",
             task.name,
             segments as f64 / n
         ));
-        None
+        (None, None)
     };
     Ok(Row {
         method: "BP-AR-HMM",
@@ -223,6 +251,7 @@ fn bparhmm_row(
         cuts_per_observation: cuts.iter().map(Vec::len).sum::<usize>() as f64 / n,
         bits_per_observation: probs::encoding_bits(segments, used.len()) / n,
         loocv,
+        predictive,
         truth: truth_scores(task, &cuts, &labels),
         seconds,
     })
@@ -264,6 +293,7 @@ fn evaluate(
             &fit.probs,
             params,
             &trajectories,
+            &cuts,
             seconds,
             &stage,
         )?,
@@ -273,12 +303,13 @@ fn evaluate(
             &fit.baseline,
             params,
             &trajectories,
+            &cuts,
             fit.history[0].seconds,
             &stage,
         )?,
     ];
     drop(stage);
-    rows.push(bparhmm_row(task, &trajectories, params, sampler)?);
+    rows.push(bparhmm_row(task, &trajectories, &cuts, params, sampler)?);
     let slug = task
         .name
         .to_lowercase()
@@ -667,7 +698,7 @@ fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
 
 fn table(section: &Section) -> String {
     let mut s = String::from(
-        "| method | primitives | active cuts / obs. | bits / obs. | LOOCV (nats / obs.) | boundary P / R / F1 | Hamming | NMI | ARI | seconds |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| method | primitives | active cuts / obs. | bits / obs. | LOOCV (nats / obs.) | held-out log p(τ\\|Θ) (nats / obs.) | boundary P / R / F1 | Hamming | NMI | ARI | seconds |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for row in &section.rows {
         let truth = row.truth.as_ref().map_or("— | — | — | —".to_string(), |t| {
@@ -678,12 +709,13 @@ fn table(section: &Section) -> String {
         });
         let _ = writeln!(
             s,
-            "| {} | {} | {:.2} | {:.1} | {} | {truth} | {:.2} |",
+            "| {} | {} | {:.2} | {:.1} | {} | {} | {truth} | {:.2} |",
             row.method,
             row.primitives,
             row.cuts_per_observation,
             row.bits_per_observation,
             row.loocv.map_or("—".into(), |l| format!("{l:.1}")),
+            row.predictive.map_or("—".into(), |l| format!("{l:.1}")),
             row.seconds
         );
     }
@@ -1019,7 +1051,7 @@ pub fn run(
     let _ = writeln!(report, "# ProbS: reproduction of the paper's evaluation\n");
     let _ = writeln!(
         report,
-        "Generated by `cargo xtask reproduce-paper{}` in {seconds:.0} s. Settings: the defaults of `probseg::Params` (no per-task flags){}. Boundary scores use a tolerance of ±{TOLERANCE} rows around each true cut, or around its pause or wait where the task marks one (chair assembly, table tennis: any cut inside it is right); Hamming distance is per row after Hungarian matching of labels. LOOCV is the mean held-out `Σ log p(s|Θ)` per observation in our units (not comparable with the paper's numbers), every method's segments scored with the likelihood weight `c = 1` (the calibrated `c = B/n̄` follows each segmentation's mean segment length and would put methods with different numbers of cuts on different scales). LOOCV scores a held-out trajectory's own segments, so a method's cuts are given to it for free, and more cuts raise it (`docs/experiments.md`, \"LOOCV order\"); it is left out (—) for BP-AR-HMM segmentations of more than {MAX_LOOCV_SEGMENTS} segments per observation.\n",
+        "Generated by `cargo xtask reproduce-paper{}` in {seconds:.0} s. Settings: the defaults of `probseg::Params` (no per-task flags){}. Boundary scores use a tolerance of ±{TOLERANCE} rows around each true cut, or around its pause or wait where the task marks one (chair assembly, table tennis: any cut inside it is right); Hamming distance is per row after Hungarian matching of labels. LOOCV is the mean held-out `Σ log p(s|Θ)` per observation in our units (not comparable with the paper's numbers), every method's segments scored with the likelihood weight `c = 1` (the calibrated `c = B/n̄` follows each segmentation's mean segment length and would put methods with different numbers of cuts on different scales). LOOCV scores a held-out trajectory's own segments, so a method's cuts are given to it for free, and more cuts raise it (`docs/experiments.md`, \"LOOCV order\"); it is left out (—) for BP-AR-HMM segmentations of more than {MAX_LOOCV_SEGMENTS} segments per observation. The held-out `log p(τ|Θ)` does not give the cuts: the same library scores the held-out demonstration summed over every segmentation of the task's candidate cuts (Eq. 6 with the library's mixture weights, `c = 1` and training's cut prior, normalised), the same candidates for every method, so it compares the libraries that each method's segments teach, not their numbers of cuts.\n",
         if quick { " --quick" } else { "" },
         if quick {
             ", at most 5 iterations and 6 demonstrations per task (smoke run)"
@@ -1104,6 +1136,7 @@ mod tests {
             cuts_per_observation: 1.0,
             bits_per_observation: bits,
             loocv: None,
+            predictive: None,
             truth: f1.map(|f1| TruthScores {
                 precision: f1,
                 recall: f1,
