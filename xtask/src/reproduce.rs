@@ -273,7 +273,7 @@ fn evaluate(
     out: &Path,
 ) -> Result<(Section, Fit, Vec<Trajectory>, Option<Draw>), String> {
     let (trajectories, cuts) = prepare(task, heuristic, add_true_cuts)?;
-    let recall = candidate_recall(task, &cuts);
+    let recall = crate::tasks::candidate_recall(task, &cuts);
     let stage = Stage::new(format!(
         "{}: ProbS fit of {} demonstrations, {:.1} candidate cuts each",
         task.name,
@@ -477,10 +477,11 @@ fn goals(
         }
     );
     let not_run = "not run, or without the rows it needs";
-    for (.., title) in crate::tasks::BUILT_IN {
+    for (generate, _, title) in crate::tasks::BUILT_IN {
         let drawn = seeds.and_then(|s| s.get(title));
         let pair = by_title(title).and_then(|s| Some((s.row("ProbS")?, s.row("EM-GMM")?)));
-        text.push_str(&quality_goal(title, pair.map(|(p, _)| p), drawn));
+        let true_k = crate::exact::true_primitives(&generate(1));
+        text.push_str(&quality_goal(title, pair.map(|(p, _)| p), drawn, true_k));
         let Some((probs, baseline)) = pair else {
             let _ = writeln!(text, "| fewer bits than EM-GMM | {title} | | | {not_run} |");
             continue;
@@ -566,10 +567,17 @@ fn goals(
 }
 
 /// Issue 18's quality goal of a built-in task, one table row: writing label NMI ≥ 0.8, chair
-/// assembly and table tennis boundary F1 ≥ 0.95 with 4 primitives. Judged on the mean over the
-/// draws of the seed table (`drawn`, seeds 1–3) when there are any, else on the section's seed-1
-/// row `probs`, and said so.
-fn quality_goal(title: &str, probs: Option<&Row>, drawn: Option<&Vec<Cell>>) -> String {
+/// assembly and table tennis boundary F1 ≥ 0.95 with the true number of primitives `true_k`
+/// (the task's distinct labels: chair assembly's four phases; table tennis's wait, forehand and
+/// backhand — the paper's library had two waiting primitives, its data two kinds of wait, ours
+/// one). Judged on the mean over the draws of the seed table (`drawn`, seeds 1–3) when there are
+/// any, else on the section's seed-1 row `probs`, and said so.
+fn quality_goal(
+    title: &str,
+    probs: Option<&Row>,
+    drawn: Option<&Vec<Cell>>,
+    true_k: usize,
+) -> String {
     let list = |values: &[String]| values.join(", ");
     if title == "writing" {
         let goal = "label NMI ≥ 0.8";
@@ -592,25 +600,25 @@ fn quality_goal(title: &str, probs: Option<&Row>, drawn: Option<&Vec<Cell>>) -> 
             _ => format!("| {goal} | {title} | | | not run, or without the rows it needs |\n"),
         };
     }
-    let goal = "boundary F1 ≥ 0.95 with 4 primitives";
+    let goal = format!("boundary F1 ≥ 0.95 with {true_k} primitives");
     match (drawn.filter(|c| !c.is_empty()), probs) {
         (Some(cells), _) => {
             let mean = cells.iter().map(|c| c.f1).sum::<f64>() / cells.len() as f64;
             let f1s: Vec<String> = cells.iter().map(|c| format!("{:.2}", c.f1)).collect();
             let ks: Vec<String> = cells.iter().map(|c| c.primitives.to_string()).collect();
             format!(
-                "| {goal} | {title} | F1 {mean:.2} over seeds 1–3 ({}), K {} | 0.95, K 4 | {} |\n",
+                "| {goal} | {title} | F1 {mean:.2} over seeds 1–3 ({}), K {} | 0.95, K {true_k} | {} |\n",
                 list(&f1s),
                 list(&ks),
-                mark(mean >= 0.95 && cells.iter().all(|c| c.primitives == 4))
+                mark(mean >= 0.95 && cells.iter().all(|c| c.primitives == true_k))
             )
         }
         (None, Some(row)) if row.truth.is_some() => {
             let f1 = row.truth.as_ref().map_or(0.0, |t| t.f1);
             format!(
-                "| {goal} | {title} | F1 {f1:.2}, K {} (seed 1) | 0.95, K 4 | {} |\n",
+                "| {goal} | {title} | F1 {f1:.2}, K {} (seed 1) | 0.95, K {true_k} | {} |\n",
                 row.primitives,
-                mark(f1 >= 0.95 && row.primitives == 4)
+                mark(f1 >= 0.95 && row.primitives == true_k)
             )
         }
         _ => format!("| {goal} | {title} | | | not run, or without the rows it needs |\n"),
@@ -676,24 +684,6 @@ impl LettersGoal {
             mark(self.bits_met()),
         )
     }
-}
-
-/// Fraction of true boundaries (or their windows) with a candidate within the tolerance.
-fn candidate_recall(task: &Task, cuts: &[Cuts]) -> Option<f64> {
-    let mut found = 0usize;
-    let mut total = 0usize;
-    for (demo, c) in task.demonstrations.iter().zip(cuts) {
-        for (first, last) in demo.true_windows()? {
-            total += 1;
-            if c.interior()
-                .iter()
-                .any(|&x| metrics::window_distance((first, last), x) <= TOLERANCE)
-            {
-                found += 1;
-            }
-        }
-    }
-    (total > 0).then(|| found as f64 / total as f64)
 }
 
 fn table(section: &Section) -> String {
@@ -1263,7 +1253,7 @@ mod tests {
         );
         // One draw with 3 primitives misses the goal, whatever the F1.
         assert!(
-            line("| boundary F1 ≥ 0.95 with 4 primitives | table_tennis | F1 1.00 over seeds 1–3 (1.00, 1.00, 1.00), K 4, 3, 4")
+            line("| boundary F1 ≥ 0.95 with 3 primitives | table_tennis | F1 1.00 over seeds 1–3 (1.00, 1.00, 1.00), K 4, 3, 4")
                 .ends_with("| **not met** |")
         );
         assert!(line("| boundary F1 ≥ 0.99, the true K and consistent labels on every draw | ordered_phases | 5 of 5").ends_with("| met |"));

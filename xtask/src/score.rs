@@ -74,8 +74,11 @@ pub fn run(
             nmi,
         } = score(&task, &trajectories, &cuts, params)?;
         let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"));
+        let contained = crate::tasks::candidate_recall(&task, &cuts).map_or(String::new(), |r| {
+            format!(" ({:.0} % of the truth)", 100.0 * r)
+        });
         println!(
-            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1} (truth {truth:.1})  K {primitives}{nmi_text}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
+            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1}{contained} (truth {truth:.1})  K {primitives}{nmi_text}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
             task.name
         );
         // The same task drawn from the other generator seeds.

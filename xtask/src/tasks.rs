@@ -35,8 +35,8 @@ pub(crate) const BUILT_IN: [(Generator, &str, &str); 3] = [
         "chair_assembly",
     ),
     (
-        datasets::table_tennis_swings,
-        "low-velocity",
+        datasets::table_tennis,
+        "low-velocity:threshold=0.03,at=edges",
         "table_tennis",
     ),
 ];
@@ -203,6 +203,24 @@ pub(crate) fn boundary_scores<'a>(
         offset += demo.trajectory.data.nrows() + 10 * TOLERANCE;
     }
     metrics::boundary_scores_in_windows(&truth, &estimate, TOLERANCE)
+}
+
+/// Fraction of true boundaries (or their windows) with a candidate within the tolerance.
+pub(crate) fn candidate_recall(task: &Task, cuts: &[segment_graph::Cuts]) -> Option<f64> {
+    let mut found = 0usize;
+    let mut total = 0usize;
+    for (demo, c) in task.demonstrations.iter().zip(cuts) {
+        for (first, last) in demo.true_windows()? {
+            total += 1;
+            if c.interior()
+                .iter()
+                .any(|&x| eval::metrics::window_distance((first, last), x) <= TOLERANCE)
+            {
+                found += 1;
+            }
+        }
+    }
+    (total > 0).then(|| found as f64 / total as f64)
 }
 
 /// The mean number of true cuts per demonstration.

@@ -1,6 +1,8 @@
 //! The four cut heuristics, their parameters, and their `NAME[:key=value,...]` syntax.
 
 use crate::error::{Error, Result};
+pub use crate::low_velocity::RunCut;
+use crate::low_velocity::low_velocity_runs;
 use faer::{Mat, MatRef};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -72,9 +74,9 @@ pub enum Heuristic {
     },
     /// Low velocity (the paper's table-tennis heuristic): a sample is low when every chosen
     /// dimension has `|velocity| ≤ threshold · peak` (peak: that dimension's largest
-    /// `|velocity|` in this trajectory). One cut per run of at least `min_run` low samples, at
-    /// the middle of the run (`(first + last) / 2`, rounded down). Runs touching the first or
-    /// last sample give no cut (the end point already is a cut point).
+    /// `|velocity|` in this trajectory). Each run of at least `min_run` low samples is cut at
+    /// its middle (`(first + last) / 2`, rounded down; runs touching the first or last sample
+    /// give no cut, the end point already is a cut point) or at its edges (`at`).
     LowVelocity {
         /// Fraction of each dimension's peak `|velocity|`, in `(0, 1)` (default
         /// [`Heuristic::DEFAULT_LOW_VELOCITY`]).
@@ -83,6 +85,9 @@ pub enum Heuristic {
         min_run: usize,
         /// Columns to use (`None`: all).
         dims: Option<Vec<usize>>,
+        /// Where a run is cut (default [`RunCut::Middle`]).
+        #[serde(default)]
+        at: RunCut,
     },
 }
 
@@ -149,6 +154,7 @@ impl Heuristic {
             threshold: Self::DEFAULT_LOW_VELOCITY,
             min_run: 1,
             dims: None,
+            at: RunCut::Middle,
         }
     }
 
@@ -315,8 +321,11 @@ impl Heuristic {
                 speed_extrema(&speed, prominence, kind)
             }
             Self::LowVelocity {
-                threshold, min_run, ..
-            } => low_velocity_runs(velocity, &dims, threshold, min_run),
+                threshold,
+                min_run,
+                at,
+                ..
+            } => low_velocity_runs(velocity, &dims, threshold, min_run, at),
         })
     }
 
@@ -522,44 +531,6 @@ fn speed_extrema(speed: &[f64], prominence: f64, kind: ExtremaKind) -> Vec<usize
     cuts
 }
 
-/// Middle of every run of at least `min_run` samples where all dims are below
-/// `threshold · peak`, runs touching either end excluded.
-fn low_velocity_runs(
-    velocity: MatRef<'_, f64>,
-    dims: &[usize],
-    threshold: f64,
-    min_run: usize,
-) -> Vec<usize> {
-    let rows = velocity.nrows();
-    let limits: Vec<f64> = dims
-        .iter()
-        .map(|&dim| threshold * (0..rows).fold(0.0_f64, |m, t| m.max(velocity[(t, dim)].abs())))
-        .collect();
-    let is_low = |t: usize| {
-        dims.iter()
-            .zip(&limits)
-            .all(|(&dim, &limit)| velocity[(t, dim)].abs() <= limit)
-    };
-    let mut cuts = Vec::new();
-    let mut start: Option<usize> = None;
-    for t in 0..rows {
-        let low = is_low(t);
-        match (low, start) {
-            (true, None) => start = Some(t),
-            (false, Some(first)) => {
-                let last = t - 1;
-                if first > 0 && last + 1 - first >= min_run {
-                    cuts.push((first + last) / 2);
-                }
-                start = None;
-            }
-            _ => {}
-        }
-    }
-    // A run still open at the end touches the last sample: no cut.
-    cuts
-}
-
 fn format_dims(dims: &Option<Vec<usize>>) -> String {
     match dims {
         None => "all".to_owned(),
@@ -599,10 +570,12 @@ impl fmt::Display for Heuristic {
                 threshold,
                 min_run,
                 dims,
+                at,
             } => write!(
                 f,
-                "low-velocity:threshold={threshold},min_run={min_run},dims={}",
-                format_dims(dims)
+                "low-velocity:threshold={threshold},min_run={min_run},dims={},at={}",
+                format_dims(dims),
+                at.name()
             ),
         }
     }
@@ -613,7 +586,7 @@ fn valid_keys(heuristic: &Heuristic) -> &'static [&'static str] {
         Heuristic::ZeroVelocity { .. } => &["hysteresis", "dims"],
         Heuristic::Curvature { .. } => &["threshold", "dims"],
         Heuristic::VelocityExtrema { .. } => &["kind", "prominence", "dims"],
-        Heuristic::LowVelocity { .. } => &["threshold", "min_run", "dims"],
+        Heuristic::LowVelocity { .. } => &["threshold", "min_run", "dims", "at"],
     }
 }
 
@@ -717,6 +690,20 @@ impl FromStr for Heuristic {
                 }
                 (Self::LowVelocity { threshold, .. }, "threshold") => {
                     *threshold = parse_f64(owner, key, value, "a fraction in (0, 1)")?
+                }
+                (Self::LowVelocity { at, .. }, "at") => {
+                    *at = match value {
+                        "middle" => RunCut::Middle,
+                        "edges" => RunCut::Edges,
+                        _ => {
+                            return Err(Error::bad_parameter(
+                                owner,
+                                "at",
+                                value,
+                                "one of middle, edges",
+                            ));
+                        }
+                    }
                 }
                 (Self::LowVelocity { min_run, .. }, "min_run") => {
                     *min_run = value.parse().map_err(|_| {

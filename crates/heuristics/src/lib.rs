@@ -71,12 +71,13 @@ mod derivative;
 mod error;
 mod heuristic;
 mod io;
+mod low_velocity;
 
 pub use candidates::{Candidates, enforce_min_gap, merge_cuts};
 pub use derivative::{Smoothing, derivative};
 pub use error::{Error, Result};
 pub use heuristic::{
-    DEFAULT_HEURISTICS, ExtremaKind, HEURISTIC_NAMES, Heuristic, default_heuristics,
+    DEFAULT_HEURISTICS, ExtremaKind, HEURISTIC_NAMES, Heuristic, RunCut, default_heuristics,
 };
 pub use io::{MAX_CUTS_BYTES, parse_cuts_csv, read_cuts_csv};
 

@@ -2,7 +2,7 @@
 
 use faer::Mat;
 use probseg_heuristics::{
-    Candidates, Error, ExtremaKind, Heuristic, Smoothing, merge_cuts, read_cuts_csv,
+    Candidates, Error, ExtremaKind, Heuristic, RunCut, Smoothing, merge_cuts, read_cuts_csv,
 };
 use proptest::prelude::*;
 use segment_graph::Cuts;
@@ -85,16 +85,19 @@ fn bad_parameters_are_typed_errors() {
             threshold: 0.0,
             min_run: 1,
             dims: None,
+            at: RunCut::Middle,
         },
         Heuristic::LowVelocity {
             threshold: 0.1,
             min_run: 0,
             dims: None,
+            at: RunCut::Middle,
         },
         Heuristic::LowVelocity {
             threshold: 0.1,
             min_run: 1,
             dims: Some(vec![]),
+            at: RunCut::Middle,
         },
     ];
     for heuristic in bad {
@@ -246,13 +249,14 @@ fn heuristic_strategy() -> impl Strategy<Value = Heuristic> {
                 dims,
             }
         }),
-        (1e-6f64..0.99, 1usize..50, dims).prop_map(|(threshold, min_run, dims)| {
-            Heuristic::LowVelocity {
+        (1e-6f64..0.99, 1usize..50, dims, any::<bool>()).prop_map(
+            |(threshold, min_run, dims, edges)| Heuristic::LowVelocity {
                 threshold,
                 min_run,
                 dims,
+                at: if edges { RunCut::Edges } else { RunCut::Middle },
             }
-        }),
+        ),
     ]
 }
 

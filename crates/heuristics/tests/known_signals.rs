@@ -159,6 +159,61 @@ fn low_velocity_cuts_the_middle_of_each_rest() {
 }
 
 #[test]
+fn low_velocity_at_edges_brackets_each_rest() {
+    // The same strokes: each rest is a low-velocity run that starts in the slow end of the
+    // stroke before it and ends in the slow start of the stroke after it; its edges bracket
+    // the rest symmetrically, around the middle cut of `at=middle`.
+    let durations = [40, 40, 40];
+    let displacements = vec![vec![1.0, 0.5], vec![-1.0, 0.5], vec![1.0, -0.5]];
+    let (x, _) = strokes(&durations, &displacements, 11);
+    let edges: Heuristic = "low-velocity:at=edges".parse().unwrap();
+    assert_eq!(
+        edges.to_string(),
+        "low-velocity:threshold=0.1,min_run=1,dims=all,at=edges"
+    );
+    let cuts = find(edges, Smoothing::None, &x, 0.01);
+    // The data also start and end at rest: the inner edges of those runs come first and last.
+    assert_eq!(cuts.len(), 6, "{cuts:?}");
+    assert!(cuts[0] < 10 && cuts[5] > 130, "{cuts:?}");
+    for (pair, (rest, middle)) in cuts[1..5].chunks(2).zip([((40, 51), 45), ((91, 102), 96)]) {
+        let (first, last) = (pair[0], pair[1]);
+        assert!(
+            first <= rest.0 && last >= rest.1,
+            "{pair:?} around {rest:?}"
+        );
+        assert!(
+            rest.0 - first <= 8 && last - rest.1 <= 8,
+            "{pair:?} around {rest:?}"
+        );
+        assert!(
+            ((first + last) / 2).abs_diff(middle) <= 1,
+            "{pair:?}: middle {middle}"
+        );
+    }
+    // Runs touching the ends give their inner edge only: a trajectory that starts and ends
+    // at rest has one cut where it starts moving and one where it stops.
+    let n = 120;
+    let still = Mat::from_fn(n, 1, |t, _| {
+        let z = ((t as f64 - 30.0) / 60.0).clamp(0.0, 1.0);
+        z * z * z * (10.0 - 15.0 * z + 6.0 * z * z)
+    });
+    let cuts = find(
+        "low-velocity:at=edges".parse().unwrap(),
+        Smoothing::None,
+        &still,
+        0.01,
+    );
+    assert_eq!(cuts.len(), 2, "{cuts:?}");
+    assert!(
+        cuts[0] >= 30 && cuts[0] < 45 && cuts[1] > 75 && cuts[1] <= 90,
+        "{cuts:?}"
+    );
+    // Unknown placements are named.
+    let err = "low-velocity:at=sides".parse::<Heuristic>().unwrap_err();
+    assert!(err.to_string().contains("middle, edges"), "{err}");
+}
+
+#[test]
 fn thresholds_are_scale_free() {
     // Scaling space by 1000 and time by 7 changes no cut of any heuristic.
     let (x, _, _) = stroke_data();

@@ -38,7 +38,10 @@ const BACKHAND_POSES: [[f64; 7]; 2] = [
 /// variation of amplitude, pose and timing. Noise: 1 mrad per joint.
 ///
 /// Ground truth: segments alternate wait / swing; `label_names = ["wait", "forehand",
-/// "backhand"]`. Cuts are at the start and end of every swing. Deterministic for a seed.
+/// "backhand"]`. Cuts are at the start and end of every swing; each cut's window
+/// (`true_cut_windows`) runs from the swing's start while its first sub-movement is below 5 %
+/// of its peak speed (and to its end from where the last one falls below it): a cut there
+/// separates the same wait and swing. Deterministic for a seed.
 pub fn table_tennis(seed: u64) -> Task {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut swings: Vec<usize> = std::iter::repeat_n(FOREHAND, 20)
@@ -113,6 +116,10 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
     let mut movements = Vec::new();
     let mut time = 0.0;
     let mut cut_times = Vec::new();
+    // Each true cut's window in seconds: where the arm moves at under `ONSET` of the swing's
+    // first (or last) sub-movement's peak speed, next to the swing's start (or end).
+    let mut windows = Vec::new();
+    let onset = onset_fraction(ONSET);
     let mut labels = Vec::new();
     let mut wait = |time: &mut f64, current: &mut Vec<f64>, rng: &mut StdRng| {
         let duration = rng.random_range(1.2..3.2);
@@ -135,6 +142,7 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
         wait(&mut time, &mut current, rng);
         labels.push(WAIT);
         cut_times.push(time);
+        let swing_start = time;
         let poses = if kind == FOREHAND {
             FOREHAND_POSES
         } else {
@@ -170,6 +178,8 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
         }
         labels.push(kind);
         cut_times.push(end);
+        windows.push((swing_start, swing_start + onset * durations[0]));
+        windows.push((end - onset * durations[2], end));
         time = end;
     }
     wait(&mut time, &mut current, rng);
@@ -191,8 +201,71 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
                 .map(|&t| interior_index(t, TENNIS_DT, samples))
                 .collect(),
         ),
-        true_cut_windows: None,
+        true_cut_windows: Some(
+            windows
+                .iter()
+                .map(|&(a, b)| {
+                    (
+                        interior_index(a, TENNIS_DT, samples),
+                        interior_index(b, TENNIS_DT, samples),
+                    )
+                })
+                .collect(),
+        ),
         segment_labels: Some(labels),
         candidate_cuts: None,
+    }
+}
+
+/// Speed, as a fraction of the sub-movement's peak, below which the arm counts as still at a
+/// swing's start or end ([`table_tennis`]'s cut windows).
+const ONSET: f64 = 0.05;
+
+/// The fraction `τ` of a minimum-jerk sub-movement's duration at its start (and, by symmetry,
+/// its end) during which its speed is below `fraction` of its peak: the speed profile is
+/// `30 τ² (1 − τ)²` with peak `15/8` at `τ = 1/2`, so `τ (1 − τ) = sqrt(fraction / 16)`.
+fn onset_fraction(fraction: f64) -> f64 {
+    let product = (fraction / 16.0).sqrt();
+    0.5 * (1.0 - (1.0 - 4.0 * product).sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_onset_is_where_minimum_jerk_speed_reaches_the_fraction() {
+        let speed = |t: f64| 30.0 * t * t * (1.0 - t) * (1.0 - t);
+        for fraction in [0.01, 0.05, 0.2] {
+            let tau = onset_fraction(fraction);
+            assert!(tau > 0.0 && tau < 0.5);
+            assert!(
+                (speed(tau) / speed(0.5) - fraction).abs() < 1e-12,
+                "{fraction}"
+            );
+        }
+    }
+
+    #[test]
+    fn every_true_cut_lies_in_its_window_at_the_swing_side() {
+        let task = table_tennis(1);
+        for demo in &task.demonstrations {
+            let cuts = demo.true_cuts.as_ref().unwrap();
+            let windows = demo.true_cut_windows.as_ref().unwrap();
+            assert_eq!(cuts.len(), windows.len());
+            for (i, (&cut, &(first, last))) in cuts.iter().zip(windows).enumerate() {
+                assert!(
+                    first <= cut && cut <= last,
+                    "{cut} outside {first}..={last}"
+                );
+                // A swing's start window opens at its cut, its end window closes at it.
+                if i % 2 == 0 {
+                    assert_eq!(first, cut);
+                } else {
+                    assert_eq!(last, cut);
+                }
+                assert!(last - first <= 5, "a window of {} rows", last - first);
+            }
+        }
     }
 }
