@@ -953,7 +953,7 @@ pub fn run(
         if quick {
             "About 1.5 minutes on 2 cores."
         } else {
-            "About 5 minutes on 2 idle cores, under 9 beside another busy process; progress lines below."
+            "About 25 minutes on 2 idle cores (most of it the annealed start on table tennis); progress lines below."
         }
     ));
     for (task, heuristic, add_truth) in tasks.iter().filter(|(t, ..)| selected(&t.name)) {
