@@ -80,7 +80,8 @@ impl ExactDraw {
     /// Whether the answer's objective reaches that of EM from the truth (`None` without the
     /// oracle).
     pub(crate) fn reaches(&self) -> Option<bool> {
-        self.truth.map(|(_, em)| reaches(self.answer, em))
+        self.truth
+            .map(|(_, em)| crate::objectives::at_least(self.answer, em))
     }
 
     /// Whether neither answer scores above what the truth reaches (the true segmentation or EM
@@ -105,12 +106,6 @@ pub(crate) fn true_primitives(task: &datasets::Task) -> usize {
         .flat_map(|d| d.segment_labels.iter().flatten().copied())
         .collect();
     labels.len()
-}
-
-/// Whether the objective `answer` reaches `target` up to a relative 1e-9 (rounding of the
-/// same segmentation's log-likelihood computed along two EM paths).
-pub(crate) fn reaches(answer: f64, target: f64) -> bool {
-    answer >= target - 1e-9 * target.abs().max(1.0)
 }
 
 /// Per generator: the draws meeting the goal, and those whose answer reaches EM from the
@@ -165,14 +160,6 @@ pub(crate) fn section(params: &Params, seeds: u64) -> Result<(String, ExactSumma
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn reaching_allows_rounding_only() {
-        assert!(reaches(-100.0, -100.0));
-        assert!(reaches(-100.0 - 1e-8, -100.0));
-        assert!(!reaches(-100.001, -100.0));
-        assert!(reaches(5.0, -100.0));
-    }
 
     #[test]
     fn true_primitives_count_distinct_labels() {

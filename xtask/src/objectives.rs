@@ -44,6 +44,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn reaching_allows_rounding_only() {
+        assert!(at_least(-100.0, -100.0));
+        assert!(at_least(-100.0 - 1e-8, -100.0));
+        assert!(!at_least(-100.001, -100.0));
+        assert!(at_least(5.0, -100.0));
+    }
+
+    #[test]
     fn objectives_equal_to_rounding_are_the_same_answer() {
         assert!(at_least(1.0, 1.0 + 1e-12) && at_least(2.0, 1.0) && !at_least(1.0, 2.0));
         // Infinite objectives are never "equal to rounding" of finite ones.

@@ -6,7 +6,9 @@ use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
-use super::{SubMovement, add_noise, interior_index, minimum_jerk, render, samples_until};
+use super::{
+    SubMovement, add_noise, interior_index, interior_windows, minimum_jerk, render, samples_until,
+};
 use crate::{Demonstration, Task};
 
 /// Sampling interval of the chair assembly task (100 Hz).
@@ -259,17 +261,7 @@ fn demonstration(index: usize, rng: &mut StdRng) -> Demonstration {
                 .map(|&t| interior_index(t, CHAIR_DT, samples))
                 .collect(),
         ),
-        true_cut_windows: Some(
-            pauses
-                .iter()
-                .map(|&(from, to)| {
-                    (
-                        interior_index(from, CHAIR_DT, samples),
-                        interior_index(to, CHAIR_DT, samples),
-                    )
-                })
-                .collect(),
-        ),
+        true_cut_windows: Some(interior_windows(&pauses, CHAIR_DT, samples)),
         segment_labels: Some(vec![0, 1, 2, 3]),
         candidate_cuts: None,
     }

@@ -81,6 +81,23 @@ pub(crate) fn interior_index(t: f64, dt: f64, samples: usize) -> usize {
     ((t / dt).round() as usize).clamp(1, samples.saturating_sub(2).max(1))
 }
 
+/// Windows `(from, to)` in seconds as rows ([`interior_index`] of each end).
+pub(crate) fn interior_windows(
+    windows: &[(f64, f64)],
+    dt: f64,
+    samples: usize,
+) -> Vec<(usize, usize)> {
+    windows
+        .iter()
+        .map(|&(from, to)| {
+            (
+                interior_index(from, dt, samples),
+                interior_index(to, dt, samples),
+            )
+        })
+        .collect()
+}
+
 /// Number of samples covering `0 ..= end` at interval `dt`.
 pub(crate) fn samples_until(end: f64, dt: f64) -> usize {
     (end / dt).ceil() as usize + 1

@@ -6,7 +6,7 @@ use rand::seq::SliceRandom;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
-use super::{SubMovement, add_noise, interior_index, render, samples_until};
+use super::{SubMovement, add_noise, interior_index, interior_windows, render, samples_until};
 use crate::{Demonstration, Task};
 
 /// Sampling interval of the table tennis task (100 Hz, as in the paper).
@@ -201,17 +201,7 @@ fn demonstration(index: usize, kinds: &[usize], rng: &mut StdRng) -> Demonstrati
                 .map(|&t| interior_index(t, TENNIS_DT, samples))
                 .collect(),
         ),
-        true_cut_windows: Some(
-            windows
-                .iter()
-                .map(|&(a, b)| {
-                    (
-                        interior_index(a, TENNIS_DT, samples),
-                        interior_index(b, TENNIS_DT, samples),
-                    )
-                })
-                .collect(),
-        ),
+        true_cut_windows: Some(interior_windows(&windows, TENNIS_DT, samples)),
         segment_labels: Some(labels),
         candidate_cuts: None,
     }
