@@ -1219,6 +1219,7 @@ mod tests {
             objective: 0.0,
             seconds: 0.0,
             nmi: Some(nmi),
+            hamming: None,
         };
         let mut drawn = crate::seeds::SeedSummary::new();
         drawn.insert(

@@ -72,8 +72,10 @@ pub fn run(
             objective,
             seconds,
             nmi,
+            hamming,
         } = score(&task, &trajectories, &cuts, params)?;
-        let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"));
+        let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"))
+            + &hamming.map_or(String::new(), |v| format!("  Hamming {v:.3}"));
         let contained = crate::tasks::candidate_recall(&task, &cuts).map_or(String::new(), |r| {
             format!(" ({:.0} % of the truth)", 100.0 * r)
         });

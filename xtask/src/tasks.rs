@@ -268,6 +268,9 @@ pub(crate) struct Cell {
     pub seconds: f64,
     /// Per-sample label NMI against the truth, where the task labels every sample.
     pub nmi: Option<f64>,
+    /// Per-sample Hungarian Hamming distance against the truth, where the task labels every
+    /// sample.
+    pub hamming: Option<f64>,
 }
 
 /// Fits ProbS with `params` and scores it against the task's true cuts.
@@ -312,6 +315,7 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
             .map(|s| probs::encoding_bits(s.segments.len(), m.library.len()))
             .sum::<f64>()
     };
+    let labels = label_scores(task, fit).ok();
     Cell {
         f1: boundary.f1,
         precision: boundary.precision,
@@ -322,7 +326,8 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         log_likelihood: fit.probs.log_likelihood(),
         objective: fit.objective,
         seconds,
-        nmi: label_scores(task, fit).ok().map(|(nmi, _)| nmi),
+        nmi: labels.map(|(nmi, _)| nmi),
+        hamming: labels.map(|(_, hamming)| hamming),
     }
 }
 
