@@ -88,8 +88,9 @@ pub struct MemoryEstimate {
     pub bytes: u128,
 }
 
-/// The estimate for `cuts` (one per trajectory) with `dims` columns, the basis of `params`
-/// and the maximum span `span`.
+/// The estimate for `cuts` (one per trajectory) with `dims` columns, the basis and worker
+/// threads of `params` (each thread keeps [`promp::KEPT_BYTES_PER_THREAD`]) and the maximum
+/// span `span`.
 pub fn estimate(
     params: &Params,
     dims: usize,
@@ -100,10 +101,15 @@ pub fn estimate(
         .iter()
         .map(|c| graph_segments(c.interior().len(), span))
         .sum();
+    // Each worker thread keeps the buffers of the per-step marginals it built last.
+    let threads = params.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
     MemoryEstimate {
         segments,
         bytes: FIXED_BYTES
             + FEATURE_CACHE_BYTES
+            + threads as u128 * promp::KEPT_BYTES_PER_THREAD as u128
             + segments * bytes_per_segment(dims, params.basis.count),
     }
 }

@@ -69,7 +69,7 @@ pub use batch::{BATCH_LANES, SegmentBatch};
 pub use error::{Error, Result};
 pub use joint::JointMarginal;
 pub use log_space::{log_sum_exp, log_sum_exp_iter};
-pub use marginals::StepMarginals;
+pub use marginals::{KEPT_BYTES_PER_THREAD, StepMarginals};
 pub use projection::{DEFAULT_RIDGE, ProjectionOperator, Projector};
 pub use promp::{DEFAULT_NOISE, DEFAULT_REGULARIZATION, FitOptions, Promp, ViaKind, ViaPoint};
 

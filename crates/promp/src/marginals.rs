@@ -37,6 +37,84 @@ pub struct StepMarginals {
     log_normalisers: Vec<f64>,
 }
 
+impl Drop for StepMarginals {
+    /// Hands the buffers to [`spare`] for the next marginals built on this thread.
+    fn drop(&mut self) {
+        spare::keep(std::mem::take(&mut self.means));
+        spare::keep(std::mem::take(&mut self.cholesky));
+        spare::keep(std::mem::take(&mut self.inverse_diagonals));
+        spare::keep(std::mem::take(&mut self.log_normalisers));
+    }
+}
+
+/// Bytes of [`StepMarginals`] buffers that each thread keeps for reuse after they are dropped
+/// (a memory estimate counts them once per worker thread).
+pub const KEPT_BYTES_PER_THREAD: usize = 8 << 20;
+
+/// Buffers of dropped [`StepMarginals`], kept per thread for the next ones.
+///
+/// An E-step builds the marginals of every (segment length, primitive) and drops them once
+/// that length is scored: thousands of buffers of up to `n · D²` values per E-step. Freed to
+/// the system allocator, the larger ones go back to the kernel and come back as fresh pages
+/// (page faults, and the allocator's trimming serialises the worker threads); kept here, they
+/// are reused warm. Only the allocation changes: every value is written before it is read, as
+/// with a fresh zeroed buffer.
+mod spare {
+    use std::cell::RefCell;
+
+    /// At most this many values ([`KEPT_BYTES_PER_THREAD`](super::KEPT_BYTES_PER_THREAD)) are
+    /// kept per thread.
+    pub(super) const MAX_VALUES: usize = super::KEPT_BYTES_PER_THREAD / 8;
+
+    thread_local! {
+        /// The kept buffers and their total capacity.
+        static SPARE: RefCell<(Vec<Vec<f64>>, usize)> = const { RefCell::new((Vec::new(), 0)) };
+    }
+
+    /// `len` zeros, in a kept buffer when there is one.
+    pub(super) fn zeroed(len: usize) -> Vec<f64> {
+        let kept = SPARE
+            .try_with(|spare| {
+                let (buffers, total) = &mut *spare.borrow_mut();
+                let buffer = buffers.pop()?;
+                *total -= buffer.capacity();
+                Some(buffer)
+            })
+            .ok()
+            .flatten();
+        match kept {
+            Some(mut buffer) => {
+                buffer.clear();
+                buffer.resize(len, 0.0);
+                buffer
+            }
+            None => vec![0.0; len],
+        }
+    }
+
+    /// The total capacity kept on this thread.
+    #[cfg(test)]
+    pub(super) fn kept() -> usize {
+        SPARE.with(|spare| spare.borrow().1)
+    }
+
+    /// Keeps `buffer` for [`zeroed`] while the thread's kept total stays within [`MAX_VALUES`].
+    pub(super) fn keep(buffer: Vec<f64>) {
+        let capacity = buffer.capacity();
+        if capacity == 0 {
+            return;
+        }
+        // A thread being torn down has no spare list any more; the buffer is then freed.
+        let _ = SPARE.try_with(|spare| {
+            let (buffers, total) = &mut *spare.borrow_mut();
+            if *total + capacity <= MAX_VALUES {
+                *total += capacity;
+                buffers.push(buffer);
+            }
+        });
+    }
+}
+
 impl StepMarginals {
     /// A builder that factorises the step covariances [`TILE`] steps at a time.
     pub(crate) fn build(dims: usize, len: usize) -> Builder {
@@ -44,10 +122,10 @@ impl StepMarginals {
             marginals: StepMarginals {
                 dims,
                 len,
-                means: vec![0.0; len * dims],
-                cholesky: vec![0.0; len * dims * dims],
-                inverse_diagonals: vec![0.0; len * dims],
-                log_normalisers: vec![0.0; len],
+                means: spare::zeroed(len * dims),
+                cholesky: spare::zeroed(len * dims * dims),
+                inverse_diagonals: spare::zeroed(len * dims),
+                log_normalisers: spare::zeroed(len),
             },
             factor: vec![[0.0; TILE]; dims * (dims + 1) / 2],
             inverse: vec![[0.0; TILE]; dims],
@@ -458,5 +536,51 @@ mod tests {
                 "ln {x:e}: {fast:e} against {exact:e} ({} ulp)", ulps(fast, exact)
             );
         }
+    }
+
+    /// Marginals of `len` steps in `dims` dimensions whose values depend on `salt`.
+    fn salted(dims: usize, len: usize, salt: f64) -> super::StepMarginals {
+        let means = (0..len * dims).map(|i| salt + i as f64).collect();
+        let mut covariances = vec![0.0; len * dims * dims];
+        for t in 0..len {
+            for d in 0..dims {
+                for e in 0..dims {
+                    let value = if d == e { 2.0 + salt + t as f64 } else { 0.5 };
+                    covariances[t * dims * dims + d * dims + e] = value;
+                }
+            }
+        }
+        super::StepMarginals::from_covariances(dims, len, means, covariances).unwrap()
+    }
+
+    /// Buffers kept from dropped marginals (longer, other values, stale upper triangles) give
+    /// the same marginals as fresh buffers, value for value.
+    #[test]
+    fn marginals_in_kept_buffers_equal_fresh_ones() {
+        // Built first, into fresh buffers (or kept ones of this test thread, zeroed alike).
+        let fresh = [salted(3, 5, 0.0), salted(2, 13, 0.25)];
+        let expected = fresh.clone();
+        drop(fresh);
+        for round in 0..3 {
+            let stale: Vec<_> = (0..4)
+                .map(|i| salted(4, 30 + i, 7.0 + f64::from(round)))
+                .collect();
+            let cholesky_upper = stale[0].cholesky(0)[1];
+            assert_eq!(cholesky_upper, 0.0, "the upper triangle is zero");
+            drop(stale);
+            let again = [salted(3, 5, 0.0), salted(2, 13, 0.25)];
+            assert_eq!(again, expected, "round {round}");
+        }
+    }
+
+    /// The kept buffers of a thread never hold more than their bound.
+    #[test]
+    fn kept_buffers_stay_within_their_bound() {
+        let big = super::spare::MAX_VALUES / 2 + 1;
+        super::spare::keep(vec![1.0; big]);
+        super::spare::keep(vec![1.0; big]);
+        assert!(super::spare::kept() <= super::spare::MAX_VALUES);
+        let zeros = super::spare::zeroed(big + 3);
+        assert!(zeros.iter().all(|&v| v == 0.0) && zeros.len() == big + 3);
     }
 }
