@@ -57,8 +57,8 @@ pub const KEPT_BYTES_PER_THREAD: usize = 8 << 20;
 /// that length is scored: thousands of buffers of up to `n · D²` values per E-step. Freed to
 /// the system allocator, the larger ones go back to the kernel and come back as fresh pages
 /// (page faults, and the allocator's trimming serialises the worker threads); kept here, they
-/// are reused warm. Only the allocation changes: every value is written before it is read, as
-/// with a fresh zeroed buffer.
+/// are reused warm. Only the allocation changes: a kept buffer is zeroed like a fresh one, so
+/// the marginals are the same value for value.
 mod spare {
     use std::cell::RefCell;
 
