@@ -47,7 +47,11 @@ impl ExactDraw {
             .fit(&trajectories, &cuts)
             .map_err(|e| format!("{name} seed {seed}: {e}"))?;
         let scores = cell(&task, &fit, started.elapsed().as_secs_f64());
-        let (nmi, hamming) = label_scores(&task, &fit)?;
+        // `cell` scored the labels already; only a failure is scored again, for its message.
+        let (nmi, hamming) = scores
+            .nmi
+            .zip(scores.hamming)
+            .map_or_else(|| label_scores(&task, &fit), Ok)?;
         let true_cuts = crate::tasks::mean_true_cuts(&task);
         let truth = if oracle {
             let before = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;

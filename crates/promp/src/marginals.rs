@@ -553,8 +553,8 @@ mod tests {
         super::StepMarginals::from_covariances(dims, len, means, covariances).unwrap()
     }
 
-    /// Buffers kept from dropped marginals (longer, other values, stale upper triangles) give
-    /// the same marginals as fresh buffers, value for value.
+    /// Buffers kept from dropped marginals (longer ones, holding other values) give the same
+    /// marginals as fresh buffers, value for value.
     #[test]
     fn marginals_in_kept_buffers_equal_fresh_ones() {
         // Built first, into fresh buffers (or kept ones of this test thread, zeroed alike).
