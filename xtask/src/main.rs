@@ -10,17 +10,22 @@
 //!   ones also over generator seeds 1..=N); `--synthetic`: the generators with an exact answer
 //!   over seeds 1..=N (default 5) instead.
 //!
+//! - `objective-check [--seeds N] [--only NAME]`: does a candidate objective beyond the paper
+//!   rank the true segmentation above the per-step answer and the truth's perturbations (issue
+//!   18; `docs/experiments.md`, "An objective check of a weight-space model").
+//!
 //! - `scale [--demonstrations 100,1000,10000] [--model paper|semi-markov]`: ProbS at fleet
 //!   scale, each size in its own process: time by step, peak memory, CPU use, the fitted
 //!   exponent of the cost in demonstrations (`BENCHMARKS.md` has the figures).
 //!
-//! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`); what they share lives in
-//! `tasks.rs` (the task table, candidate cuts, the scoring of one fit), `sensitivity.rs` (the
-//! one-at-a-time table and the heat maps), `seeds.rs` (the generator-seed table) and
-//! `objectives.rs` (objectives compared up to rounding). The task
+//! One file per task (`reproduce.rs`, `score.rs`, `sweep.rs`, `objective_check.rs`); what they
+//! share lives in `tasks.rs` (the task table, candidate cuts, the scoring of one fit),
+//! `sensitivity.rs` (the one-at-a-time table and the heat maps), `seeds.rs` (the generator-seed
+//! table) and `objectives.rs` (objectives compared up to rounding). The task
 //! files import from those, never from each other.
 
 mod exact;
+mod objective_check;
 mod objectives;
 mod progress;
 mod reproduce;
@@ -107,6 +112,17 @@ enum Task {
         #[arg(long, value_name = "DIR")]
         export: Option<PathBuf>,
     },
+    /// A candidate objective (a weight-space likelihood with each primitive's own fine mean,
+    /// amplitude and misfit) on the true segmentation, the per-step answer and the truth's
+    /// perturbations, one table per task.
+    ObjectiveCheck {
+        /// Generator seeds 1..=N.
+        #[arg(long, default_value = "1")]
+        seeds: u64,
+        /// Only the tasks whose name contains this text.
+        #[arg(long)]
+        only: Option<String>,
+    },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
         /// A small grid on a few demonstrations.
@@ -153,6 +169,7 @@ fn main() -> ExitCode {
                 )
             }
         }),
+        Task::ObjectiveCheck { seeds, only } => objective_check::run(seeds, only.as_deref()),
         Task::Sweep {
             quick,
             data_dir,
