@@ -278,18 +278,22 @@ fn fine_log_density(st: &Stats, fine: &Fine, sigma2: &[f64]) -> (f64, f64, f64) 
     (value, z, z * z + 1.0 / precision)
 }
 
-/// The `a² ≥ 0` that maximises `Σ_i [−(r_i/2) ln 2π(m_i a² + σ²) − E_i / 2(m_i a² + σ²)]` for
-/// `(m_i, r_i, E_i)` in `items` (golden section on `ln a²`, and `a² = 0`), and the maximum.
+/// `Σ_i [−(r_i/2) ln 2π(m_i a² + σ²) − E_i / 2(m_i a² + σ²)]` for `(m_i, r_i, E_i)` in
+/// `items`: the log-likelihood of fine coefficients with residual energies `E_i` at misfit `a²`.
+fn misfit_value(items: &[(f64, f64, f64)], sigma2: f64, a2: f64) -> f64 {
+    items
+        .iter()
+        .map(|&(m, r, e)| {
+            let v = m * a2 + sigma2;
+            -0.5 * r * (2.0 * PI * v).ln() - 0.5 * e / v
+        })
+        .sum()
+}
+
+/// The `a² ≥ 0` that maximises [`misfit_value`] (golden section on `ln a²`, and `a² = 0`), and
+/// the maximum.
 fn best_misfit(items: &[(f64, f64, f64)], sigma2: f64) -> (f64, f64) {
-    let value = |a2: f64| -> f64 {
-        items
-            .iter()
-            .map(|&(m, r, e)| {
-                let v = m * a2 + sigma2;
-                -0.5 * r * (2.0 * PI * v).ln() - 0.5 * e / v
-            })
-            .sum()
-    };
+    let value = |a2: f64| misfit_value(items, sigma2, a2);
     let at = |x: f64| value(sigma2 * x.exp());
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut lo, mut hi) = ((1e-10f64).ln(), (1e10f64).ln());
@@ -1281,15 +1285,7 @@ mod tests {
         let items = [(40.0, 10.0, 3.0), (60.0, 12.0, 8.0), (30.0, 9.0, 1.5)];
         let sigma2 = 0.01;
         let (a2, best) = best_misfit(&items, sigma2);
-        let value = |a2: f64| -> f64 {
-            items
-                .iter()
-                .map(|&(m, r, e)| {
-                    let v = m * a2 + sigma2;
-                    -0.5 * r * (2.0 * PI * v).ln() - 0.5 * e / v
-                })
-                .sum()
-        };
+        let value = |a2: f64| misfit_value(&items, sigma2, a2);
         let grid = (0..20_000)
             .map(|i| value(1e-6 * 1.001f64.powi(i)))
             .fold(f64::NEG_INFINITY, f64::max);
