@@ -759,8 +759,11 @@ fn perturbations(
                 split[i].label = k;
             }
         }
-        if assign.iter().any(|&a| a) && assign.iter().any(|&a| !a) {
-            out.push((format!("split {class}"), compact(split)));
+        let moved = assign.iter().filter(|&&a| a).count();
+        if moved > 0 && moved < assign.len() {
+            // The halves' sizes: a half of one or two segments fits its fine mean exactly.
+            let name = format!("split {class} ({} + {moved})", assign.len() - moved);
+            out.push((name, compact(split)));
         }
         // Divide every segment of the class at its middle row.
         let mut divided = Vec::new();
