@@ -10,9 +10,10 @@
 //!   ones also over generator seeds 1..=N); `--synthetic`: the generators with an exact answer
 //!   over seeds 1..=N (default 5) instead.
 //!
-//! - `objective-check [--seeds N] [--only NAME]`: does a candidate objective beyond the paper
-//!   rank the true segmentation above the per-step answer and the truth's perturbations (issue
-//!   18; `docs/experiments.md`, "An objective check of a weight-space model").
+//! - `objective-check [--seeds N] [--only NAME] [--data-dir DIR]`: does a candidate objective
+//!   beyond the paper rank the true segmentation above the per-step answer and the truth's
+//!   perturbations (issue 18; `docs/experiments.md`, "An objective check of a weight-space
+//!   model")? The generators and built-in tasks for seeds 1..=N, then the real data.
 //!
 //! - `scale [--demonstrations 100,1000,10000] [--model paper|semi-markov]`: ProbS at fleet
 //!   scale, each size in its own process: time by step, peak memory, CPU use, the fitted
@@ -122,6 +123,9 @@ enum Task {
         /// Only the tasks whose name contains this text.
         #[arg(long)]
         only: Option<String>,
+        /// Real motion data (default: ../shared/datasets when it exists).
+        #[arg(long)]
+        data_dir: Option<PathBuf>,
     },
     /// ProbS over a grid of prior strength × regularisation × start; write SWEEP.md.
     Sweep {
@@ -169,7 +173,11 @@ fn main() -> ExitCode {
                 )
             }
         }),
-        Task::ObjectiveCheck { seeds, only } => objective_check::run(seeds, only.as_deref()),
+        Task::ObjectiveCheck {
+            seeds,
+            only,
+            data_dir,
+        } => objective_check::run(seeds, only.as_deref(), data_dir),
         Task::Sweep {
             quick,
             data_dir,

@@ -41,6 +41,7 @@ use promp::linalg::{cholesky_in_place, half_log_det, solve_lower, solve_lower_tr
 use promp::{Basis, RbfBasis};
 use std::collections::HashMap;
 use std::f64::consts::PI;
+use std::path::PathBuf;
 
 /// Functions of the finer basis `F`.
 const FINE_COUNT: usize = 24;
@@ -547,7 +548,7 @@ fn coarse_evidence(classes: &[Vec<&Stats>], sigma2: &[f64]) -> (f64, f64) {
 
 /// The grid of [`coarse_evidence`]'s `f = ν₀ − p − 1`: how many pseudo-segments' worth of the
 /// pooled covariance the prior holds.
-const PRIOR_FACTORS: [f64; 5] = [1.0, 2.0, 5.0, 20.0, 100.0];
+const PRIOR_FACTORS: [f64; 8] = [1.0, 2.0, 5.0, 20.0, 100.0, 500.0, 2000.0, 10000.0];
 
 /// The objective of a labelled segmentation under one model, and its parts.
 struct Scored {
@@ -867,10 +868,11 @@ fn truth_of(task: &Task, trajectories: &[probs::Trajectory]) -> Result<Vec<Seg>,
     Ok(out)
 }
 
-/// Scores `task` (candidates from `heuristic`) and prints its table: the truth's objective
-/// under every model, and every other segmentation's difference from it.
-fn check(task: &Task, heuristic: &str) -> Result<(), String> {
-    let (trajectories, cuts) = tasks::prepare(task, heuristic, false)?;
+/// Scores `task` (candidates from `heuristic`, plus the true cuts when `add_truth`) and prints
+/// its table: the truth's objective under every model, and every other segmentation's
+/// difference from it.
+fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
+    let (trajectories, cuts) = tasks::prepare(task, heuristic, add_truth)?;
     let params = probs::Params::default();
     let coarse =
         RbfBasis::new(params.basis.count, params.basis.width).map_err(|e| e.to_string())?;
@@ -987,8 +989,11 @@ fn check(task: &Task, heuristic: &str) -> Result<(), String> {
 }
 
 /// `cargo xtask objective-check`: the check on the exact generators and the built-in tasks for
-/// generator seeds `1 ..= seeds`, restricted to the tasks whose name contains `only`.
-pub(crate) fn run(seeds: u64, only: Option<&str>) -> Result<(), String> {
+/// generator seeds `1 ..= seeds`, then on the real data with ground truth under `data_dir`
+/// (default `../shared/datasets`; missing data is reported and left out), restricted to the
+/// tasks whose name contains `only`.
+pub(crate) fn run(seeds: u64, only: Option<&str>, data_dir: Option<PathBuf>) -> Result<(), String> {
+    let wanted = |name: &str| only.is_none_or(|o| name.contains(o));
     for seed in 1..=seeds {
         let exact = tasks::EXACT
             .iter()
@@ -997,11 +1002,21 @@ pub(crate) fn run(seeds: u64, only: Option<&str>) -> Result<(), String> {
             .iter()
             .map(|&(generate, heuristic, name)| (generate, name, heuristic));
         for (generate, name, heuristic) in exact.chain(built_in) {
-            if only.is_none_or(|o| name.contains(o)) {
+            if wanted(name) {
                 let mut task = generate(seed);
                 task.name = format!("{name}, seed {seed}");
-                check(&task, heuristic)?;
+                check(&task, heuristic, false)?;
             }
+        }
+    }
+    let data_dir = data_dir.or_else(datasets::default_data_dir);
+    // The real data: what `truth_tasks` lists after the built-in tasks.
+    for (task, heuristic, add_truth) in tasks::truth_tasks(data_dir.as_deref())
+        .into_iter()
+        .skip(tasks::BUILT_IN.len())
+    {
+        if wanted(&task.name) {
+            check(&task, heuristic, add_truth)?;
         }
     }
     Ok(())
