@@ -37,6 +37,7 @@
 
 use crate::tasks;
 use datasets::Task;
+use eval::bparhmm::ln_multivariate_gamma;
 use promp::linalg::{cholesky_in_place, half_log_det, solve_lower, solve_lower_transpose};
 use promp::{Basis, RbfBasis};
 use std::collections::HashMap;
@@ -365,15 +366,19 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> (f64, Fine) 
                 solve_lower_transpose(&normal, bf, &mut rhs, 1);
                 fine.eta[d] = rhs;
             }
+            // `‖Mη‖²` and `ηᵀMᵀc` of every member, for β and a².
             let eta = &fine.eta[d];
+            let moments: Vec<(f64, f64)> = members
+                .iter()
+                .map(|st| (quad(eta, &st.fine_gram, eta), dot(eta, &st.fine_rhs[d])))
+                .collect();
             // β given η: least squares of the residual on z Mη (not in the first iteration,
             // whose z were all 0 with η = 0).
             if amplitude && iteration > 0 {
                 let (mut num, mut den) = (0.0, 0.0);
-                for (st, &(_, z, z2)) in members.iter().zip(&scored) {
+                for ((st, &(_, z, z2)), &(mm, ms)) in members.iter().zip(&scored).zip(&moments) {
                     let v = st.m as f64 * fine.a2[d] + sigma2[d];
-                    let mm = quad(eta, &st.fine_gram, eta);
-                    num += z * (dot(eta, &st.fine_rhs[d]) - mm) / v;
+                    num += z * (ms - mm) / v;
                     den += z2 * mm / v;
                 }
                 fine.beta[d] = if den > 0.0 { num / den } else { 0.0 };
@@ -383,9 +388,8 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> (f64, Fine) 
             let energies: Vec<(f64, f64, f64)> = members
                 .iter()
                 .zip(&scored)
-                .map(|(st, &(_, z, z2))| {
-                    let mm = quad(eta, &st.fine_gram, eta);
-                    let ms = dot(eta, &st.fine_rhs[d]);
+                .zip(&moments)
+                .map(|((st, &(_, z, z2)), &(mm, ms))| {
                     let first = 1.0 + beta * z;
                     let second = 1.0 + 2.0 * beta * z + beta * beta * z2;
                     let e2 = st.fine_energy[d] - 2.0 * first * ms + second * mm;
@@ -401,41 +405,6 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> (f64, Fine) 
         .map(|st| fine_log_density(st, &fine, sigma2).0)
         .sum();
     (log_lik, fine)
-}
-
-/// `ln Γ(x)` for `x > 0` (Lanczos, `g = 7`, 15 digits).
-fn ln_gamma(x: f64) -> f64 {
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        return (PI / (PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let t = x + 7.5;
-    let a = C[0]
-        + C.iter()
-            .enumerate()
-            .skip(1)
-            .map(|(i, &c)| c / (x + i as f64))
-            .sum::<f64>();
-    0.5 * (2.0 * PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
-}
-
-/// `ln Γ_p(a)`, the multivariate gamma function.
-fn ln_multi_gamma(p: usize, a: f64) -> f64 {
-    p as f64 * (p as f64 - 1.0) / 4.0 * PI.ln()
-        + (1..=p)
-            .map(|j| ln_gamma(a + (1.0 - j as f64) / 2.0))
-            .sum::<f64>()
 }
 
 /// `ln |A|` of a symmetric positive definite `p × p` matrix (Cholesky).
@@ -476,8 +445,8 @@ fn niw_log_evidence(points: &[&[f64]], prior: &Niw) -> f64 {
                 prior.kappa0 * n / kn * (mean[i] - prior.mu0[i]) * (mean[j] - prior.mu0[j]);
         }
     }
-    -0.5 * n * p as f64 * PI.ln() + ln_multi_gamma(p, nun / 2.0)
-        - ln_multi_gamma(p, prior.nu0 / 2.0)
+    -0.5 * n * p as f64 * PI.ln() + ln_multivariate_gamma(nun / 2.0, p)
+        - ln_multivariate_gamma(prior.nu0 / 2.0, p)
         + 0.5 * prior.nu0 * ln_det(&prior.psi0, p)
         - 0.5 * nun * ln_det(&psin, p)
         + 0.5 * p as f64 * (prior.kappa0 / kn).ln()
@@ -682,6 +651,8 @@ fn score(
     })
 }
 
+/// Relabels `segmentation` with consecutive labels from 0 in order of first appearance, so
+/// that `K` is the largest label plus one.
 fn compact(mut segmentation: Vec<Seg>) -> Vec<Seg> {
     let mut seen: Vec<usize> = Vec::new();
     for s in &mut segmentation {
@@ -719,41 +690,25 @@ fn perturbations(
         let dist =
             |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
         // 2-means from the farthest pair.
-        let (mut ca, mut cb) = (w(members[0]).clone(), w(members[0]).clone());
+        let (mut ca, mut cb) = (w(members[0]), w(members[0]));
         let mut best = -1.0;
         for &i in &members {
             for &j in &members {
                 let dd = dist(w(i), w(j));
                 if dd > best {
                     best = dd;
-                    ca = w(i).clone();
-                    cb = w(j).clone();
+                    (ca, cb) = (w(i), w(j));
                 }
             }
         }
-        let mut assign = vec![false; members.len()];
-        for _ in 0..50 {
-            for (a, &i) in assign.iter_mut().zip(&members) {
-                *a = dist(w(i), &cb) < dist(w(i), &ca);
-            }
-            let mean = |side: bool| -> Vec<f64> {
-                let chosen: Vec<usize> = members
-                    .iter()
-                    .zip(&assign)
-                    .filter(|(_, a)| **a == side)
-                    .map(|(&i, _)| i)
-                    .collect();
-                let mut m = vec![0.0; w(members[0]).len()];
-                for &i in &chosen {
-                    m.iter_mut()
-                        .zip(w(i))
-                        .for_each(|(x, y)| *x += y / chosen.len().max(1) as f64);
-                }
-                m
-            };
-            ca = mean(false);
-            cb = mean(true);
-        }
+        let points = faer::Mat::from_fn(members.len(), ca.len(), |r, c| w(members[r])[c]);
+        let centers = faer::Mat::from_fn(2, ca.len(), |r, c| if r == 0 { ca[c] } else { cb[c] });
+        // Lloyd's iterations fail only on non-finite weights; then there is no split (and the
+        // class is still divided below).
+        let assign: Vec<bool> = mixture::KMeans::new(2)
+            .fit_from_centers(points.as_ref(), None, centers.as_ref())
+            .map(|fit| fit.labels.iter().map(|&l| l == 1).collect())
+            .unwrap_or_default();
         let mut split = truth.to_vec();
         for (a, &i) in assign.iter().zip(&members) {
             if *a {
@@ -1028,6 +983,7 @@ mod tests {
     use faer::Mat;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
+    use statrs::function::gamma::ln_gamma;
 
     fn random_shape(dims: usize, m: usize, rng: &mut StdRng) -> Vec<Vec<f64>> {
         (0..dims)
@@ -1283,17 +1239,6 @@ mod tests {
                     .all(|s| cache.contains_key(&(s.traj, s.start, s.end)))
             );
         }
-    }
-
-    #[test]
-    fn ln_gamma_matches_known_values() {
-        assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-13);
-        assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-13);
-        assert!((ln_gamma(0.1) - 9.513_507_698_668_732f64.ln()).abs() < 1e-12);
-        // Γ_1 is Γ; Γ_2(a) = √π Γ(a) Γ(a − ½).
-        assert!((ln_multi_gamma(1, 3.5) - ln_gamma(3.5)).abs() < 1e-13);
-        let two = 0.5 * PI.ln() + ln_gamma(3.5) + ln_gamma(3.0);
-        assert!((ln_multi_gamma(2, 3.5) - two).abs() < 1e-12);
     }
 
     /// The misfit search finds the maximum of a fine grid, and `a² = 0` when the energies are

@@ -391,7 +391,7 @@ impl Mniw {
 }
 
 /// Multivariate log-gamma `ln Γ_D(a) = D(D−1)/4 ln π + Σ_{j=1}^{D} ln Γ(a + (1 − j)/2)`.
-pub(crate) fn ln_multivariate_gamma(a: f64, d: usize) -> f64 {
+pub fn ln_multivariate_gamma(a: f64, d: usize) -> f64 {
     let d_f = d as f64;
     d_f * (d_f - 1.0) / 4.0 * std::f64::consts::PI.ln()
         + (1..=d)
