@@ -37,18 +37,17 @@
 
 use crate::tasks;
 use datasets::Task;
-use eval::bparhmm::ln_multivariate_gamma;
-use promp::linalg::{cholesky_in_place, half_log_det, solve_lower, solve_lower_transpose};
-use promp::{Basis, RbfBasis};
+use mixture::NormalInverseWishart;
+use promp::RbfBasis;
+use promp::fine::{FineFit, FinePart, Geometry, Member, SegmentStats};
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::PathBuf;
 
 /// Functions of the finer basis `F`.
-const FINE_COUNT: usize = 24;
-/// Width of `F`'s functions relative to their spacing (0.5 leaves a smooth remainder on fast
-/// swings, which every cut then pays to remove).
-const FINE_WIDTH: f64 = 1.0;
+const FINE_COUNT: usize = promp::fine::DEFAULT_FINE_COUNT;
+/// Width of `F`'s functions relative to their spacing.
+const FINE_WIDTH: f64 = promp::fine::DEFAULT_FINE_WIDTH;
 
 /// One segment of a labelled segmentation: trajectory, rows `start ..= end`, label.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -59,160 +58,20 @@ struct Seg {
     label: usize,
 }
 
-/// What the model needs of one segment, whatever its label.
+/// What the model needs of one segment, whatever its label: its geometry, statistics and
+/// duration.
 struct Stats {
-    m: usize,
-    /// Least-squares weights `ŵ`, `D·B`, dimension-major.
-    w: Vec<f64>,
-    /// `G⁻¹`, `B × B`.
-    g_inv: Vec<f64>,
-    /// `ln |G|`.
-    log_det_g: f64,
-    /// `‖Vᵀ s_d‖²` per dimension.
-    fine_energy: Vec<f64>,
-    /// `MᵀM = FᵀV VᵀF` (`B_f × B_f`).
-    fine_gram: Vec<f64>,
-    /// `Mᵀ Vᵀ s_d` per dimension (`B_f` each).
-    fine_rhs: Vec<Vec<f64>>,
-    /// Rank of `Φ` over the scored rows.
-    coarse_rank: usize,
-    /// `r`, the rank of `V`.
-    fine_rank: usize,
-    /// `RSS_d`: what neither basis represents, per dimension.
-    rss: Vec<f64>,
+    geometry: Geometry,
+    stats: SegmentStats,
     /// Sample intervals (`end − start`): durations in samples, so that no segmentation gains or
     /// loses `ln dt` per segment by the sampling interval's unit.
     duration: f64,
 }
 
-/// Orthonormalises `columns` against `basis` and each other (modified Gram–Schmidt, twice),
-/// appending those that keep more than `1e-8` of their norm; how many were appended.
-fn extend_orthonormal(basis: &mut Vec<Vec<f64>>, columns: Vec<Vec<f64>>) -> usize {
-    let mut added = 0;
-    for mut c in columns {
-        let norm0 = dot(&c, &c).sqrt();
-        if norm0 == 0.0 {
-            continue;
-        }
-        for _ in 0..2 {
-            for q in basis.iter() {
-                let projection = dot(q, &c);
-                c.iter_mut().zip(q).for_each(|(x, y)| *x -= projection * y);
-            }
-        }
-        let norm = dot(&c, &c).sqrt();
-        if norm > 1e-8 * norm0 {
-            c.iter_mut().for_each(|x| *x /= norm);
-            basis.push(c);
-            added += 1;
-        }
-    }
-    added
-}
-
-/// `Σ_i a_i b_i`.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
-/// `aᵀ A b` for a row-major square `A`.
-fn quad(a: &[f64], matrix: &[f64], b: &[f64]) -> f64 {
-    let n = a.len();
-    (0..n)
-        .map(|i| a[i] * dot(&matrix[i * n..(i + 1) * n], b))
-        .sum()
-}
-
-/// The bases' values at `phases`: `Φ` and `F` as columns.
-fn columns(basis: &RbfBasis, phases: &[f64]) -> Vec<Vec<f64>> {
-    let count = basis.count();
-    let mut out = vec![vec![0.0; phases.len()]; count];
-    let mut row = vec![0.0; count];
-    for (i, &z) in phases.iter().enumerate() {
-        basis.eval(z, &mut row);
-        for (column, &value) in out.iter_mut().zip(&row) {
-            column[i] = value;
-        }
-    }
-    out
-}
-
-/// [`Stats`] of a segment whose scored rows are `shape[d][i]` (dimension-major) at `phases`.
-fn segment_stats(
-    shape: &[Vec<f64>],
-    phases: &[f64],
-    coarse: &RbfBasis,
-    fine: &RbfBasis,
-    duration: f64,
-) -> Stats {
-    let (b, bf, m) = (coarse.count(), fine.count(), phases.len());
-    let phi = columns(coarse, phases);
-    let f = columns(fine, phases);
-    let mut g = vec![0.0; b * b];
-    for i in 0..b {
-        for j in 0..b {
-            g[i * b + j] = dot(&phi[i], &phi[j]);
-        }
-    }
-    let trace: f64 = (0..b).map(|i| g[i * b + i]).sum();
-    for i in 0..b {
-        // Keeps segments shorter than the basis scorable; negligible otherwise.
-        g[i * b + i] += 1e-12 * trace / b as f64;
-    }
-    let mut g_chol = g;
-    assert!(
-        cholesky_in_place(&mut g_chol, b),
-        "ΦᵀΦ + εI is positive definite"
-    );
-    let mut g_inv = vec![0.0; b * b];
-    (0..b).for_each(|i| g_inv[i * b + i] = 1.0);
-    solve_lower(&g_chol, b, &mut g_inv, b);
-    solve_lower_transpose(&g_chol, b, &mut g_inv, b);
-    let mut ortho = Vec::new();
-    let coarse_rank = extend_orthonormal(&mut ortho, phi.clone());
-    let fine_rank = extend_orthonormal(&mut ortho, f.clone());
-    // M = VᵀF (r × B_f).
-    let map: Vec<Vec<f64>> = ortho[coarse_rank..]
-        .iter()
-        .map(|v| f.iter().map(|column| dot(v, column)).collect())
-        .collect();
-    let fine_gram = (0..bf * bf)
-        .map(|ij| map.iter().map(|row| row[ij / bf] * row[ij % bf]).sum())
-        .collect();
-    let dims = shape.len();
-    let (mut w, mut fine_energy, mut fine_rhs, mut rss) = (
-        vec![0.0; dims * b],
-        vec![0.0; dims],
-        Vec::with_capacity(dims),
-        vec![0.0; dims],
-    );
-    for (d, s) in shape.iter().enumerate() {
-        let mut rhs: Vec<f64> = phi.iter().map(|column| dot(column, s)).collect();
-        solve_lower(&g_chol, b, &mut rhs, 1);
-        solve_lower_transpose(&g_chol, b, &mut rhs, 1);
-        w[d * b..(d + 1) * b].copy_from_slice(&rhs);
-        let coarse_energy: f64 = ortho[..coarse_rank].iter().map(|q| dot(q, s).powi(2)).sum();
-        let c: Vec<f64> = ortho[coarse_rank..].iter().map(|q| dot(q, s)).collect();
-        fine_energy[d] = dot(&c, &c);
-        fine_rhs.push(
-            (0..bf)
-                .map(|l| map.iter().zip(&c).map(|(row, x)| row[l] * x).sum())
-                .collect(),
-        );
-        rss[d] = (dot(s, s) - coarse_energy - fine_energy[d]).max(0.0);
-    }
-    Stats {
-        m,
-        w,
-        g_inv,
-        log_det_g: 2.0 * half_log_det(&g_chol, b),
-        fine_energy,
-        fine_gram,
-        fine_rhs,
-        coarse_rank,
-        fine_rank,
-        rss,
-        duration,
+impl Stats {
+    /// `ŵ`, `D·B`, dimension-major.
+    fn w(&self) -> &[f64] {
+        &self.stats.weights
     }
 }
 
@@ -228,14 +87,15 @@ fn stats(
     let data = trajectory.data.as_ref();
     let n = end - start + 1;
     let phases: Vec<f64> = (1..n).map(|t| promp::phase(t, n)).collect();
-    let shape: Vec<Vec<f64>> = (0..data.ncols())
-        .map(|d| {
-            (1..n)
-                .map(|t| data[(start + t, d)] - data[(start, d)])
-                .collect()
-        })
-        .collect();
-    segment_stats(&shape, &phases, coarse, fine, (end - start) as f64)
+    let geometry = Geometry::new(coarse, fine, &phases);
+    let stats = geometry.stats(data.ncols(), |i, d| {
+        data[(start + 1 + i, d)] - data[(start, d)]
+    });
+    Stats {
+        geometry,
+        stats,
+        duration: (end - start) as f64,
+    }
 }
 
 /// The columns of the table: how the part of a segment beyond `Φ` is modelled.
@@ -251,205 +111,22 @@ enum Model {
 
 const MODELS: [Model; 3] = [Model::WeightSpace, Model::FineMean, Model::Amplitude];
 
-/// One primitive's fine part: `η_d`, `β_d` and `a_d²` per dimension.
-#[derive(Debug, Clone)]
-struct Fine {
-    eta: Vec<Vec<f64>>,
-    beta: Vec<f64>,
-    a2: Vec<f64>,
-}
-
-/// `log N(Vᵀs | Mη, diag_d(m a_d² + σ_d²) + (β ⊙ Mη)(β ⊙ Mη)ᵀ)` of one segment (Woodbury on the
-/// rank-one amplitude term), and the posterior mean and second moment of its `z`.
-fn fine_log_density(st: &Stats, fine: &Fine, sigma2: &[f64]) -> (f64, f64, f64) {
-    let r = st.fine_rank as f64;
-    let (mut value, mut precision, mut numerator) = (0.0, 1.0, 0.0);
-    for (d, &s2) in sigma2.iter().enumerate() {
-        let v = st.m as f64 * fine.a2[d] + s2;
-        let eta = &fine.eta[d];
-        let mm = quad(eta, &st.fine_gram, eta);
-        let ms = dot(eta, &st.fine_rhs[d]);
-        let e2 = st.fine_energy[d] - 2.0 * ms + mm;
-        let beta = fine.beta[d];
-        precision += beta * beta * mm / v;
-        numerator += beta * (ms - mm) / v;
-        value += -0.5 * r * (2.0 * PI * v).ln() - 0.5 * e2 / v;
-    }
-    let z = numerator / precision;
-    value += -0.5 * precision.ln() + 0.5 * precision * z * z;
-    (value, z, z * z + 1.0 / precision)
-}
-
-/// `Σ_i [−(r_i/2) ln 2π(m_i a² + σ²) − E_i / 2(m_i a² + σ²)]` for `(m_i, r_i, E_i)` in
-/// `items`: the log-likelihood of fine coefficients with residual energies `E_i` at misfit `a²`.
-fn misfit_value(items: &[(f64, f64, f64)], sigma2: f64, a2: f64) -> f64 {
-    items
+/// The maximum-likelihood fine part of one primitive from its segments `members` (without
+/// `amplitude`, `β = 0`): its log-likelihood.
+fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
+    let members: Vec<Member<'_>> = members
         .iter()
-        .map(|&(m, r, e)| {
-            let v = m * a2 + sigma2;
-            -0.5 * r * (2.0 * PI * v).ln() - 0.5 * e / v
+        .map(|st| Member {
+            stats: &st.stats,
+            geometry: &st.geometry,
+            weight: 1.0,
         })
-        .sum()
-}
-
-/// The `a² ≥ 0` that maximises [`misfit_value`] (golden section on `ln a²`, and `a² = 0`), and
-/// the maximum.
-fn best_misfit(items: &[(f64, f64, f64)], sigma2: f64) -> (f64, f64) {
-    let value = |a2: f64| misfit_value(items, sigma2, a2);
-    let at = |x: f64| value(sigma2 * x.exp());
-    let ratio = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = ((1e-10f64).ln(), (1e10f64).ln());
-    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut f1, mut f2) = (at(x1), at(x2));
-    for _ in 0..120 {
-        if f1 < f2 {
-            (lo, x1, f1) = (x1, x2, f2);
-            x2 = lo + ratio * (hi - lo);
-            f2 = at(x2);
-        } else {
-            (hi, x2, f2) = (x2, x1, f1);
-            x1 = hi - ratio * (hi - lo);
-            f1 = at(x1);
-        }
-    }
-    let a2 = sigma2 * (0.5 * (lo + hi)).exp();
-    let (inside, zero) = (value(a2), value(0.0));
-    if zero >= inside {
-        (0.0, zero)
-    } else {
-        (a2, inside)
-    }
-}
-
-/// The maximum-likelihood fine part of one primitive from its segments `members` (EM over the
-/// amplitude `z`; without `amplitude`, `β = 0`): its log-likelihood and parameters.
-fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> (f64, Fine) {
-    let dims = sigma2.len();
-    let bf = members[0].fine_gram.len().isqrt();
-    let mut fine = Fine {
-        eta: vec![vec![0.0; bf]; dims],
-        beta: vec![if amplitude { 0.1 } else { 0.0 }; dims],
-        a2: vec![0.0; dims],
+        .collect();
+    let settings = FineFit {
+        amplitude,
+        ..FineFit::default()
     };
-    let mut last = f64::NEG_INFINITY;
-    for iteration in 0..500 {
-        let scored: Vec<(f64, f64, f64)> = members
-            .iter()
-            .map(|st| fine_log_density(st, &fine, sigma2))
-            .collect();
-        let log_lik: f64 = scored.iter().map(|s| s.0).sum();
-        if iteration > 1 && (log_lik - last).abs() <= 1e-10 * log_lik.abs().max(1.0) {
-            return (log_lik, fine);
-        }
-        last = log_lik;
-        for d in 0..dims {
-            // η given β and the posterior: Σ_i E[(1 + βz)²] MᵀM η / v_i = Σ_i E[1 + βz] Mᵀc / v_i.
-            let beta = fine.beta[d];
-            let mut normal = vec![0.0; bf * bf];
-            let mut rhs = vec![0.0; bf];
-            for (st, &(_, z, z2)) in members.iter().zip(&scored) {
-                let v = st.m as f64 * fine.a2[d] + sigma2[d];
-                let (first, second) = (1.0 + beta * z, 1.0 + 2.0 * beta * z + beta * beta * z2);
-                normal
-                    .iter_mut()
-                    .zip(&st.fine_gram)
-                    .for_each(|(a, g)| *a += second * g / v);
-                rhs.iter_mut()
-                    .zip(&st.fine_rhs[d])
-                    .for_each(|(a, c)| *a += first * c / v);
-            }
-            let trace: f64 = (0..bf).map(|i| normal[i * bf + i]).sum();
-            (0..bf).for_each(|i| normal[i * bf + i] += 1e-12 * trace / bf as f64);
-            // Without a fine part (every `r_i = 0`) `η` stays 0: nothing depends on it.
-            if trace > 0.0 && cholesky_in_place(&mut normal, bf) {
-                solve_lower(&normal, bf, &mut rhs, 1);
-                solve_lower_transpose(&normal, bf, &mut rhs, 1);
-                fine.eta[d] = rhs;
-            }
-            // `‖Mη‖²` and `ηᵀMᵀc` of every member, for β and a².
-            let eta = &fine.eta[d];
-            let moments: Vec<(f64, f64)> = members
-                .iter()
-                .map(|st| (quad(eta, &st.fine_gram, eta), dot(eta, &st.fine_rhs[d])))
-                .collect();
-            // β given η: least squares of the residual on z Mη (not in the first iteration,
-            // whose z were all 0 with η = 0).
-            if amplitude && iteration > 0 {
-                let (mut num, mut den) = (0.0, 0.0);
-                for ((st, &(_, z, z2)), &(mm, ms)) in members.iter().zip(&scored).zip(&moments) {
-                    let v = st.m as f64 * fine.a2[d] + sigma2[d];
-                    num += z * (ms - mm) / v;
-                    den += z2 * mm / v;
-                }
-                fine.beta[d] = if den > 0.0 { num / den } else { 0.0 };
-            }
-            // a² given η, β: the expected residual energies.
-            let beta = fine.beta[d];
-            let energies: Vec<(f64, f64, f64)> = members
-                .iter()
-                .zip(&scored)
-                .zip(&moments)
-                .map(|((st, &(_, z, z2)), &(mm, ms))| {
-                    let first = 1.0 + beta * z;
-                    let second = 1.0 + 2.0 * beta * z + beta * beta * z2;
-                    let e2 = st.fine_energy[d] - 2.0 * first * ms + second * mm;
-                    (st.m as f64, st.fine_rank as f64, e2.max(0.0))
-                })
-                .collect();
-            fine.a2[d] = best_misfit(&energies, sigma2[d]).0;
-        }
-    }
-    // Not converged within the cap: the log-likelihood of the parameters returned.
-    let log_lik = members
-        .iter()
-        .map(|st| fine_log_density(st, &fine, sigma2).0)
-        .sum();
-    (log_lik, fine)
-}
-
-/// `ln |A|` of a symmetric positive definite `p × p` matrix (Cholesky).
-fn ln_det(matrix: &[f64], p: usize) -> f64 {
-    let mut c = matrix.to_vec();
-    assert!(cholesky_in_place(&mut c, p), "positive definite");
-    2.0 * half_log_det(&c, p)
-}
-
-/// A normal–inverse-Wishart prior over `p` dimensions: `μ | Σ ~ N(μ₀, Σ/κ₀)`, `Σ ~ IW(Ψ₀, ν₀)`.
-struct Niw {
-    mu0: Vec<f64>,
-    kappa0: f64,
-    psi0: Vec<f64>,
-    nu0: f64,
-}
-
-/// `log p(x_1 … x_n)` of `points` under the prior, `μ` and `Σ` integrated out.
-fn niw_log_evidence(points: &[&[f64]], prior: &Niw) -> f64 {
-    let p = prior.mu0.len();
-    let n = points.len() as f64;
-    let mut mean = vec![0.0; p];
-    for x in points {
-        mean.iter_mut().zip(*x).for_each(|(m, v)| *m += v / n);
-    }
-    let (kn, nun) = (prior.kappa0 + n, prior.nu0 + n);
-    let mut psin = prior.psi0.clone();
-    for x in points {
-        for i in 0..p {
-            for j in 0..p {
-                psin[i * p + j] += (x[i] - mean[i]) * (x[j] - mean[j]);
-            }
-        }
-    }
-    for i in 0..p {
-        for j in 0..p {
-            psin[i * p + j] +=
-                prior.kappa0 * n / kn * (mean[i] - prior.mu0[i]) * (mean[j] - prior.mu0[j]);
-        }
-    }
-    -0.5 * n * p as f64 * PI.ln() + ln_multivariate_gamma(nun / 2.0, p)
-        - ln_multivariate_gamma(prior.nu0 / 2.0, p)
-        + 0.5 * prior.nu0 * ln_det(&prior.psi0, p)
-        - 0.5 * nun * ln_det(&psin, p)
-        + 0.5 * p as f64 * (prior.kappa0 / kn).ln()
+    FinePart::fit(&members, sigma2, None, settings).0
 }
 
 /// `Σ_k log p(Ŵ_k)`: every class's coarse weights by their evidence under a normal–inverse-
@@ -459,25 +136,25 @@ fn niw_log_evidence(points: &[&[f64]], prior: &Niw) -> f64 {
 /// grid); the total and that `f`.
 fn coarse_evidence(classes: &[Vec<&Stats>], sigma2: &[f64]) -> (f64, f64) {
     let dims = sigma2.len();
-    let p = classes[0][0].w.len();
+    let p = classes[0][0].w().len();
     let b = p / dims;
     let all: Vec<&Stats> = classes.iter().flatten().copied().collect();
     let total = all.len() as f64;
     let mut mu0 = vec![0.0; p];
     for s in &all {
-        mu0.iter_mut().zip(&s.w).for_each(|(m, w)| *m += w / total);
+        mu0.iter_mut().zip(s.w()).for_each(|(m, w)| *m += w / total);
     }
     let mut pooled = vec![0.0; p * p];
     for class in classes {
         let n = class.len() as f64;
         let mut mean = vec![0.0; p];
         for s in class {
-            mean.iter_mut().zip(&s.w).for_each(|(m, w)| *m += w / n);
+            mean.iter_mut().zip(s.w()).for_each(|(m, w)| *m += w / n);
         }
         for s in class {
             for i in 0..p {
                 for j in 0..p {
-                    pooled[i * p + j] += (s.w[i] - mean[i]) * (s.w[j] - mean[j]) / total;
+                    pooled[i * p + j] += (s.w()[i] - mean[i]) * (s.w()[j] - mean[j]) / total;
                 }
             }
         }
@@ -486,7 +163,8 @@ fn coarse_evidence(classes: &[Vec<&Stats>], sigma2: &[f64]) -> (f64, f64) {
         for (d, &s2) in sigma2.iter().enumerate() {
             for i in 0..b {
                 for j in 0..b {
-                    pooled[(d * b + i) * p + d * b + j] += s2 * s.g_inv[i * b + j] / total;
+                    pooled[(d * b + i) * p + d * b + j] +=
+                        s2 * s.geometry.g_inv()[i * b + j] / total;
                 }
             }
         }
@@ -494,17 +172,18 @@ fn coarse_evidence(classes: &[Vec<&Stats>], sigma2: &[f64]) -> (f64, f64) {
     PRIOR_FACTORS
         .iter()
         .map(|&f| {
-            let prior = Niw {
-                mu0: mu0.clone(),
-                kappa0: 0.01,
-                psi0: pooled.iter().map(|v| v * f).collect(),
-                nu0: p as f64 + 1.0 + f,
+            let prior = NormalInverseWishart {
+                mean: mu0.clone(),
+                kappa: 0.01,
+                scale: pooled.iter().map(|v| v * f).collect(),
+                dof: p as f64 + 1.0 + f,
             };
             let evidence = classes
                 .iter()
                 .map(|class| {
-                    let points: Vec<&[f64]> = class.iter().map(|s| s.w.as_slice()).collect();
-                    niw_log_evidence(&points, &prior)
+                    prior
+                        .log_evidence(class.iter().map(|s| (s.w(), 1.0)))
+                        .expect("the pooled scatter plus the projection noise is definite")
                 })
                 .sum::<f64>();
             (evidence, f)
@@ -587,19 +266,28 @@ fn score(
     let get = |s: &Seg| &cache[&(s.traj, s.start, s.end)];
     if segmentation.iter().any(|s| {
         let st = get(s);
-        st.coarse_rank * st.rss.len() < st.w.len()
+        st.geometry.coarse_rank() * st.stats.rss.len() < st.w().len()
     }) {
         return None;
     }
     let mut labels: Vec<usize> = segmentation.iter().map(|s| s.label).collect();
     labels.sort_unstable();
     labels.dedup();
-    let dims = get(&segmentation[0]).rss.len();
+    let dims = get(&segmentation[0]).stats.rss.len();
     let with_fine = model != Model::WeightSpace;
     // The remainder (with what `V` carries when it is not modelled): σ² and its density.
-    let free =
-        |st: &Stats| (st.m - st.coarse_rank - if with_fine { st.fine_rank } else { 0 }) as f64;
-    let rss = |st: &Stats, d: usize| st.rss[d] + if with_fine { 0.0 } else { st.fine_energy[d] };
+    let free = |st: &Stats| {
+        let g = &st.geometry;
+        (g.rows() - g.coarse_rank() - if with_fine { g.fine_rank() } else { 0 }) as f64
+    };
+    let rss = |st: &Stats, d: usize| {
+        st.stats.rss[d]
+            + if with_fine {
+                0.0
+            } else {
+                st.stats.fine_energy[d]
+            }
+    };
     let white_dims: f64 = segmentation.iter().map(|s| free(get(s))).sum();
     let sigma2: Vec<f64> = (0..dims)
         .map(|d| {
@@ -610,7 +298,7 @@ fn score(
     let mut shape = 0.0;
     for s in segmentation {
         let st = get(s);
-        shape -= 0.5 * dims as f64 * st.log_det_g;
+        shape -= 0.5 * dims as f64 * st.geometry.log_det_g();
         for (d, &s2) in sigma2.iter().enumerate() {
             shape += -0.5 * free(st) * (2.0 * PI * s2).ln() - 0.5 * rss(st, d) / s2;
         }
@@ -630,10 +318,14 @@ fn score(
     let mut parameters = 0.0;
     if with_fine {
         for members in &classes {
-            let rank = members.iter().map(|st| st.fine_rank).max().unwrap_or(0) as f64;
+            let rank = members
+                .iter()
+                .map(|st| st.geometry.fine_rank())
+                .max()
+                .unwrap_or(0) as f64;
             let amplitude = model == Model::Amplitude;
             parameters += dims as f64 * (1.0 + rank + if amplitude { 1.0 } else { 0.0 });
-            shape += fit_fine(members, &sigma2, amplitude).0;
+            shape += fit_fine(members, &sigma2, amplitude);
         }
     }
     let semi_markov = semi_markov(segmentation, &labels, cache);
@@ -686,7 +378,7 @@ fn perturbations(
         if members.len() < 4 {
             continue;
         }
-        let w = |i: usize| &cache[&(truth[i].traj, truth[i].start, truth[i].end)].w;
+        let w = |i: usize| cache[&(truth[i].traj, truth[i].start, truth[i].end)].w();
         let dist =
             |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>();
         // 2-means from the farthest pair.
@@ -983,202 +675,6 @@ mod tests {
     use faer::Mat;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
-    use statrs::function::gamma::ln_gamma;
-
-    fn random_shape(dims: usize, m: usize, rng: &mut StdRng) -> Vec<Vec<f64>> {
-        (0..dims)
-            .map(|_| (0..m).map(|_| rng.random_range(-1.0..1.0)).collect())
-            .collect()
-    }
-
-    /// The factorised density of one segment equals the dense Gaussian of all its `m·D`
-    /// values with the same parameters.
-    #[test]
-    fn the_factorised_density_equals_the_dense_gaussian() {
-        let mut rng = StdRng::seed_from_u64(3);
-        let (dims, m) = (2, 45);
-        let coarse = RbfBasis::new(5, 0.5).unwrap();
-        let fine = RbfBasis::new(9, 1.0).unwrap();
-        let (b, bf) = (coarse.count(), fine.count());
-        let phases: Vec<f64> = (1..=m).map(|t| t as f64 / m as f64).collect();
-        let shape = random_shape(dims, m, &mut rng);
-        let st = segment_stats(&shape, &phases, &coarse, &fine, 1.0);
-        let p = dims * b;
-        let mu: Vec<f64> = (0..p).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let factor = Mat::from_fn(p, p, |_, _| rng.random_range(-0.5..0.5));
-        let sigma = &factor * factor.transpose();
-        let sigma2 = [0.3, 0.5];
-        let params = Fine {
-            eta: (0..dims)
-                .map(|_| (0..bf).map(|_| rng.random_range(-1.0..1.0)).collect())
-                .collect(),
-            beta: vec![0.4, -0.7],
-            a2: vec![0.02, 0.005],
-        };
-        // Factorised: coarse Gaussian, Jacobian, fine part, remainder.
-        let mut cov = vec![0.0; p * p];
-        for i in 0..p {
-            for j in 0..p {
-                cov[i * p + j] = sigma[(i, j)];
-            }
-        }
-        for (d, &s2) in sigma2.iter().enumerate() {
-            for i in 0..b {
-                for j in 0..b {
-                    cov[(d * b + i) * p + d * b + j] += s2 * st.g_inv[i * b + j];
-                }
-            }
-        }
-        let mut chol = cov.clone();
-        assert!(cholesky_in_place(&mut chol, p));
-        let mut r: Vec<f64> = st.w.iter().zip(&mu).map(|(w, m)| w - m).collect();
-        solve_lower(&chol, p, &mut r, 1);
-        let coarse_part = -0.5 * (p as f64 * (2.0 * PI).ln() + dot(&r, &r))
-            - half_log_det(&chol, p)
-            - 0.5 * dims as f64 * st.log_det_g;
-        let free = (st.m - st.coarse_rank - st.fine_rank) as f64;
-        let white: f64 = sigma2
-            .iter()
-            .enumerate()
-            .map(|(d, &s2)| -0.5 * free * (2.0 * PI * s2).ln() - 0.5 * st.rss[d] / s2)
-            .sum();
-        let factorised = coarse_part + fine_log_density(&st, &params, &sigma2).0 + white;
-        // Dense: mean Φμ_d + F⊥η_d, covariance ΦΣΦᵀ + (β ⊙ F⊥η)(β ⊙ F⊥η)ᵀ + m a² P_V + σ² I.
-        let (phi_columns, f_columns) = (columns(&coarse, &phases), columns(&fine, &phases));
-        let phi = Mat::from_fn(m, b, |i, j| phi_columns[j][i]);
-        let f = Mat::from_fn(m, bf, |i, j| f_columns[j][i]);
-        // The projector onto Φ's columns from its thin SVD (Φ has full rank here).
-        let phi_svd = phi.thin_svd().unwrap();
-        let u = phi_svd.U();
-        let hat = u * u.transpose();
-        let f_perp = (Mat::<f64>::identity(m, m) - &hat) * &f;
-        // The projector onto the columns of F⊥ from its thin SVD.
-        let svd = f_perp.thin_svd().unwrap();
-        let largest = svd.S()[0];
-        let kept: Vec<usize> = (0..bf).filter(|&i| svd.S()[i] > 1e-8 * largest).collect();
-        assert_eq!(kept.len(), st.fine_rank);
-        let projector = Mat::from_fn(m, m, |i, j| {
-            kept.iter()
-                .map(|&k| svd.U()[(i, k)] * svd.U()[(j, k)])
-                .sum::<f64>()
-        });
-        let n = m * dims;
-        let mut mean = vec![0.0; n];
-        let mut amplitude = vec![0.0; n];
-        for d in 0..dims {
-            for i in 0..m {
-                let coarse_mean: f64 = (0..b).map(|j| phi[(i, j)] * mu[d * b + j]).sum();
-                let fine_mean: f64 = (0..bf).map(|j| f_perp[(i, j)] * params.eta[d][j]).sum();
-                mean[d * m + i] = coarse_mean + fine_mean;
-                amplitude[d * m + i] = params.beta[d] * fine_mean;
-            }
-        }
-        let mut dense = vec![0.0; n * n];
-        for d in 0..dims {
-            for e in 0..dims {
-                let block = &phi * sigma.as_ref().submatrix(d * b, e * b, b, b) * phi.transpose();
-                for i in 0..m {
-                    for j in 0..m {
-                        let mut v = block[(i, j)] + amplitude[d * m + i] * amplitude[e * m + j];
-                        if d == e {
-                            v += m as f64 * params.a2[d] * projector[(i, j)];
-                            if i == j {
-                                v += sigma2[d];
-                            }
-                        }
-                        dense[(d * m + i) * n + e * m + j] = v;
-                    }
-                }
-            }
-        }
-        let mut dense_chol = dense;
-        assert!(cholesky_in_place(&mut dense_chol, n));
-        let mut x: Vec<f64> = (0..n).map(|k| shape[k / m][k % m] - mean[k]).collect();
-        solve_lower(&dense_chol, n, &mut x, 1);
-        let direct =
-            -0.5 * (n as f64 * (2.0 * PI).ln() + dot(&x, &x)) - half_log_det(&dense_chol, n);
-        assert!(
-            (factorised - direct).abs() < 1e-7 * direct.abs().max(1.0),
-            "factorised {factorised}, dense {direct}"
-        );
-    }
-
-    /// Log-density of the multivariate Student-t `t_ν(μ, S)` at `x`.
-    fn student_t(x: &[f64], mu: &[f64], scale: &[f64], nu: f64) -> f64 {
-        let p = x.len();
-        let mut chol = scale.to_vec();
-        assert!(cholesky_in_place(&mut chol, p));
-        let mut r: Vec<f64> = x.iter().zip(mu).map(|(a, b)| a - b).collect();
-        solve_lower(&chol, p, &mut r, 1);
-        ln_gamma((nu + p as f64) / 2.0)
-            - ln_gamma(nu / 2.0)
-            - 0.5 * p as f64 * (nu * PI).ln()
-            - half_log_det(&chol, p)
-            - 0.5 * (nu + p as f64) * (1.0 + dot(&r, &r) / nu).ln()
-    }
-
-    /// The evidence equals the product of the posterior predictives (Student-t), one point
-    /// after the other.
-    #[test]
-    fn the_evidence_is_the_chain_of_predictives() {
-        let mut rng = StdRng::seed_from_u64(5);
-        let p = 3;
-        let points: Vec<Vec<f64>> = (0..6)
-            .map(|_| (0..p).map(|_| rng.random_range(-2.0..2.0)).collect())
-            .collect();
-        let prior = Niw {
-            mu0: vec![0.3, -0.2, 0.1],
-            kappa0: 0.5,
-            psi0: vec![2.0, 0.3, 0.0, 0.3, 1.5, 0.2, 0.0, 0.2, 1.0],
-            nu0: p as f64 + 2.5,
-        };
-        let mut chain = 0.0;
-        for n in 0..points.len() {
-            // The posterior after the first n points.
-            let seen = &points[..n];
-            let count = n as f64;
-            let mut mean = vec![0.0; p];
-            for x in seen {
-                mean.iter_mut().zip(x).for_each(|(m, v)| *m += v / count);
-            }
-            let (kn, nun) = (prior.kappa0 + count, prior.nu0 + count);
-            let mun: Vec<f64> = (0..p)
-                .map(|i| {
-                    if n == 0 {
-                        prior.mu0[i]
-                    } else {
-                        (prior.kappa0 * prior.mu0[i] + count * mean[i]) / kn
-                    }
-                })
-                .collect();
-            let mut psin = prior.psi0.clone();
-            for x in seen {
-                for i in 0..p {
-                    for j in 0..p {
-                        psin[i * p + j] += (x[i] - mean[i]) * (x[j] - mean[j]);
-                    }
-                }
-            }
-            if n > 0 {
-                for i in 0..p {
-                    for j in 0..p {
-                        psin[i * p + j] += prior.kappa0 * count / kn
-                            * (mean[i] - prior.mu0[i])
-                            * (mean[j] - prior.mu0[j]);
-                    }
-                }
-            }
-            let dof = nun - p as f64 + 1.0;
-            let scale: Vec<f64> = psin.iter().map(|v| v * (kn + 1.0) / (kn * dof)).collect();
-            chain += student_t(&points[n], &mun, &scale, dof);
-        }
-        let refs: Vec<&[f64]> = points.iter().map(Vec::as_slice).collect();
-        let evidence = niw_log_evidence(&refs, &prior);
-        assert!(
-            (evidence - chain).abs() < 1e-9 * chain.abs(),
-            "{evidence} against {chain}"
-        );
-    }
 
     /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
     /// last rows, each segment starting where the previous ended), with the `K` it should have.
@@ -1239,61 +735,5 @@ mod tests {
                     .all(|s| cache.contains_key(&(s.traj, s.start, s.end)))
             );
         }
-    }
-
-    /// The misfit search finds the maximum of a fine grid, and `a² = 0` when the energies are
-    /// below the noise.
-    #[test]
-    fn the_misfit_search_finds_the_grid_maximum() {
-        let items = [(40.0, 10.0, 3.0), (60.0, 12.0, 8.0), (30.0, 9.0, 1.5)];
-        let sigma2 = 0.01;
-        let (a2, best) = best_misfit(&items, sigma2);
-        let value = |a2: f64| misfit_value(&items, sigma2, a2);
-        let grid = (0..20_000)
-            .map(|i| value(1e-6 * 1.001f64.powi(i)))
-            .fold(f64::NEG_INFINITY, f64::max);
-        assert!(best >= grid - 1e-9 && a2 > 0.0);
-        assert!((value(a2) - best).abs() < 1e-12);
-        let quiet = [(40.0, 10.0, 0.05), (60.0, 12.0, 0.08)];
-        assert_eq!(best_misfit(&quiet, sigma2).0, 0.0);
-    }
-
-    /// The fit of the fine part raises its log-likelihood above the starting parameters and
-    /// recovers the amplitude loading of segments drawn from the model.
-    #[test]
-    fn the_fine_fit_recovers_an_amplitude() {
-        let mut rng = StdRng::seed_from_u64(11);
-        let coarse = RbfBasis::new(4, 0.5).unwrap();
-        let fine = RbfBasis::new(10, 1.0).unwrap();
-        let bf = fine.count();
-        let template: Vec<f64> = (0..bf).map(|j| (j as f64 * 0.9).sin()).collect();
-        let members: Vec<Stats> = (0..30)
-            .map(|_| {
-                let m = rng.random_range(40..60);
-                let phases: Vec<f64> = (1..=m).map(|t| t as f64 / m as f64).collect();
-                let gain = 1.0 + 0.2 * (rng.random_range(0.0..1.0) - 0.5);
-                let f = columns(&fine, &phases);
-                let shape = vec![
-                    (0..m)
-                        .map(|i| {
-                            gain * (0..bf).map(|j| template[j] * f[j][i]).sum::<f64>()
-                                + 1e-3 * rng.random_range(-1.0..1.0)
-                        })
-                        .collect(),
-                ];
-                segment_stats(&shape, &phases, &coarse, &fine, 1.0)
-            })
-            .collect();
-        let refs: Vec<&Stats> = members.iter().collect();
-        let sigma2 = [1e-6 / 3.0];
-        let (with, params) = fit_fine(&refs, &sigma2, true);
-        let (without, _) = fit_fine(&refs, &sigma2, false);
-        // The gains vary by ±10 %: a loading of about 0.058 of the mean, either sign.
-        assert!(with > without + 100.0, "{with} against {without}");
-        assert!(
-            (params.beta[0].abs() - 0.2 / 12f64.sqrt()).abs() < 0.02,
-            "{:?}",
-            params.beta
-        );
     }
 }

@@ -34,6 +34,7 @@ mod error;
 mod gmeans;
 mod gmm;
 mod kmeans;
+pub mod niw;
 
 pub use anderson_darling::{
     AndersonDarling, anderson_darling, anderson_darling_weighted, log_normal_cdf,
@@ -43,6 +44,7 @@ pub use error::{Error, Result};
 pub use gmeans::{GMeans, GMeansFit, SplitTest};
 pub use gmm::GaussianMixture;
 pub use kmeans::{KMeans, KMeansFit};
+pub use niw::{NormalInverseWishart, ln_multivariate_gamma};
 
 // The crates whose types the public API uses, so that users need no matching versions.
 pub use faer;

@@ -51,6 +51,7 @@
 mod basis;
 mod batch;
 mod error;
+pub mod fine;
 mod fit;
 mod gaussian;
 mod joint;

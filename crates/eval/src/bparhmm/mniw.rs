@@ -5,6 +5,7 @@
 //! All matrices are row-major flat buffers; `d = D` (observation dimension) and
 //! `m = D·r` (regressor dimension). Every determinant is a Cholesky log-determinant.
 
+use mixture::ln_multivariate_gamma;
 use promp::linalg::{cholesky_in_place, half_log_det, solve_lower, solve_lower_transpose};
 use rand::{Rng, RngExt};
 use rand_distr::{Distribution, Gamma, StandardNormal};
@@ -390,15 +391,6 @@ impl Mniw {
     }
 }
 
-/// Multivariate log-gamma `ln Γ_D(a) = D(D−1)/4 ln π + Σ_{j=1}^{D} ln Γ(a + (1 − j)/2)`.
-pub fn ln_multivariate_gamma(a: f64, d: usize) -> f64 {
-    let d_f = d as f64;
-    d_f * (d_f - 1.0) / 4.0 * std::f64::consts::PI.ln()
-        + (1..=d)
-            .map(|j| statrs::function::gamma::ln_gamma(a + (1.0 - j as f64) / 2.0))
-            .sum::<f64>()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -664,16 +656,5 @@ mod tests {
             (a00_sq - expected).abs() < 0.1 * expected,
             "{a00_sq} vs {expected}"
         );
-    }
-
-    #[test]
-    fn multivariate_gamma_reduces_to_gamma_and_recursion() {
-        let a = 3.7;
-        assert!((ln_multivariate_gamma(a, 1) - statrs::function::gamma::ln_gamma(a)).abs() < 1e-12);
-        // Γ_2(a) = √π Γ(a) Γ(a − 1/2).
-        let expected = std::f64::consts::PI.sqrt().ln()
-            + statrs::function::gamma::ln_gamma(a)
-            + statrs::function::gamma::ln_gamma(a - 0.5);
-        assert!((ln_multivariate_gamma(a, 2) - expected).abs() < 1e-12);
     }
 }

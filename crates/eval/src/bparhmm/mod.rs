@@ -53,8 +53,6 @@ mod ibp;
 mod mniw;
 mod sampler;
 
-pub use mniw::ln_multivariate_gamma;
-
 use faer::Mat;
 use rayon::prelude::*;
 use sampler::{Chain, Data, SequenceData, Settings};
