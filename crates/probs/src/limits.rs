@@ -110,8 +110,21 @@ pub fn estimate(
         bytes: FIXED_BYTES
             + FEATURE_CACHE_BYTES
             + threads as u128 * promp::KEPT_BYTES_PER_THREAD as u128
-            + segments * bytes_per_segment(dims, params.basis.count),
+            + segments * bytes_per_segment(dims, params.basis.count)
+            + if params.likelihood.kind == crate::Likelihood::FineShape {
+                segments * fine_bytes_per_segment(dims, params.basis.count)
+            } else {
+                0
+            },
     }
+}
+
+/// What the fine-shape likelihood keeps of every segment for the run
+/// (`promp::fine::SegmentStats`: `ŵ`, `Mᵀ Vᵀ s_d` on the finer basis, two energies per
+/// dimension, the vectors' headers) and its geometry's index.
+pub fn fine_bytes_per_segment(dims: usize, basis: usize) -> u128 {
+    let values = dims as u128 * (basis as u128 + promp::fine::DEFAULT_FINE_COUNT as u128 + 2);
+    8 * values + 4 * 24 + 8
 }
 
 /// The largest maximum span whose estimate fits in `budget` bytes, `None` when not even
@@ -269,6 +282,20 @@ pub fn fit_in_memory(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fine_shape_likelihood_counts_its_statistics() {
+        let cuts = vec![Cuts::new(200, (1..40).map(|i| 5 * i).collect()).unwrap(); 3];
+        let per_step = Params::default();
+        let fine = per_step.clone().likelihood(crate::Likelihood::FineShape);
+        let (a, b) = (
+            estimate(&per_step, 2, &cuts, None),
+            estimate(&fine, 2, &cuts, None),
+        );
+        // ŵ (16), the fine right-hand sides (48) and two energies (4) per segment.
+        assert_eq!(fine_bytes_per_segment(2, 8), 8 * 68 + 104);
+        assert_eq!(b.bytes - a.bytes, a.segments * fine_bytes_per_segment(2, 8));
+    }
 
     #[test]
     fn segment_counts_match_the_graphs() {

@@ -502,6 +502,12 @@ impl Params {
         if let Some(c) = self.likelihood.weight {
             positive("likelihood.weight", c)?;
         }
+        if self.likelihood.kind == Likelihood::FineShape && self.model != SegmentModel::SemiMarkov {
+            return Err(Error::config(
+                "likelihood.kind",
+                "fine-shape: needs the semi-Markov model (`model: semi-markov`)",
+            ));
+        }
         positive("mixture.regularization", self.mixture.regularization)?;
         positive("mixture.critical_value", self.mixture.critical_value)?;
         positive("mixture.em_tolerance", self.mixture.em_tolerance)?;

@@ -30,6 +30,13 @@ pub enum Likelihood {
     /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)` ([`SegmentScorer::residual_noise`]). A
     /// broad primitive then cannot excuse what the basis misses.
     Split,
+    /// The whole segment as one Gaussian (beyond the paper; `promp::fine`): the weights `ŵ`
+    /// of its projection under the primitive's `N(μ_k, Σ_k)`, what a finer basis adds beyond
+    /// `Φ` under the primitive's own mean fine shape, misfit and amplitude, and the rest as
+    /// white noise `σ²` shared by every primitive. With the semi-Markov model only: its EM
+    /// and its search over library sizes score by it; the paper model's starts before it
+    /// score per step.
+    FineShape,
 }
 
 /// Scores segments under a library: the likelihood, its weight `c` and which rows count.
@@ -242,6 +249,13 @@ impl LengthScorer<'_> {
                 for (k, m) in self.marginals.iter().enumerate() {
                     out[k] = log_weights[k] + c * m.log_likelihood(shape, scored.clone());
                 }
+            }
+            Likelihood::FineShape => {
+                return Err(Error::config(
+                    "likelihood",
+                    "a fine-shape library scores segments only inside the EM that learned it; \
+                     applying it to new segments is not supported yet",
+                ));
             }
             Likelihood::Split => {
                 let Some(projected) = projected else {

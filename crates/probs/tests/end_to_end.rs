@@ -599,3 +599,29 @@ fn covariance_prior_pulls_every_primitive_to_the_pooled_covariance() {
     assert_eq!(pooled.len(), free.len());
     assert!(spread(&pooled) < 1e-6, "spread {}", spread(&pooled));
 }
+
+#[test]
+fn fine_shape_recovers_true_cuts_and_primitives_and_names_what_it_cannot_do() {
+    // The fine-shape likelihood on the semi-Markov model: every true cut, no false one,
+    // three primitives.
+    let params = Params::default().likelihood(probseg::Likelihood::FineShape);
+    let (task, fit) = assert_recovers_true_cuts(params.clone());
+    assert_eq!(
+        fit.probs.library.scorer.likelihood,
+        probseg::Likelihood::FineShape
+    );
+    // Applying the library to a segment is not built yet: a typed error, not a wrong score.
+    let data = task.trajectories[0].data.as_ref();
+    let error = fit
+        .probs
+        .library
+        .segment_log_likelihood(data, 0, 20, false)
+        .unwrap_err();
+    assert!(error.to_string().contains("fine-shape"), "{error}");
+    // It needs the semi-Markov model.
+    let error = params
+        .model(SegmentModel::Paper)
+        .fit(&task.trajectories, &cuts_of(&task))
+        .unwrap_err();
+    assert!(error.to_string().contains("semi-Markov"), "{error}");
+}

@@ -8,6 +8,7 @@ use crate::application::Application;
 use crate::data::Trajectory;
 use crate::library::{DurationStats, FORMAT_VERSION, Library, Primitive, SemiMarkov};
 use crate::results::{AssignedSegment, Model, TrajectorySegmentation};
+use crate::scorer::{Likelihood, SegmentScorer};
 use crate::transitions::Transitions;
 
 impl Em<'_> {
@@ -60,7 +61,14 @@ impl Em<'_> {
             preprocessing: context.preprocessing.clone(),
             basis: context.basis.clone(),
             ridge: self.params.basis.ridge,
-            scorer: context.scorer.clone(),
+            scorer: SegmentScorer {
+                likelihood: if mixture.fine.is_some() {
+                    Likelihood::FineShape
+                } else {
+                    context.scorer.likelihood
+                },
+                ..context.scorer.clone()
+            },
             transitions: Transitions::count(mixture.promps.len(), &segmentations)
                 .expect("primitive ids come from this mixture"),
             semi_markov: mixture.order.as_ref().map(|order| SemiMarkov {

@@ -131,6 +131,8 @@ pub(crate) struct Context<'a> {
     pub(crate) scorer: SegmentScorer,
     /// The cut prior's cost per segment in nats ([`Params::segment_cost`]).
     pub(crate) segment_cost: f64,
+    /// The fine-shape likelihood's geometries and segment statistics, when it is used.
+    pub(crate) fine: Option<super::fine::FineContext>,
 }
 
 impl<'a> Context<'a> {
@@ -266,8 +268,15 @@ impl<'a> Context<'a> {
             groups.entry(n).or_default().push(g);
         }
         let split = params.likelihood.kind == Likelihood::Split;
+        // The fine-shape likelihood scores the semi-Markov EM ([`super::fine`]); the paper
+        // model's starts before it score per step.
+        let fine_shape = params.likelihood.kind == Likelihood::FineShape;
         let mut scorer = SegmentScorer {
-            likelihood: params.likelihood.kind,
+            likelihood: if fine_shape {
+                Likelihood::PerStep
+            } else {
+                params.likelihood.kind
+            },
             weight: params.effective_likelihood_weight(mean_segment_length),
             translation_invariant: params.data.translation_invariant,
             residual_noise: Vec::new(),
@@ -346,7 +355,7 @@ impl<'a> Context<'a> {
         let length_features = cached_features(&basis, &by_length)?;
         let shape_features = promp::feature_matrix(&basis, params.basis.count.max(2))
             .map_err(promp_error("shape features".into()))?;
-        Ok(Context {
+        let mut context = Context {
             data,
             graphs,
             log_priors,
@@ -368,7 +377,12 @@ impl<'a> Context<'a> {
             preprocessing,
             scorer,
             segment_cost,
-        })
+            fine: None,
+        };
+        if fine_shape {
+            context.fine = Some(super::fine::FineContext::prepare(&context)?);
+        }
+        Ok(context)
     }
 
     /// The global index of `segment` of trajectory `t`.

@@ -33,6 +33,8 @@ pub(crate) struct Mixture {
     pub(crate) dropped: usize,
     /// Durations and transitions of the semi-Markov model (`None`: the paper's model).
     pub(crate) order: Option<Order>,
+    /// The fine parts and noise of the fine-shape likelihood (`None`: the segment scorer's).
+    pub(crate) fine: Option<super::fine::FineLibrary>,
 }
 
 impl Em<'_> {
@@ -133,6 +135,7 @@ impl Em<'_> {
                 proposed,
                 dropped,
                 order: None,
+                fine: None,
             })
         })
     }

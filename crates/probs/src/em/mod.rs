@@ -9,6 +9,7 @@
 //! | `m_step.rs` | the M-step: G-means and the weighted EM-GMM on `W` (Eqs. 20–22) |
 //! | `iterate.rs` | the loop, its library-size rules and typed [`Event`](crate::Event)s |
 //! | `starts.rs` | the starts beyond the paper: weighted segments, annealing, restarts |
+//! | `fine.rs` | the fine-shape likelihood's scores, M-step and objective (semi-Markov model) |
 //! | `semi_markov.rs` | the semi-Markov model's E- and M-steps: durations, transitions, `γ` |
 //! | `moves.rs` | the semi-Markov model's EM at a fixed size and its search over sizes (split, divide, remove) by the penalised objective |
 //! | `assemble.rs` | the [`Library`](crate::Library) and segmentations of a result |
@@ -20,6 +21,7 @@
 mod assemble;
 mod context;
 mod e_step;
+mod fine;
 mod input;
 mod iterate;
 mod m_step;
@@ -124,15 +126,15 @@ impl Em<'_> {
         e: EStep,
         history: Vec<Iteration>,
         ending: Ending,
-    ) -> Run {
-        Run {
-            objective: self.penalised(&mixture, &e),
+    ) -> Result<Run> {
+        Ok(Run {
+            objective: self.penalised(&mixture, &e)?,
             start,
             mixture,
             e,
             history,
             ending,
-        }
+        })
     }
 }
 
@@ -381,7 +383,7 @@ fn run(
         };
         let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
         let (mixture, e, ending) = em.staged(mixture, e, ending, &mut history, progress)?;
-        let run = em.finish(start, mixture, e, history, ending);
+        let run = em.finish(start, mixture, e, history, ending)?;
         if best.as_ref().is_none_or(|b| run.objective > b.objective) {
             best = Some(run);
         }
@@ -406,7 +408,7 @@ fn run(
         (mixture, e, ending)
     };
     let probs = em.model(trajectories, &mixture, &e);
-    let objective = em.penalised(&mixture, &e);
+    let objective = em.penalised(&mixture, &e)?;
     Ok(Fit {
         probs,
         baseline,
@@ -423,6 +425,8 @@ fn run(
     })
 }
 
+#[cfg(test)]
+mod fine_tests;
 #[cfg(test)]
 mod semi_markov_tests;
 #[cfg(test)]

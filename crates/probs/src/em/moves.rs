@@ -29,13 +29,20 @@ impl Em<'_> {
     /// with the entropy of the posterior over segmentations and labels subtracted, so a
     /// primitive that only makes the segmentations ambiguous (raising `log Z` through
     /// alternatives to the most probable one) is not paid for
-    /// (`docs/conventions.md`, "Library cost").
-    pub(crate) fn penalised(&self, mixture: &Mixture, e: &EStep) -> f64 {
+    /// (`docs/conventions.md`, "Library cost"). With the fine-shape likelihood it is
+    /// [`Em::fine_penalised`].
+    ///
+    /// # Errors
+    /// [`Error::Mixture`] when the fine-shape objective's prior cannot be evaluated.
+    pub(crate) fn penalised(&self, mixture: &Mixture, e: &EStep) -> Result<f64> {
+        if mixture.fine.is_some() {
+            return self.fine_penalised(mixture, e);
+        }
         let fit = match &e.semi_markov {
             Some(step) => step.map_log_score.iter().sum(),
             None => e.total(),
         };
-        fit - self.library_cost(mixture, e)
+        Ok(fit - self.library_cost(mixture, e))
     }
 
     /// Semi-Markov EM at a fixed size from `(mixture, e)`: M-step from the E-step's `γ` and
@@ -89,6 +96,7 @@ impl Em<'_> {
                 &step.transitions,
                 mixture.promps.len(),
                 iteration,
+                Some(&mixture),
             )?;
             let next_e = self.e_step(&next_mixture)?;
             let objective = next_e.total();
@@ -152,7 +160,7 @@ impl Em<'_> {
             if self.out_of_time() {
                 return Ok((mixture, e, Ending::TimeLimit));
             }
-            let current = self.penalised(&mixture, &e);
+            let current = self.penalised(&mixture, &e)?;
             let k = mixture.promps.len();
             let mut actions: Vec<LibraryMove> = Vec::new();
             if k < cap {
@@ -187,7 +195,7 @@ impl Em<'_> {
                     &mut trial,
                     &mut |_| {},
                 )?;
-                let score = self.penalised(&m, &e2);
+                let score = self.penalised(&m, &e2)?;
                 // Moves that reach the same library (up to its labels) tie to round-off: the
                 // earlier one is kept unless the later is better by more than that.
                 if best
@@ -201,7 +209,7 @@ impl Em<'_> {
                 return Ok((mixture, e, ending));
             };
             let (m, e2, end) = self.semi_markov_iterate(m, e2, &mut trial, &mut |_| {})?;
-            let score = self.penalised(&m, &e2);
+            let score = self.penalised(&m, &e2)?;
             if score <= current + 1e-9 * current.abs().max(1.0) {
                 return Ok((mixture, e, ending));
             }
@@ -258,7 +266,7 @@ impl Em<'_> {
                     counts[i * width + k] = 0.0;
                     counts[k * width + i] = 0.0;
                 }
-                self.semi_markov_m_step(&gamma, &counts, k_count, iteration)
+                self.semi_markov_m_step(&gamma, &counts, k_count, iteration, Some(mixture))
                     .map(Some)
             }
             LibraryMove::Split(k) => {
@@ -309,7 +317,7 @@ impl Em<'_> {
                         },
                     ));
                 }
-                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration)
+                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration, Some(mixture))
                     .map(Some)
             }
             LibraryMove::Divide { primitive, percent } => {
@@ -354,7 +362,7 @@ impl Em<'_> {
                 if !divided {
                     return Ok(None);
                 }
-                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration)
+                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration, Some(mixture))
                     .map(Some)
             }
         }

@@ -65,7 +65,10 @@ impl Em<'_> {
     ) -> Result<EStep> {
         let context = &self.context;
         let k_count = mixture.promps.len();
-        let shape = self.shape_scores(mixture)?;
+        let shape = match &mixture.fine {
+            Some(fine) => self.fine_scores(mixture, fine)?,
+            None => self.shape_scores(mixture)?,
+        };
         let total = context.lengths.len();
         let graph_error = |t: usize| {
             move |source: segment_graph::Error| Error::Graph {
@@ -160,13 +163,16 @@ impl Em<'_> {
     /// projections `W` (plus the covariance regularisation), its duration the weighted fit of
     /// [`Duration::fit`], `log A` by [`Order::transitions_from`], and the reported weights
     /// `λ_k ∝ Σ_s γ_{s,k}`. A primitive whose expected segment count is below
-    /// [`ALPHA_FLOOR`] is dropped (with its row and column of the counts).
+    /// [`ALPHA_FLOOR`] is dropped (with its row and column of the counts). With the
+    /// fine-shape likelihood the weights' means and covariances, the fine parts and the noise
+    /// are [`Em::fine_m_step`]'s, its fine parts warm-started from `previous`'s.
     pub(crate) fn semi_markov_m_step(
         &self,
         gamma: &[f64],
         counts: &[f64],
         labels: usize,
         iteration: usize,
+        previous: Option<&Mixture>,
     ) -> Result<Mixture> {
         self.timers.time(Step::M, || {
             let context = &self.context;
@@ -194,11 +200,23 @@ impl Em<'_> {
                 let lengths: f64 = context.lengths.iter().map(|&n| ((n - 1) as f64).ln()).sum();
                 lengths / total as f64
             };
+            let (fine_moments, fine) = match &context.fine {
+                Some(_) => {
+                    let step = self.fine_m_step(
+                        gamma,
+                        labels,
+                        &kept,
+                        previous.and_then(|m| m.fine.as_ref()),
+                    )?;
+                    (Some((step.means, step.covariances)), Some(step.library))
+                }
+                None => (None, None),
+            };
             let mut promps = Vec::with_capacity(kept.len());
             let mut means = Vec::with_capacity(kept.len());
             let mut covariances = Vec::with_capacity(kept.len());
             let mut durations = Vec::with_capacity(kept.len());
-            for &k in &kept {
+            for (index, &k) in kept.iter().enumerate() {
                 let active: Vec<usize> = (0..total)
                     .filter(|&g| gamma[g * labels + k] > ALPHA_FLOOR)
                     .collect();
@@ -213,10 +231,18 @@ impl Em<'_> {
                             / sum
                     })
                     .collect();
-                let mut covariance = weighted_covariance(&points, &weights);
-                for j in 0..width {
-                    covariance[(j, j)] += context.regularization;
-                }
+                let (mean, covariance) = match &fine_moments {
+                    Some((means, covariances)) => {
+                        (means[index].clone(), covariances[index].clone())
+                    }
+                    None => {
+                        let mut covariance = weighted_covariance(&points, &weights);
+                        for j in 0..width {
+                            covariance[(j, j)] += context.regularization;
+                        }
+                        (mean, covariance)
+                    }
+                };
                 durations.push(Duration::fit(
                     active
                         .iter()
@@ -273,6 +299,7 @@ impl Em<'_> {
                     transitions: Order::transitions_from(new_labels, &kept_counts)?,
                     durations,
                 }),
+                fine,
             })
         })
     }
@@ -308,6 +335,6 @@ impl Em<'_> {
                     .map(|segment| e.best[self.context.global(t, *segment)]),
             );
         }
-        self.semi_markov_m_step(&gamma, &counts.counts, k_count, iteration)
+        self.semi_markov_m_step(&gamma, &counts.counts, k_count, iteration, None)
     }
 }

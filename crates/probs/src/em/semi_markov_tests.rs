@@ -102,7 +102,7 @@ fn m_step_on_a_labelled_segmentation_is_the_closed_form() {
         }
         counts[from * 3 + 2] += 1.0;
     }
-    let mixture = em.semi_markov_m_step(&gamma, &counts, 2, 0).unwrap();
+    let mixture = em.semi_markov_m_step(&gamma, &counts, 2, 0, None).unwrap();
     let order = mixture.order.as_ref().unwrap();
     let width = context.projections.width;
     for (k, rows) in members.iter().enumerate() {
@@ -147,7 +147,7 @@ fn m_step_on_a_labelled_segmentation_is_the_closed_form() {
         one[g * 2] += one[g * 2 + 1];
         one[g * 2 + 1] = 0.0;
     }
-    let dropped = em.semi_markov_m_step(&one, &counts, 2, 0).unwrap();
+    let dropped = em.semi_markov_m_step(&one, &counts, 2, 0, None).unwrap();
     assert_eq!((dropped.promps.len(), dropped.dropped), (1, 1));
     // So is one whose weight is spread below the floor on every segment, although it adds
     // up to more than the floor (it has no segment to be estimated from).
@@ -155,7 +155,7 @@ fn m_step_on_a_labelled_segmentation_is_the_closed_form() {
         one[g * 2 + 1] = 0.5 * super::m_step::ALPHA_FLOOR;
     }
     assert!(0.5 * super::m_step::ALPHA_FLOOR * total as f64 > super::m_step::ALPHA_FLOOR);
-    let spread = em.semi_markov_m_step(&one, &counts, 2, 0).unwrap();
+    let spread = em.semi_markov_m_step(&one, &counts, 2, 0, None).unwrap();
     assert_eq!((spread.promps.len(), spread.dropped), (1, 1));
     // The BIC cost by hand: P = K (DB + D(D+1)/2 (2B − 1) + 2) + K² + K − 1 over ln N.
     let e = em.e_step(&mixture).unwrap();

@@ -116,7 +116,7 @@ impl Em<'_> {
             let mut history = vec![baseline.clone(), record];
             let (mixture, e, ending) = self.iterate(mixture, e, &mut history, progress)?;
             let (mixture, e, ending) = self.staged(mixture, e, ending, &mut history, progress)?;
-            let run = self.finish(best.start, mixture, e, history, ending);
+            let run = self.finish(best.start, mixture, e, history, ending)?;
             if run.objective > best.objective {
                 *best = run;
                 kept = Some(round);

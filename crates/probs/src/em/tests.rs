@@ -184,6 +184,7 @@ fn a_component_without_weight_is_dropped_and_reported() {
         proposed: k + 1,
         dropped: 0,
         order: None,
+        fine: None,
     };
     let next = em.m_step(&e.alpha, &e.map, Some(&padded), true, 1).unwrap();
     assert_eq!(

@@ -1,0 +1,420 @@
+//! The fine-shape likelihood in the semi-Markov EM ([`Likelihood::FineShape`], beyond the
+//! paper; the model in `promp::fine`): a segment labelled `k` scores
+//!
+//! `log N(ŵ | μ_k, Σ_k) + log N(Vᵀs | M η_k, …) + remainder(σ²)`
+//!
+//! with the primitive's coarse weights `N(μ_k, Σ_k)`, its fine part `η_k, β_k, a_k²` and the
+//! white noise `σ²` of every primitive. The M-step is the `γ`-weighted fit of each: `μ_k,
+//! Σ_k` the posterior means under a normal–inverse-Wishart prior centred on the pooled
+//! within-class covariance (whose strength is chosen by the weighted evidence), the fine parts
+//! by [`FinePart::fit`] warm-started from the previous library, `σ²` from the remainders.
+//! The objective that compares libraries integrates the coarse weights out of the most
+//! probable labelled segmentations (their normal–inverse-Wishart evidence) and charges
+//! `½ ln N` per other parameter.
+//!
+//! [`Likelihood::FineShape`]: crate::Likelihood::FineShape
+
+use super::Em;
+use super::context::Context;
+use super::e_step::EStep;
+use super::m_step::{ALPHA_FLOOR, Mixture};
+use crate::error::{Error, Result};
+use mixture::NormalInverseWishart;
+use promp::RbfBasis;
+use promp::fine::{
+    DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
+};
+use promp::linalg::{cholesky_in_place, half_log_det, solve_lower};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+/// The prior's `κ₀`: the pooled mean holds a hundredth of a segment.
+const PRIOR_KAPPA: f64 = 0.01;
+
+/// The grid of the prior's strength `f = ν₀ − p − 1`: how many segments' worth of the pooled
+/// within-class covariance it holds.
+const PRIOR_FACTORS: [f64; 8] = [1.0, 2.0, 5.0, 20.0, 100.0, 500.0, 2000.0, 10000.0];
+
+/// EM iterations of a fine part per M-step from a warm start, and from none.
+const WARM_ITERATIONS: usize = 20;
+const COLD_ITERATIONS: usize = 200;
+
+/// What the fine-shape likelihood needs of every candidate segment, fixed for the run.
+pub(crate) struct FineContext {
+    /// One geometry per (length, scored rows).
+    geometries: Vec<Geometry>,
+    /// The geometry of every global segment.
+    geometry_of: Vec<usize>,
+    /// The statistics of every global segment.
+    stats: Vec<SegmentStats>,
+}
+
+impl FineContext {
+    /// The geometries and statistics of every segment of `context` (its scored rows of its
+    /// shape, at the phases `t / (n − 1)`), under its basis and a finer basis of
+    /// [`DEFAULT_FINE_COUNT`] functions.
+    pub(crate) fn prepare(context: &Context<'_>) -> Result<FineContext> {
+        let fine = RbfBasis::new(DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH).map_err(|source| {
+            Error::Promp {
+                context: "fine basis".into(),
+                source: Box::new(source),
+            }
+        })?;
+        let total = context.lengths.len();
+        let mut keys: BTreeMap<(usize, usize, usize), usize> = BTreeMap::new();
+        let mut geometry_of = Vec::with_capacity(total);
+        for g in 0..total {
+            let (t, k) = context.owner[g];
+            let range = context.scored(t, context.graphs[t].segments()[k]);
+            let next = keys.len();
+            let index = *keys
+                .entry((context.lengths[g], range.start, range.end))
+                .or_insert(next);
+            geometry_of.push(index);
+        }
+        let mut ordered: Vec<((usize, usize, usize), usize)> = keys.into_iter().collect();
+        ordered.sort_by_key(|&(_, index)| index);
+        let geometries: Vec<Geometry> = ordered
+            .par_iter()
+            .map(|&((n, start, end), _)| {
+                let phases: Vec<f64> = (start..end).map(|t| promp::phase(t, n)).collect();
+                Geometry::new(&context.basis, &fine, &phases)
+            })
+            .collect();
+        let dims = context.dims();
+        let stats = (0..total)
+            .into_par_iter()
+            .map(|g| {
+                let (t, k) = context.owner[g];
+                let segment = context.graphs[t].segments()[k];
+                let (start, _) = context.graphs[t].rows(segment);
+                let range = context.scored(t, segment);
+                let data = context.data.get(t);
+                geometries[geometry_of[g]].stats(dims, |i, d| {
+                    context.scorer.shape_at(data, start, range.start + i, d)
+                })
+            })
+            .collect();
+        Ok(FineContext {
+            geometries,
+            geometry_of,
+            stats,
+        })
+    }
+
+    /// Global segment `g` as a [`Member`] of weight 1.
+    #[cfg(test)]
+    pub(crate) fn member_of(&self, g: usize) -> Member<'_> {
+        self.member(g, 1.0)
+    }
+
+    fn member(&self, g: usize, weight: f64) -> Member<'_> {
+        Member {
+            stats: &self.stats[g],
+            geometry: &self.geometries[self.geometry_of[g]],
+            weight,
+        }
+    }
+}
+
+/// What the fine-shape likelihood adds to a library.
+#[derive(Clone, Debug)]
+pub(crate) struct FineLibrary {
+    /// The fine part of every primitive.
+    pub(crate) parts: Vec<FinePart>,
+    /// `σ_d²`, the white noise of every primitive.
+    pub(crate) sigma2: Vec<f64>,
+}
+
+/// What [`Em::fine_m_step`] gives every kept primitive: the mean and covariance of its
+/// coarse weights, and the fine library.
+pub(crate) struct FineStep {
+    pub(crate) means: Vec<Vec<f64>>,
+    pub(crate) covariances: Vec<faer::Mat<f64>>,
+    pub(crate) library: FineLibrary,
+}
+
+/// `μ` and the Cholesky factor of `Σ` of one primitive's coarse weights.
+struct Coarse {
+    mean: Vec<f64>,
+    chol: Vec<f64>,
+    half_log_det: f64,
+}
+
+impl Em<'_> {
+    fn fine_context(&self) -> &FineContext {
+        self.context
+            .fine
+            .as_ref()
+            .expect("the fine-shape likelihood prepares its context")
+    }
+
+    /// `log p(s | θ_k)` of every global segment and primitive under the fine-shape
+    /// likelihood, `[g · K + k]`.
+    pub(crate) fn fine_scores(&self, mixture: &Mixture, fine: &FineLibrary) -> Result<Vec<f64>> {
+        let context = self.fine_context();
+        let k_count = mixture.promps.len();
+        let p = self.context.projections.width;
+        let coarse: Vec<Coarse> = (0..k_count)
+            .map(|k| {
+                let covariance = mixture.gmm.covariance(k);
+                let mut chol: Vec<f64> =
+                    (0..p * p).map(|ij| covariance[(ij / p, ij % p)]).collect();
+                if !cholesky_in_place(&mut chol, p) {
+                    return Err(Error::config(
+                        "likelihood",
+                        format!("primitive {k}: its weight covariance is not positive definite"),
+                    ));
+                }
+                Ok(Coarse {
+                    mean: mixture.gmm.mean(k).to_vec(),
+                    half_log_det: half_log_det(&chol, p),
+                    chol,
+                })
+            })
+            .collect::<Result<_>>()?;
+        let total = self.context.lengths.len();
+        let mut shape = vec![0.0; total * k_count];
+        shape
+            .par_chunks_mut(k_count)
+            .enumerate()
+            .for_each(|(g, out)| {
+                let member = context.member(g, 1.0);
+                let remainder = member
+                    .stats
+                    .remainder_log_density(member.geometry, &fine.sigma2);
+                let mut r = vec![0.0; p];
+                for (k, value) in out.iter_mut().enumerate() {
+                    let c = &coarse[k];
+                    r.iter_mut()
+                        .zip(&member.stats.weights)
+                        .zip(&c.mean)
+                        .for_each(|((r, w), m)| *r = w - m);
+                    solve_lower(&c.chol, p, &mut r, 1);
+                    let quadratic: f64 = r.iter().map(|v| v * v).sum();
+                    let coarse_term =
+                        -0.5 * (p as f64 * (2.0 * PI).ln() + quadratic) - c.half_log_det;
+                    let (fine_term, _, _) =
+                        fine.parts[k].log_density(member.stats, member.geometry, &fine.sigma2);
+                    *value = coarse_term + fine_term + remainder;
+                }
+            });
+        Ok(shape)
+    }
+
+    /// The white noise `σ_d²`: the remainders' energy over their rows, each segment weighted
+    /// by `α_s = Σ_k γ_{s,k}`, at least the run's observation noise floor.
+    fn fine_noise(&self, alpha: &[f64]) -> Vec<f64> {
+        let context = self.fine_context();
+        let dims = self.context.dims();
+        let (mut energy, mut rows) = (vec![0.0; dims], 0.0);
+        for (g, &a) in alpha.iter().enumerate() {
+            if a <= ALPHA_FLOOR {
+                continue;
+            }
+            let member = context.member(g, a);
+            rows += a * member.geometry.free_rows() as f64;
+            for (e, r) in energy.iter_mut().zip(&member.stats.rss) {
+                *e += a * r;
+            }
+        }
+        energy
+            .iter()
+            .zip(&self.context.noise_floor)
+            .map(|(e, floor)| (e / rows.max(1.0)).max(floor.max(1e-14)))
+            .collect()
+    }
+
+    /// The fine-shape M-step's coarse weights and fine parts for the primitives `kept` from
+    /// `γ` (`[g · labels + k]`): per primitive its mean and covariance (posterior means under
+    /// the normal–inverse-Wishart prior of [`pooled_prior`]), and its fine part warm-started
+    /// from `previous` (its part of the same index, when it has one); and `σ²`.
+    pub(crate) fn fine_m_step(
+        &self,
+        gamma: &[f64],
+        labels: usize,
+        kept: &[usize],
+        previous: Option<&FineLibrary>,
+    ) -> Result<FineStep> {
+        let context = self.fine_context();
+        let total = self.context.lengths.len();
+        let alpha: Vec<f64> = (0..total)
+            .map(|g| (0..labels).map(|k| gamma[g * labels + k]).sum())
+            .collect();
+        let sigma2 = self.fine_noise(&alpha);
+        let classes: Vec<Vec<(usize, f64)>> = kept
+            .iter()
+            .map(|&k| {
+                (0..total)
+                    .map(|g| (g, gamma[g * labels + k]))
+                    .filter(|&(_, w)| w > ALPHA_FLOOR)
+                    .collect()
+            })
+            .collect();
+        let (prior, _) = self.pooled_prior(&classes, &sigma2)?;
+        let p = prior.dims();
+        let mut means = Vec::with_capacity(kept.len());
+        let mut covariances = Vec::with_capacity(kept.len());
+        let mut parts = Vec::with_capacity(kept.len());
+        for (class, &k) in classes.iter().zip(kept) {
+            let posterior = prior.posterior(
+                class
+                    .iter()
+                    .map(|&(g, w)| (context.stats[g].weights.as_slice(), w)),
+            );
+            let covariance = posterior.expected_covariance();
+            means.push(posterior.mean.clone());
+            covariances.push(faer::Mat::from_fn(p, p, |i, j| covariance[i * p + j]));
+            let members: Vec<Member<'_>> =
+                class.iter().map(|&(g, w)| context.member(g, w)).collect();
+            let start = previous.and_then(|f| f.parts.get(k)).cloned();
+            let settings = FineFit {
+                max_iterations: if start.is_some() {
+                    WARM_ITERATIONS
+                } else {
+                    COLD_ITERATIONS
+                },
+                ..FineFit::default()
+            };
+            parts.push(FinePart::fit(&members, &sigma2, start, settings).1);
+        }
+        Ok(FineStep {
+            means,
+            covariances,
+            library: FineLibrary { parts, sigma2 },
+        })
+    }
+
+    /// The normal–inverse-Wishart prior of the coarse weights for weighted `classes` (global
+    /// segment, weight): `μ₀` the weighted mean of every weight, `κ₀ = 0.01`, `Ψ₀ / (ν₀ − p −
+    /// 1)` the pooled within-class covariance plus the mean projection noise `σ²⊗G⁻¹` (which
+    /// keeps it definite with fewer segments than weights), `ν₀ = p + 1 + f` with the `f` of
+    /// [`PRIOR_FACTORS`] of the highest total evidence; that prior and its evidence.
+    fn pooled_prior(
+        &self,
+        classes: &[Vec<(usize, f64)>],
+        sigma2: &[f64],
+    ) -> Result<(NormalInverseWishart, f64)> {
+        let context = self.fine_context();
+        let p = self.context.projections.width;
+        let b = p / sigma2.len();
+        let total: f64 = classes.iter().flatten().map(|&(_, w)| w).sum();
+        let mut mean0 = vec![0.0; p];
+        for &(g, w) in classes.iter().flatten() {
+            for (m, x) in mean0.iter_mut().zip(&context.stats[g].weights) {
+                *m += w * x / total;
+            }
+        }
+        let mut pooled = vec![0.0; p * p];
+        for class in classes {
+            let n: f64 = class.iter().map(|&(_, w)| w).sum();
+            let mut mean = vec![0.0; p];
+            for &(g, w) in class {
+                for (m, x) in mean.iter_mut().zip(&context.stats[g].weights) {
+                    *m += w * x / n;
+                }
+            }
+            for &(g, w) in class {
+                let x = &context.stats[g].weights;
+                for i in 0..p {
+                    for j in 0..p {
+                        pooled[i * p + j] += w * (x[i] - mean[i]) * (x[j] - mean[j]) / total;
+                    }
+                }
+            }
+        }
+        for &(g, w) in classes.iter().flatten() {
+            let g_inv = context.geometries[context.geometry_of[g]].g_inv();
+            for (d, &s2) in sigma2.iter().enumerate() {
+                for i in 0..b {
+                    for j in 0..b {
+                        pooled[(d * b + i) * p + d * b + j] += w * s2 * g_inv[i * b + j] / total;
+                    }
+                }
+            }
+        }
+        let mut best: Option<(NormalInverseWishart, f64)> = None;
+        for f in PRIOR_FACTORS {
+            let prior = NormalInverseWishart {
+                mean: mean0.clone(),
+                kappa: PRIOR_KAPPA,
+                scale: pooled.iter().map(|v| v * f).collect(),
+                dof: p as f64 + 1.0 + f,
+            };
+            let mut evidence = 0.0;
+            for class in classes {
+                evidence += prior
+                    .log_evidence(
+                        class
+                            .iter()
+                            .map(|&(g, w)| (context.stats[g].weights.as_slice(), w)),
+                    )
+                    .map_err(|source| Error::Mixture {
+                        context: "the coarse weights' prior".into(),
+                        source: Box::new(source),
+                    })?;
+            }
+            if best.as_ref().is_none_or(|b| evidence > b.1) {
+                best = Some((prior, evidence));
+            }
+        }
+        Ok(best.expect("a grid of prior strengths"))
+    }
+
+    /// The fine-shape objective of `(mixture, e)`: the most probable labelled segmentations'
+    /// `Σ log f` with each segment's coarse term `log N(ŵ | μ_k, Σ_k)` replaced by its class's
+    /// normal–inverse-Wishart evidence (the coarse weights integrated out, so that a primitive
+    /// pays for its `μ_k, Σ_k` through the evidence), minus `½ ln N` per other parameter:
+    /// per primitive `D (1 + r + 1)` for the fine part, 2 for its duration, `K` for its
+    /// transitions, `K − 1` starts and `D` noises (`N` the segments).
+    pub(crate) fn fine_penalised(&self, mixture: &Mixture, e: &EStep) -> Result<f64> {
+        let context = self.fine_context();
+        let step = e
+            .semi_markov
+            .as_ref()
+            .expect("a semi-Markov library has a semi-Markov E-step");
+        let fine = mixture
+            .fine
+            .as_ref()
+            .expect("a fine-shape library has its fine parts");
+        let k_count = mixture.promps.len();
+        let mut classes: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k_count];
+        let mut plug_in = 0.0;
+        for (t, segments) in e.map.iter().enumerate() {
+            for (segment, &label) in segments.iter().zip(&step.labels[t]) {
+                let g = self.context.global(t, *segment);
+                classes[label].push((g, 1.0));
+                // The coarse term the E-step gave this segment: its score minus the rest.
+                let member = context.member(g, 1.0);
+                let rest = member
+                    .stats
+                    .remainder_log_density(member.geometry, &fine.sigma2)
+                    + fine.parts[label]
+                        .log_density(member.stats, member.geometry, &fine.sigma2)
+                        .0;
+                plug_in += e.shape[g * k_count + label] - rest;
+            }
+        }
+        classes.retain(|c| !c.is_empty());
+        let (_, evidence) = self.pooled_prior(&classes, &fine.sigma2)?;
+        let dims = self.context.dims() as f64;
+        // Per class the rank of `V` its segments reach.
+        let fine_parameters: f64 = classes
+            .iter()
+            .map(|class| {
+                let rank = class
+                    .iter()
+                    .map(|&(g, _)| context.geometries[context.geometry_of[g]].fine_rank())
+                    .max()
+                    .unwrap_or(0);
+                dims * (2.0 + rank as f64)
+            })
+            .sum();
+        let k = classes.len() as f64;
+        let parameters = fine_parameters + 2.0 * k + k * k + (k - 1.0) + dims;
+        let segments: usize = e.map.iter().map(Vec::len).sum();
+        let fit: f64 = step.map_log_score.iter().sum();
+        Ok(fit - plug_in + evidence - 0.5 * parameters * (segments.max(1) as f64).ln())
+    }
+}
