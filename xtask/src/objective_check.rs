@@ -37,7 +37,7 @@
 
 use crate::tasks;
 use datasets::Task;
-use mixture::NormalInverseWishart;
+use mixture::{PooledMember, pooled_prior};
 use promp::RbfBasis;
 use promp::fine::{FineFit, FinePart, Geometry, Member, SegmentStats};
 use std::collections::HashMap;
@@ -129,74 +129,26 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
     FinePart::fit(&members, sigma2, None, settings).0
 }
 
-/// `Σ_k log p(Ŵ_k)`: every class's coarse weights by their evidence under a normal–inverse-
-/// Wishart prior with `μ₀` the mean of all weights, `κ₀ = 0.01` and `Ψ₀ / (ν₀ − p − 1)` the
-/// pooled within-class covariance plus the mean projection noise `σ²⊗G⁻¹`; `ν₀ = p + 1 + f`
-/// with `f` from a grid, the one of the highest total (type-II maximum likelihood over the
-/// grid); the total and that `f`.
+/// `Σ_k log p(Ŵ_k)`: every class's coarse weights by their evidence under the shared
+/// empirical-Bayes prior of [`pooled_prior`]; the total and its `f`.
 fn coarse_evidence(classes: &[Vec<&Stats>], sigma2: &[f64]) -> (f64, f64) {
-    let dims = sigma2.len();
-    let p = classes[0][0].w().len();
-    let b = p / dims;
-    let all: Vec<&Stats> = classes.iter().flatten().copied().collect();
-    let total = all.len() as f64;
-    let mut mu0 = vec![0.0; p];
-    for s in &all {
-        mu0.iter_mut().zip(s.w()).for_each(|(m, w)| *m += w / total);
-    }
-    let mut pooled = vec![0.0; p * p];
-    for class in classes {
-        let n = class.len() as f64;
-        let mut mean = vec![0.0; p];
-        for s in class {
-            mean.iter_mut().zip(s.w()).for_each(|(m, w)| *m += w / n);
-        }
-        for s in class {
-            for i in 0..p {
-                for j in 0..p {
-                    pooled[i * p + j] += (s.w()[i] - mean[i]) * (s.w()[j] - mean[j]) / total;
-                }
-            }
-        }
-    }
-    for s in &all {
-        for (d, &s2) in sigma2.iter().enumerate() {
-            for i in 0..b {
-                for j in 0..b {
-                    pooled[(d * b + i) * p + d * b + j] +=
-                        s2 * s.geometry.g_inv()[i * b + j] / total;
-                }
-            }
-        }
-    }
-    PRIOR_FACTORS
+    let members: Vec<Vec<PooledMember<'_>>> = classes
         .iter()
-        .map(|&f| {
-            let prior = NormalInverseWishart {
-                mean: mu0.clone(),
-                kappa: 0.01,
-                scale: pooled.iter().map(|v| v * f).collect(),
-                dof: p as f64 + 1.0 + f,
-            };
-            let evidence = classes
+        .map(|class| {
+            class
                 .iter()
-                .map(|class| {
-                    prior
-                        .log_evidence(class.iter().map(|s| (s.w(), 1.0)))
-                        .expect("the pooled scatter plus the projection noise is definite")
+                .map(|s| PooledMember {
+                    point: s.w(),
+                    g_inv: s.geometry.g_inv(),
+                    weight: 1.0,
                 })
-                .sum::<f64>();
-            (evidence, f)
+                .collect()
         })
-        .fold(
-            (f64::NEG_INFINITY, f64::NAN),
-            |a, b| if b.0 > a.0 { b } else { a },
-        )
+        .collect();
+    let chosen = pooled_prior(&members, sigma2)
+        .expect("the pooled scatter plus the projection noise is definite");
+    (chosen.evidence, chosen.factor)
 }
-
-/// The grid of [`coarse_evidence`]'s `f = ν₀ − p − 1`: how many pseudo-segments' worth of the
-/// pooled covariance the prior holds.
-const PRIOR_FACTORS: [f64; 8] = [1.0, 2.0, 5.0, 20.0, 100.0, 500.0, 2000.0, 10000.0];
 
 /// The objective of a labelled segmentation under one model, and its parts.
 struct Scored {

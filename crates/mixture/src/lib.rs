@@ -44,7 +44,10 @@ pub use error::{Error, Result};
 pub use gmeans::{GMeans, GMeansFit, SplitTest};
 pub use gmm::GaussianMixture;
 pub use kmeans::{KMeans, KMeansFit};
-pub use niw::{NormalInverseWishart, ln_multivariate_gamma};
+pub use niw::{
+    NormalInverseWishart, POOLED_FACTORS, POOLED_KAPPA, PooledMember, PooledPrior,
+    ln_multivariate_gamma, pooled_prior,
+};
 
 // The crates whose types the public API uses, so that users need no matching versions.
 pub use faer;

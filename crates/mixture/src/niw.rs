@@ -118,6 +118,141 @@ impl NormalInverseWishart {
     }
 }
 
+/// The prior's `κ₀` in [`pooled_prior`]: the pooled mean holds a hundredth of a point.
+pub const POOLED_KAPPA: f64 = 0.01;
+
+/// The grid of [`pooled_prior`]'s strength `f = ν₀ − p − 1`: how many points' worth of the
+/// pooled within-class covariance the prior holds.
+pub const POOLED_FACTORS: [f64; 8] = [1.0, 2.0, 5.0, 20.0, 100.0, 500.0, 2000.0, 10000.0];
+
+/// One weighted point of a class in [`pooled_prior`]: the least-squares weights `ŵ` of a
+/// segment (`D·B`, dimension-major), the unit covariance `G⁻¹` of their projection noise
+/// (`B × B`, the same in every dimension) and the point's weight.
+#[derive(Debug, Clone, Copy)]
+pub struct PooledMember<'a> {
+    /// `ŵ`.
+    pub point: &'a [f64],
+    /// `G⁻¹`, row-major.
+    pub g_inv: &'a [f64],
+    /// How many points this one counts for.
+    pub weight: f64,
+}
+
+/// The prior [`pooled_prior`] chose, its total evidence and its strength `f`.
+#[derive(Debug, Clone)]
+pub struct PooledPrior {
+    /// `NIW(μ₀, κ₀, f·C, p + 1 + f)`.
+    pub prior: NormalInverseWishart,
+    /// `Σ_k ln p(X_k)` of the classes under it.
+    pub evidence: f64,
+    /// `f`.
+    pub factor: f64,
+}
+
+/// The empirical-Bayes normal–inverse-Wishart prior shared by the classes of a labelled
+/// set of segments: `μ₀` the weighted mean of every point, `κ₀` [`POOLED_KAPPA`], and
+/// `Ψ₀ / (ν₀ − p − 1) = C`, the pooled within-class covariance plus the mean projection
+/// noise `σ²⊗G⁻¹` (which keeps `C` definite when a class has fewer points than weights),
+/// with `ν₀ = p + 1 + f` and `f` the one of [`POOLED_FACTORS`] of the highest total evidence
+/// `Σ_k ln p(X_k)` (type-II maximum likelihood over the grid; the first on a tie).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] when there is no point with a positive weight, when a point's
+/// or `G⁻¹`'s size does not match `sigma2`, or when `C` is not positive definite.
+pub fn pooled_prior(classes: &[Vec<PooledMember<'_>>], sigma2: &[f64]) -> Result<PooledPrior> {
+    let invalid = |reason: String| Error::InvalidParameter {
+        name: "classes",
+        reason,
+    };
+    let first = classes
+        .iter()
+        .flatten()
+        .next()
+        .ok_or_else(|| invalid("no class has a point".into()))?;
+    let p = first.point.len();
+    let dims = sigma2.len();
+    if dims == 0 || p % dims != 0 {
+        return Err(invalid(format!(
+            "{p} weights do not split into {dims} dimensions"
+        )));
+    }
+    let b = p / dims;
+    if let Some(bad) = classes
+        .iter()
+        .flatten()
+        .find(|m| m.point.len() != p || m.g_inv.len() != b * b)
+    {
+        return Err(invalid(format!(
+            "a point of {} weights and G⁻¹ of {} entries among points of {p} and G⁻¹ of {}",
+            bad.point.len(),
+            bad.g_inv.len(),
+            b * b
+        )));
+    }
+    let total: f64 = classes.iter().flatten().map(|m| m.weight).sum();
+    if total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+        return Err(invalid(format!("the points' weights sum to {total}")));
+    }
+    let mut mean0 = vec![0.0; p];
+    for m in classes.iter().flatten() {
+        for (a, x) in mean0.iter_mut().zip(m.point) {
+            *a += m.weight * x / total;
+        }
+    }
+    let mut pooled = vec![0.0; p * p];
+    for class in classes {
+        let n: f64 = class.iter().map(|m| m.weight).sum();
+        if n <= 0.0 {
+            continue;
+        }
+        let mut mean = vec![0.0; p];
+        for m in class {
+            for (a, x) in mean.iter_mut().zip(m.point) {
+                *a += m.weight * x / n;
+            }
+        }
+        for m in class {
+            let x = m.point;
+            for i in 0..p {
+                for j in 0..p {
+                    pooled[i * p + j] += m.weight * (x[i] - mean[i]) * (x[j] - mean[j]) / total;
+                }
+            }
+        }
+    }
+    for m in classes.iter().flatten() {
+        for (d, &s2) in sigma2.iter().enumerate() {
+            for i in 0..b {
+                for j in 0..b {
+                    pooled[(d * b + i) * p + d * b + j] +=
+                        m.weight * s2 * m.g_inv[i * b + j] / total;
+                }
+            }
+        }
+    }
+    let mut best: Option<PooledPrior> = None;
+    for factor in POOLED_FACTORS {
+        let prior = NormalInverseWishart {
+            mean: mean0.clone(),
+            kappa: POOLED_KAPPA,
+            scale: pooled.iter().map(|v| v * factor).collect(),
+            dof: p as f64 + 1.0 + factor,
+        };
+        let mut evidence = 0.0;
+        for class in classes {
+            evidence += prior.log_evidence(class.iter().map(|m| (m.point, m.weight)))?;
+        }
+        if best.as_ref().is_none_or(|b| evidence > b.evidence) {
+            best = Some(PooledPrior {
+                prior,
+                evidence,
+                factor,
+            });
+        }
+    }
+    Ok(best.expect("a grid of prior strengths"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,5 +358,109 @@ mod tests {
         assert!((cov[4] - (1.0 / 3.0 + 0.25 / 3.0)).abs() < 0.02, "{cov:?}");
         prior.scale = vec![0.0; 9];
         assert!(prior.log_evidence([(&[0.0, 0.0, 0.0][..], 1.0)]).is_err());
+    }
+
+    /// `C` from the classes' second moments (`Σ w x xᵀ − n x̄ x̄ᵀ`, a formula other than the
+    /// centred sums) plus the noise, and the grid searched by hand: the same prior and
+    /// evidence; a weight of 2 equals the point twice; bad sizes are errors.
+    #[test]
+    fn the_pooled_prior_is_the_grid_maximum_of_the_pooled_covariance() {
+        let mut rng = StdRng::seed_from_u64(21);
+        let (dims, b) = (2, 2);
+        let p = dims * b;
+        let g_inv = [0.5, 0.1, 0.1, 0.3];
+        let sigma2 = [0.2, 0.05];
+        let points: Vec<Vec<Vec<f64>>> = [3, 5]
+            .iter()
+            .map(|&n| {
+                (0..n)
+                    .map(|_| (0..p).map(|_| rng.random_range(-2.0..2.0)).collect())
+                    .collect()
+            })
+            .collect();
+        let classes: Vec<Vec<PooledMember<'_>>> = points
+            .iter()
+            .map(|class| {
+                class
+                    .iter()
+                    .map(|x| PooledMember {
+                        point: x,
+                        g_inv: &g_inv,
+                        weight: 1.0,
+                    })
+                    .collect()
+            })
+            .collect();
+        let chosen = pooled_prior(&classes, &sigma2).unwrap();
+        let all: Vec<&Vec<f64>> = points.iter().flatten().collect();
+        let total = all.len() as f64;
+        let mut covariance = vec![0.0; p * p];
+        for class in &points {
+            let n = class.len() as f64;
+            let mean: Vec<f64> = (0..p)
+                .map(|i| class.iter().map(|x| x[i]).sum::<f64>() / n)
+                .collect();
+            for i in 0..p {
+                for j in 0..p {
+                    let second: f64 = class.iter().map(|x| x[i] * x[j]).sum();
+                    covariance[i * p + j] += (second - n * mean[i] * mean[j]) / total;
+                }
+            }
+        }
+        for d in 0..dims {
+            for i in 0..b {
+                for j in 0..b {
+                    covariance[(d * b + i) * p + d * b + j] += sigma2[d] * g_inv[i * b + j];
+                }
+            }
+        }
+        let mean0: Vec<f64> = (0..p)
+            .map(|i| all.iter().map(|x| x[i]).sum::<f64>() / total)
+            .collect();
+        let (evidence, factor) = POOLED_FACTORS
+            .iter()
+            .map(|&f| {
+                let prior = NormalInverseWishart {
+                    mean: mean0.clone(),
+                    kappa: POOLED_KAPPA,
+                    scale: covariance.iter().map(|v| v * f).collect(),
+                    dof: p as f64 + 1.0 + f,
+                };
+                let evidence: f64 = points
+                    .iter()
+                    .map(|class| {
+                        prior
+                            .log_evidence(class.iter().map(|x| (x.as_slice(), 1.0)))
+                            .unwrap()
+                    })
+                    .sum();
+                (evidence, f)
+            })
+            .fold(
+                (f64::NEG_INFINITY, 0.0),
+                |a, b| if b.0 > a.0 { b } else { a },
+            );
+        assert_eq!(chosen.factor, factor);
+        assert!((chosen.evidence - evidence).abs() < 1e-9 * evidence.abs());
+        for (a, e) in chosen.prior.scale.iter().zip(&covariance) {
+            assert!((a - e * factor).abs() < 1e-9 * (1.0 + e.abs() * factor));
+        }
+        // The first point of class 0 with weight 2 against it listed twice.
+        let mut doubled = classes.clone();
+        doubled[0][0].weight = 2.0;
+        let mut repeated = classes.clone();
+        repeated[0].push(classes[0][0]);
+        let (a, b) = (
+            pooled_prior(&doubled, &sigma2).unwrap(),
+            pooled_prior(&repeated, &sigma2).unwrap(),
+        );
+        assert_eq!(a.factor, b.factor);
+        assert!((a.evidence - b.evidence).abs() < 1e-9 * a.evidence.abs());
+        assert!(pooled_prior(&[], &sigma2).is_err());
+        assert!(pooled_prior(&classes, &[0.1, 0.1, 0.1]).is_err());
+        let short = [1.0];
+        let mut bad = classes.clone();
+        bad[1][0].g_inv = &short;
+        assert!(pooled_prior(&bad, &sigma2).is_err());
     }
 }

@@ -19,7 +19,7 @@ use super::context::Context;
 use super::e_step::EStep;
 use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
-use mixture::NormalInverseWishart;
+use mixture::{NormalInverseWishart, PooledMember};
 use promp::RbfBasis;
 use promp::fine::{
     DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
@@ -28,13 +28,6 @@ use promp::linalg::{cholesky_in_place, half_log_det, solve_lower};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
-
-/// The prior's `κ₀`: the pooled mean holds a hundredth of a segment.
-const PRIOR_KAPPA: f64 = 0.01;
-
-/// The grid of the prior's strength `f = ν₀ − p − 1`: how many segments' worth of the pooled
-/// within-class covariance it holds.
-const PRIOR_FACTORS: [f64; 8] = [1.0, 2.0, 5.0, 20.0, 100.0, 500.0, 2000.0, 10000.0];
 
 /// EM iterations of a fine part per M-step from a warm start, and from none.
 const WARM_ITERATIONS: usize = 20;
@@ -142,6 +135,39 @@ struct Coarse {
     half_log_det: f64,
 }
 
+impl Coarse {
+    /// `log N(ŵ | μ, Σ)`.
+    fn log_density(&self, weights: &[f64]) -> f64 {
+        let p = self.mean.len();
+        let mut r: Vec<f64> = weights.iter().zip(&self.mean).map(|(w, m)| w - m).collect();
+        solve_lower(&self.chol, p, &mut r, 1);
+        let quadratic: f64 = r.iter().map(|v| v * v).sum();
+        -0.5 * (p as f64 * (2.0 * PI).ln() + quadratic) - self.half_log_det
+    }
+}
+
+/// The coarse weights' density of every primitive of `mixture`.
+fn coarse_densities(mixture: &Mixture) -> Result<Vec<Coarse>> {
+    (0..mixture.promps.len())
+        .map(|k| {
+            let covariance = mixture.gmm.covariance(k);
+            let p = covariance.nrows();
+            let mut chol: Vec<f64> = (0..p * p).map(|ij| covariance[(ij / p, ij % p)]).collect();
+            if !cholesky_in_place(&mut chol, p) {
+                return Err(Error::config(
+                    "likelihood",
+                    format!("primitive {k}: its weight covariance is not positive definite"),
+                ));
+            }
+            Ok(Coarse {
+                mean: mixture.gmm.mean(k).to_vec(),
+                half_log_det: half_log_det(&chol, p),
+                chol,
+            })
+        })
+        .collect()
+}
+
 impl Em<'_> {
     fn fine_context(&self) -> &FineContext {
         self.context
@@ -155,25 +181,7 @@ impl Em<'_> {
     pub(crate) fn fine_scores(&self, mixture: &Mixture, fine: &FineLibrary) -> Result<Vec<f64>> {
         let context = self.fine_context();
         let k_count = mixture.promps.len();
-        let p = self.context.projections.width;
-        let coarse: Vec<Coarse> = (0..k_count)
-            .map(|k| {
-                let covariance = mixture.gmm.covariance(k);
-                let mut chol: Vec<f64> =
-                    (0..p * p).map(|ij| covariance[(ij / p, ij % p)]).collect();
-                if !cholesky_in_place(&mut chol, p) {
-                    return Err(Error::config(
-                        "likelihood",
-                        format!("primitive {k}: its weight covariance is not positive definite"),
-                    ));
-                }
-                Ok(Coarse {
-                    mean: mixture.gmm.mean(k).to_vec(),
-                    half_log_det: half_log_det(&chol, p),
-                    chol,
-                })
-            })
-            .collect::<Result<_>>()?;
+        let coarse = coarse_densities(mixture)?;
         let total = self.context.lengths.len();
         let mut shape = vec![0.0; total * k_count];
         shape
@@ -184,17 +192,8 @@ impl Em<'_> {
                 let remainder = member
                     .stats
                     .remainder_log_density(member.geometry, &fine.sigma2);
-                let mut r = vec![0.0; p];
                 for (k, value) in out.iter_mut().enumerate() {
-                    let c = &coarse[k];
-                    r.iter_mut()
-                        .zip(&member.stats.weights)
-                        .zip(&c.mean)
-                        .for_each(|((r, w), m)| *r = w - m);
-                    solve_lower(&c.chol, p, &mut r, 1);
-                    let quadratic: f64 = r.iter().map(|v| v * v).sum();
-                    let coarse_term =
-                        -0.5 * (p as f64 * (2.0 * PI).ln() + quadratic) - c.half_log_det;
+                    let coarse_term = coarse[k].log_density(&member.stats.weights);
                     let (fine_term, _, _) =
                         fine.parts[k].log_density(member.stats, member.geometry, &fine.sigma2);
                     *value = coarse_term + fine_term + remainder;
@@ -228,7 +227,7 @@ impl Em<'_> {
 
     /// The fine-shape M-step's coarse weights and fine parts for the primitives `kept` from
     /// `γ` (`[g · labels + k]`): per primitive its mean and covariance (posterior means under
-    /// the normal–inverse-Wishart prior of [`pooled_prior`]), and its fine part warm-started
+    /// the normal–inverse-Wishart prior of [`mixture::pooled_prior`]), and its fine part warm-started
     /// from `previous` (its part of the same index, when it has one); and `σ²`.
     pub(crate) fn fine_m_step(
         &self,
@@ -286,80 +285,32 @@ impl Em<'_> {
         })
     }
 
-    /// The normal–inverse-Wishart prior of the coarse weights for weighted `classes` (global
-    /// segment, weight): `μ₀` the weighted mean of every weight, `κ₀ = 0.01`, `Ψ₀ / (ν₀ − p −
-    /// 1)` the pooled within-class covariance plus the mean projection noise `σ²⊗G⁻¹` (which
-    /// keeps it definite with fewer segments than weights), `ν₀ = p + 1 + f` with the `f` of
-    /// [`PRIOR_FACTORS`] of the highest total evidence; that prior and its evidence.
+    /// The normal–inverse-Wishart prior of the coarse weights shared by weighted `classes`
+    /// (global segment, weight), [`mixture::pooled_prior`]: that prior and its evidence.
     fn pooled_prior(
         &self,
         classes: &[Vec<(usize, f64)>],
         sigma2: &[f64],
     ) -> Result<(NormalInverseWishart, f64)> {
         let context = self.fine_context();
-        let p = self.context.projections.width;
-        let b = p / sigma2.len();
-        let total: f64 = classes.iter().flatten().map(|&(_, w)| w).sum();
-        let mut mean0 = vec![0.0; p];
-        for &(g, w) in classes.iter().flatten() {
-            for (m, x) in mean0.iter_mut().zip(&context.stats[g].weights) {
-                *m += w * x / total;
-            }
-        }
-        let mut pooled = vec![0.0; p * p];
-        for class in classes {
-            let n: f64 = class.iter().map(|&(_, w)| w).sum();
-            let mut mean = vec![0.0; p];
-            for &(g, w) in class {
-                for (m, x) in mean.iter_mut().zip(&context.stats[g].weights) {
-                    *m += w * x / n;
-                }
-            }
-            for &(g, w) in class {
-                let x = &context.stats[g].weights;
-                for i in 0..p {
-                    for j in 0..p {
-                        pooled[i * p + j] += w * (x[i] - mean[i]) * (x[j] - mean[j]) / total;
-                    }
-                }
-            }
-        }
-        for &(g, w) in classes.iter().flatten() {
-            let g_inv = context.geometries[context.geometry_of[g]].g_inv();
-            for (d, &s2) in sigma2.iter().enumerate() {
-                for i in 0..b {
-                    for j in 0..b {
-                        pooled[(d * b + i) * p + d * b + j] += w * s2 * g_inv[i * b + j] / total;
-                    }
-                }
-            }
-        }
-        let mut best: Option<(NormalInverseWishart, f64)> = None;
-        for f in PRIOR_FACTORS {
-            let prior = NormalInverseWishart {
-                mean: mean0.clone(),
-                kappa: PRIOR_KAPPA,
-                scale: pooled.iter().map(|v| v * f).collect(),
-                dof: p as f64 + 1.0 + f,
-            };
-            let mut evidence = 0.0;
-            for class in classes {
-                evidence += prior
-                    .log_evidence(
-                        class
-                            .iter()
-                            .map(|&(g, w)| (context.stats[g].weights.as_slice(), w)),
-                    )
-                    .map_err(|source| Error::Mixture {
-                        context: "the coarse weights' prior".into(),
-                        source: Box::new(source),
-                    })?;
-            }
-            if best.as_ref().is_none_or(|b| evidence > b.1) {
-                best = Some((prior, evidence));
-            }
-        }
-        Ok(best.expect("a grid of prior strengths"))
+        let members: Vec<Vec<PooledMember<'_>>> = classes
+            .iter()
+            .map(|class| {
+                class
+                    .iter()
+                    .map(|&(g, weight)| PooledMember {
+                        point: &context.stats[g].weights,
+                        g_inv: context.geometries[context.geometry_of[g]].g_inv(),
+                        weight,
+                    })
+                    .collect()
+            })
+            .collect();
+        let chosen = mixture::pooled_prior(&members, sigma2).map_err(|source| Error::Mixture {
+            context: "the coarse weights' prior".into(),
+            source: Box::new(source),
+        })?;
+        Ok((chosen.prior, chosen.evidence))
     }
 
     /// The fine-shape objective of `(mixture, e)`: the most probable labelled segmentations'
@@ -379,21 +330,14 @@ impl Em<'_> {
             .as_ref()
             .expect("a fine-shape library has its fine parts");
         let k_count = mixture.promps.len();
+        let coarse = coarse_densities(mixture)?;
         let mut classes: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k_count];
         let mut plug_in = 0.0;
         for (t, segments) in e.map.iter().enumerate() {
             for (segment, &label) in segments.iter().zip(&step.labels[t]) {
                 let g = self.context.global(t, *segment);
                 classes[label].push((g, 1.0));
-                // The coarse term the E-step gave this segment: its score minus the rest.
-                let member = context.member(g, 1.0);
-                let rest = member
-                    .stats
-                    .remainder_log_density(member.geometry, &fine.sigma2)
-                    + fine.parts[label]
-                        .log_density(member.stats, member.geometry, &fine.sigma2)
-                        .0;
-                plug_in += e.shape[g * k_count + label] - rest;
+                plug_in += coarse[label].log_density(&context.stats[g].weights);
             }
         }
         classes.retain(|c| !c.is_empty());
