@@ -15,8 +15,9 @@ use std::path::Path;
 /// refused with a message that names both versions. Version 2 stores the segment scorer
 /// ([`Library::scorer`]), which version 1 lacked; version 3 the semi-Markov model
 /// ([`Library::semi_markov`]); version 4 how new demonstrations are prepared and cut
-/// ([`Library::application`]).
-pub const FORMAT_VERSION: u32 = 4;
+/// ([`Library::application`]); version 5 the fine-shape model of the scorer
+/// ([`SegmentScorer::fine`]).
+pub const FORMAT_VERSION: u32 = 5;
 
 /// The largest library file read: 1 GiB (a library of 100 primitives over 1,000 weights each
 /// takes about 0.2 GB as JSON).
@@ -306,6 +307,22 @@ impl Library {
                 scorer.residual_noise.len(),
                 scorer.likelihood
             ));
+        }
+        match (scorer.likelihood, &scorer.fine) {
+            (Likelihood::FineShape, None) => {
+                return fail("the fine-shape likelihood's scorer has no fine-shape model".into());
+            }
+            (Likelihood::FineShape, Some(model)) => {
+                if let Err(message) = model.check(self.primitives.len(), dims) {
+                    return fail(message);
+                }
+            }
+            (other, Some(_)) => {
+                return fail(format!(
+                    "the {other:?} likelihood's scorer holds a fine-shape model"
+                ));
+            }
+            (_, None) => {}
         }
         let mut total = 0.0;
         for (k, primitive) in self.primitives.iter().enumerate() {

@@ -114,8 +114,8 @@ struct SegmentArgs {
     /// Segment likelihood: per-step (the paper's independent samples), split (per-step on
     /// what the basis represents, the rest under one residual noise; for movements separated
     /// by pauses, with --prior-strength 2) or fine-shape (the whole segment as one Gaussian:
-    /// weights, each primitive's fine shape, white noise; semi-Markov model, and its library
-    /// cannot yet be applied to new data) [default: per-step].
+    /// weights, each primitive's fine shape, white noise; semi-Markov model only)
+    /// [default: per-step].
     #[arg(long, value_enum)]
     likelihood: Option<Likelihood>,
     /// Weight c of every segment log-likelihood: `auto` calibrates the per-step likelihood to

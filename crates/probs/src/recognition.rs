@@ -225,8 +225,9 @@ impl Library {
     /// with `A[START, k]` for `i = 0`, the phase `z_r = (r − c_i) / d` and the weight `c` of the
     /// library's scorer: the per-step likelihood (the product before Eq. 3) of the segment's
     /// first `t − c_i + 1` rows if it lasts `d`, relative to its first sample when the library
-    /// is translation invariant (whose first row is then not scored). The split likelihood
-    /// scores running segments per step too (a projection needs the whole segment). `d` runs
+    /// is translation invariant (whose first row is then not scored). The split and
+    /// fine-shape likelihoods score running segments per step too (their projections need the
+    /// whole segment). `d` runs
     /// up to each primitive's `exp(μ_k + 4σ_k)` (at most [`MAX_RUNNING_DURATION`]). At the
     /// last sample the stream has ended: there the row is the filter of the last segment's
     /// label, [`semi_markov::Filtering::final_label_at`] of the last cut point, which equals

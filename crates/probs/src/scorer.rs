@@ -11,6 +11,7 @@
 
 use crate::error::{Error, Result};
 use faer::{Mat, MatRef};
+use promp::fine::{FinePart, Geometry, SegmentStats};
 use promp::{BATCH_LANES, Promp, RbfBasis, SegmentBatch, StepFeatures, StepMarginals};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -33,9 +34,9 @@ pub enum Likelihood {
     /// The whole segment as one Gaussian (beyond the paper; `promp::fine`): the weights `ŵ`
     /// of its projection under the primitive's `N(μ_k, Σ_k)`, what a finer basis adds beyond
     /// `Φ` under the primitive's own mean fine shape, misfit and amplitude, and the rest as
-    /// white noise `σ²` shared by every primitive. With the semi-Markov model only: its EM
-    /// and its search over library sizes score by it; the paper model's starts before it
-    /// score per step.
+    /// white noise `σ²` shared by every primitive ([`SegmentScorer::fine`],
+    /// [`FineShapeModel::log_densities`]). Learned with the semi-Markov model only (the paper
+    /// model's starts before it score per step).
     FineShape,
 }
 
@@ -54,6 +55,102 @@ pub struct SegmentScorer {
     /// other likelihoods.
     #[serde(default)]
     pub residual_noise: Vec<f64>,
+    /// What [`Likelihood::FineShape`] scores beyond the primitives' ProMPs; `None` for the
+    /// other likelihoods.
+    #[serde(default)]
+    pub fine: Option<FineShapeModel>,
+}
+
+/// What [`Likelihood::FineShape`] adds to a library (`promp::fine`): a finer basis, every
+/// primitive's fine part on what that basis adds beyond the primitives' own, and the white
+/// noise of the rest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FineShapeModel {
+    /// The finer basis `F`.
+    pub basis: RbfBasis,
+    /// The fine part `η_k, β_k, a_k²` of every primitive, in library order.
+    pub parts: Vec<FinePart>,
+    /// `σ_d²`: the white noise of every primitive, per dimension.
+    pub noise: Vec<f64>,
+}
+
+impl FineShapeModel {
+    /// The geometry of a segment's scored rows `scored` of `n` (phases `t / (n − 1)`) under
+    /// the primitives' basis `coarse` and [`FineShapeModel::basis`].
+    pub fn geometry(&self, coarse: &RbfBasis, n: usize, scored: Range<usize>) -> Geometry {
+        let phases: Vec<f64> = scored.map(|t| promp::phase(t, n)).collect();
+        Geometry::new(coarse, &self.basis, &phases)
+    }
+
+    /// `out[k] = log p(s | θ_k)` of a segment with statistics `stats` in `geometry` under
+    /// every primitive of `promps` (with [`FineShapeModel::parts`] in the same order): the
+    /// factorised density `log N(ŵ | μ_k, Σ_k) + log N(Vᵀs | M η_k, …) + remainder(σ²)`
+    /// ([`Promp::weight_log_density`], [`FinePart::log_density`],
+    /// [`SegmentStats::remainder_log_density`]).
+    ///
+    /// # Errors
+    /// [`Error::Promp`] when a segment's weights are not finite.
+    pub fn log_densities<'p>(
+        &self,
+        promps: impl IntoIterator<Item = &'p Promp>,
+        stats: &SegmentStats,
+        geometry: &Geometry,
+        out: &mut [f64],
+    ) -> Result<()> {
+        let remainder = stats.remainder_log_density(geometry, &self.noise);
+        for ((value, promp), part) in out.iter_mut().zip(promps).zip(&self.parts) {
+            let coarse =
+                promp
+                    .weight_log_density(&stats.weights)
+                    .map_err(|source| Error::Promp {
+                        context: "a segment's weights".into(),
+                        source: Box::new(source),
+                    })?;
+            let (fine, _, _) = part.log_density(stats, geometry, &self.noise);
+            *value = coarse + fine + remainder;
+        }
+        Ok(())
+    }
+
+    /// Checks the model against a library of `primitives` over `dims` dimensions.
+    ///
+    /// # Errors
+    /// A one-line message naming what is wrong.
+    pub fn check(&self, primitives: usize, dims: usize) -> std::result::Result<(), String> {
+        let bf = self.basis.count();
+        if self.parts.len() != primitives {
+            return Err(format!(
+                "the fine-shape model has {} fine parts for {primitives} primitives",
+                self.parts.len()
+            ));
+        }
+        if self.noise.len() != dims || self.noise.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(format!(
+                "the fine-shape model has {} noise values (positive, finite) for {dims} columns",
+                self.noise.len()
+            ));
+        }
+        for (k, part) in self.parts.iter().enumerate() {
+            let finite = |values: &[f64]| values.iter().all(|v| v.is_finite());
+            if part.eta.len() != dims * bf || part.beta.len() != dims || part.a2.len() != dims {
+                return Err(format!(
+                    "primitive {k}: its fine part has {} mean values, {} loadings and {} misfits; {dims} columns over {bf} fine functions need {}, {dims} and {dims}",
+                    part.eta.len(),
+                    part.beta.len(),
+                    part.a2.len(),
+                    dims * bf
+                ));
+            }
+            if !(finite(&part.eta) && finite(&part.beta) && finite(&part.a2))
+                || part.a2.iter().any(|v| *v < 0.0)
+            {
+                return Err(format!(
+                    "primitive {k}: its fine part holds a value that is not finite or a negative misfit"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl SegmentScorer {
@@ -137,12 +234,12 @@ impl SegmentScorer {
     ///
     /// # Errors
     /// [`Error::Promp`] when a marginal cannot be computed.
-    pub fn at_length<'p>(
-        &self,
-        primitives: impl IntoIterator<Item = &'p Promp>,
+    pub fn at_length<'a>(
+        &'a self,
+        primitives: impl IntoIterator<Item = &'a Promp>,
         basis: &RbfBasis,
         n: usize,
-    ) -> Result<LengthScorer<'_>> {
+    ) -> Result<LengthScorer<'a>> {
         let features = StepFeatures::new(basis, n).map_err(|e| wrap(n, e))?;
         self.at_length_with(primitives, Arc::new(features))
     }
@@ -152,21 +249,49 @@ impl SegmentScorer {
     ///
     /// # Errors
     /// [`Error::Promp`] when a marginal cannot be computed.
-    pub fn at_length_with<'p>(
-        &self,
-        primitives: impl IntoIterator<Item = &'p Promp>,
+    pub fn at_length_with<'a>(
+        &'a self,
+        primitives: impl IntoIterator<Item = &'a Promp>,
         features: Arc<StepFeatures>,
-    ) -> Result<LengthScorer<'_>> {
+    ) -> Result<LengthScorer<'a>> {
         let n = features.len();
+        let primitives: Vec<&Promp> = primitives.into_iter().collect();
         let marginals = primitives
-            .into_iter()
+            .iter()
             .map(|p| p.marginals_at(&features))
             .collect::<std::result::Result<Vec<_>, _>>()
             .map_err(|e| wrap(n, e))?;
+        let fine = match (self.likelihood, &self.fine) {
+            (Likelihood::FineShape, None) => {
+                return Err(Error::config(
+                    "likelihood",
+                    "a fine-shape scorer needs its fine-shape model",
+                ));
+            }
+            (Likelihood::FineShape, Some(model)) => {
+                let coarse = primitives.first().map(|p| p.basis().clone());
+                let geometries = match &coarse {
+                    Some(coarse) => [false, true]
+                        .map(|last| {
+                            let range = self.scored_rows(n, last);
+                            (range.clone(), model.geometry(coarse, n, range))
+                        })
+                        .into(),
+                    None => Vec::new(),
+                };
+                Some(FineAtLength {
+                    model,
+                    primitives,
+                    geometries,
+                })
+            }
+            _ => None,
+        };
         Ok(LengthScorer {
             scorer: self,
             features,
             marginals,
+            fine,
         })
     }
 }
@@ -177,6 +302,16 @@ pub struct LengthScorer<'a> {
     features: Arc<StepFeatures>,
     /// The per-step marginals of every primitive at this length.
     marginals: Vec<StepMarginals>,
+    /// What [`Likelihood::FineShape`] needs at this length.
+    fine: Option<FineAtLength<'a>>,
+}
+
+/// [`FineShapeModel`] at one length: the primitives and the geometry of both scored ranges
+/// (the last segment of a trajectory scores one row more unless translation invariant).
+struct FineAtLength<'a> {
+    model: &'a FineShapeModel,
+    primitives: Vec<&'a Promp>,
+    geometries: Vec<(Range<usize>, Geometry)>,
 }
 
 /// What [`Likelihood::Split`] needs of a segment besides its shape: its projection `ŵ` and the
@@ -251,11 +386,29 @@ impl LengthScorer<'_> {
                 }
             }
             Likelihood::FineShape => {
-                return Err(Error::config(
-                    "likelihood",
-                    "a fine-shape library scores segments only inside the EM that learned it; \
-                     applying it to new segments is not supported yet",
-                ));
+                let fine = self
+                    .fine
+                    .as_ref()
+                    .expect("a fine-shape scorer at a length has its model");
+                let Some(first) = fine.primitives.first() else {
+                    return Ok(());
+                };
+                let built;
+                let geometry = match fine.geometries.iter().find(|(r, _)| *r == scored) {
+                    Some((_, geometry)) => geometry,
+                    None => {
+                        built = fine
+                            .model
+                            .geometry(first.basis(), shape.nrows(), scored.clone());
+                        &built
+                    }
+                };
+                let stats = geometry.stats(shape.ncols(), |i, d| shape[(scored.start + i, d)]);
+                fine.model
+                    .log_densities(fine.primitives.iter().copied(), &stats, geometry, out)?;
+                for (value, lw) in out.iter_mut().zip(log_weights) {
+                    *value = lw + c * *value;
+                }
             }
             Likelihood::Split => {
                 let Some(projected) = projected else {

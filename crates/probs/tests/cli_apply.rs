@@ -140,7 +140,7 @@ fn recognize_writes_one_row_per_sample_and_a_figure() {
     let old = dir.path().join("old.json");
     std::fs::write(
         &old,
-        text.replace("\"format_version\": 4", "\"format_version\": 3"),
+        text.replace("\"format_version\": 5", "\"format_version\": 4"),
     )
     .unwrap();
     let error = one_line_error(
@@ -153,7 +153,7 @@ fn recognize_writes_one_row_per_sample_and_a_figure() {
             .arg(dir.path().join("x")),
     );
     assert!(
-        error.contains("version 3") && error.contains("version 4"),
+        error.contains("version 4") && error.contains("version 5"),
         "{error}"
     );
 }

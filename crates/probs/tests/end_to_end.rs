@@ -164,7 +164,10 @@ fn library_files_round_trip_and_are_checked() {
         probseg::Library::from_json(value.to_string().as_bytes(), std::path::Path::new("x.json"))
             .unwrap_err();
     assert!(
-        err.to_string().contains("99") && err.to_string().contains("version 4"),
+        err.to_string().contains("99")
+            && err
+                .to_string()
+                .contains(&format!("version {}", probseg::FORMAT_VERSION)),
         "{err}"
     );
     // A version-1 file (before the scorer was stored) is refused the same way.
@@ -601,23 +604,44 @@ fn covariance_prior_pulls_every_primitive_to_the_pooled_covariance() {
 }
 
 #[test]
-fn fine_shape_recovers_true_cuts_and_primitives_and_names_what_it_cannot_do() {
+fn fine_shape_recovers_true_cuts_and_primitives_and_segments_new_demonstrations() {
     // The fine-shape likelihood on the semi-Markov model: every true cut, no false one,
     // three primitives.
     let params = Params::default().likelihood(probseg::Likelihood::FineShape);
     let (task, fit) = assert_recovers_true_cuts(params.clone());
-    assert_eq!(
-        fit.probs.library.scorer.likelihood,
-        probseg::Likelihood::FineShape
-    );
-    // Applying the library to a segment is not built yet: a typed error, not a wrong score.
-    let data = task.trajectories[0].data.as_ref();
-    let error = fit
+    let library = &fit.probs.library;
+    assert_eq!(library.scorer.likelihood, probseg::Likelihood::FineShape);
+    // Applied to new demonstrations of the same primitives, the library finds their true
+    // cuts with the labels training gave the same primitives.
+    let training_label: BTreeMap<usize, usize> = fit
         .probs
-        .library
-        .segment_log_likelihood(data, 0, 20, false)
-        .unwrap_err();
-    assert!(error.to_string().contains("fine-shape"), "{error}");
+        .segmentations
+        .iter()
+        .zip(&task.labels)
+        .flat_map(|(s, labels)| {
+            labels
+                .iter()
+                .zip(&s.segments)
+                .map(|(&l, a)| (l, a.primitive))
+        })
+        .collect();
+    let new = common::synthetic(4, 5, 99);
+    for ((trajectory, cuts), (truth, labels)) in new
+        .trajectories
+        .iter()
+        .zip(new.cuts())
+        .zip(new.true_cuts.iter().zip(&new.labels))
+    {
+        let segmented = library.segment(trajectory.data.as_ref(), &cuts).unwrap();
+        assert_eq!(&segmented.segmentation.cuts, truth, "{}", trajectory.name);
+        for (segment, label) in segmented.segmentation.segments.iter().zip(labels) {
+            assert_eq!(
+                segment.primitive, training_label[label],
+                "{}",
+                trajectory.name
+            );
+        }
+    }
     // It needs the semi-Markov model.
     let error = params
         .model(SegmentModel::Paper)

@@ -1,17 +1,32 @@
 //! Using a semi-Markov library on trajectories: `Library::segment` reproduces training's
 //! labelled segmentation and `log Z` on the training demonstrations (from the file, through
 //! the library's own preprocessing and scorer), and `Library::recognize`'s filtered label
-//! probabilities agree with the offline posterior at the last cut point.
+//! probabilities agree with the offline posterior at the last cut point; for both likelihoods
+//! a semi-Markov library is learned with.
 
 mod common;
 
-use probseg::{Library, Params, SegmentModel};
+use probseg::{Library, Likelihood, Params, SegmentModel};
+
+/// The likelihoods a semi-Markov library can be learned with.
+fn likelihoods() -> [Params; 2] {
+    [
+        Params::default(),
+        Params::default().likelihood(Likelihood::FineShape),
+    ]
+}
 
 #[test]
 fn a_library_segments_its_training_data_as_training_did() {
+    for params in likelihoods() {
+        segments_its_training_data_as_training_did(params);
+    }
+}
+
+fn segments_its_training_data_as_training_did(params: Params) {
     let task = common::synthetic(10, 5, 4);
     let cuts = task.cuts();
-    let fit = Params::default().fit(&task.trajectories, &cuts).unwrap();
+    let fit = params.fit(&task.trajectories, &cuts).unwrap();
     let library =
         Library::from_json(fit.probs.library.to_json().as_bytes(), "x.json".as_ref()).unwrap();
     for ((trajectory, cut), trained) in task
@@ -91,9 +106,15 @@ fn a_paper_library_is_refused_by_name() {
 
 #[test]
 fn recognition_per_sample_is_online_and_ends_at_the_offline_posterior() {
+    for params in likelihoods() {
+        recognition_per_sample_ends_at_the_offline_posterior(params);
+    }
+}
+
+fn recognition_per_sample_ends_at_the_offline_posterior(params: Params) {
     let task = common::synthetic(10, 5, 4);
     let cuts = task.cuts();
-    let fit = Params::default().fit(&task.trajectories, &cuts).unwrap();
+    let fit = params.fit(&task.trajectories, &cuts).unwrap();
     let library = &fit.probs.library;
     for (trajectory, cut) in task.trajectories.iter().zip(&cuts).take(3) {
         let online = library

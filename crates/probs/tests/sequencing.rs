@@ -95,6 +95,7 @@ fn hand_library() -> Library {
             weight: 1.0,
             translation_invariant: false,
             residual_noise: Vec::new(),
+            fine: None,
         },
         primitives: vec![
             Primitive {

@@ -67,6 +67,13 @@ impl Em<'_> {
                 } else {
                     context.scorer.likelihood
                 },
+                // The fine-shape EM scores with `c = 1` ([`super::fine`]).
+                weight: if mixture.fine.is_some() {
+                    1.0
+                } else {
+                    context.scorer.weight
+                },
+                fine: mixture.fine.clone(),
                 ..context.scorer.clone()
             },
             transitions: Transitions::count(mixture.promps.len(), &segmentations)

@@ -138,11 +138,11 @@ pub(crate) struct Context<'a> {
 impl<'a> Context<'a> {
     /// A scorer for the segments of `by_length[index]` under `promps`, from the run's
     /// features of that length when they are kept ([`Context::length_features`]).
-    pub(crate) fn length_scorer<'p>(
-        &self,
+    pub(crate) fn length_scorer<'s>(
+        &'s self,
         index: usize,
-        promps: impl IntoIterator<Item = &'p promp::Promp>,
-    ) -> Result<crate::scorer::LengthScorer<'_>> {
+        promps: impl IntoIterator<Item = &'s promp::Promp>,
+    ) -> Result<crate::scorer::LengthScorer<'s>> {
         match &self.length_features[index] {
             Some(features) => self.scorer.at_length_with(promps, Arc::clone(features)),
             None => self
@@ -280,6 +280,7 @@ impl<'a> Context<'a> {
             weight: params.effective_likelihood_weight(mean_segment_length),
             translation_invariant: params.data.translation_invariant,
             residual_noise: Vec::new(),
+            fine: None,
         };
         // The features of every segment length, once per length, for the projection residuals
         // (only their users need them).

@@ -19,15 +19,14 @@ use super::context::Context;
 use super::e_step::EStep;
 use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
+use crate::scorer::FineShapeModel;
 use mixture::{NormalInverseWishart, PooledMember};
 use promp::RbfBasis;
 use promp::fine::{
     DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
 };
-use promp::linalg::{cholesky_in_place, half_log_det, solve_lower};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use std::f64::consts::PI;
 
 /// EM iterations of a fine part per M-step from a warm start, and from none.
 const WARM_ITERATIONS: usize = 20;
@@ -35,6 +34,8 @@ const COLD_ITERATIONS: usize = 200;
 
 /// What the fine-shape likelihood needs of every candidate segment, fixed for the run.
 pub(crate) struct FineContext {
+    /// The finer basis.
+    basis: RbfBasis,
     /// One geometry per (length, scored rows).
     geometries: Vec<Geometry>,
     /// The geometry of every global segment.
@@ -90,6 +91,7 @@ impl FineContext {
             })
             .collect();
         Ok(FineContext {
+            basis: fine,
             geometries,
             geometry_of,
             stats,
@@ -111,61 +113,12 @@ impl FineContext {
     }
 }
 
-/// What the fine-shape likelihood adds to a library.
-#[derive(Clone, Debug)]
-pub(crate) struct FineLibrary {
-    /// The fine part of every primitive.
-    pub(crate) parts: Vec<FinePart>,
-    /// `σ_d²`, the white noise of every primitive.
-    pub(crate) sigma2: Vec<f64>,
-}
-
 /// What [`Em::fine_m_step`] gives every kept primitive: the mean and covariance of its
 /// coarse weights, and the fine library.
 pub(crate) struct FineStep {
     pub(crate) means: Vec<Vec<f64>>,
     pub(crate) covariances: Vec<faer::Mat<f64>>,
-    pub(crate) library: FineLibrary,
-}
-
-/// `μ` and the Cholesky factor of `Σ` of one primitive's coarse weights.
-struct Coarse {
-    mean: Vec<f64>,
-    chol: Vec<f64>,
-    half_log_det: f64,
-}
-
-impl Coarse {
-    /// `log N(ŵ | μ, Σ)`.
-    fn log_density(&self, weights: &[f64]) -> f64 {
-        let p = self.mean.len();
-        let mut r: Vec<f64> = weights.iter().zip(&self.mean).map(|(w, m)| w - m).collect();
-        solve_lower(&self.chol, p, &mut r, 1);
-        let quadratic: f64 = r.iter().map(|v| v * v).sum();
-        -0.5 * (p as f64 * (2.0 * PI).ln() + quadratic) - self.half_log_det
-    }
-}
-
-/// The coarse weights' density of every primitive of `mixture`.
-fn coarse_densities(mixture: &Mixture) -> Result<Vec<Coarse>> {
-    (0..mixture.promps.len())
-        .map(|k| {
-            let covariance = mixture.gmm.covariance(k);
-            let p = covariance.nrows();
-            let mut chol: Vec<f64> = (0..p * p).map(|ij| covariance[(ij / p, ij % p)]).collect();
-            if !cholesky_in_place(&mut chol, p) {
-                return Err(Error::config(
-                    "likelihood",
-                    format!("primitive {k}: its weight covariance is not positive definite"),
-                ));
-            }
-            Ok(Coarse {
-                mean: mixture.gmm.mean(k).to_vec(),
-                half_log_det: half_log_det(&chol, p),
-                chol,
-            })
-        })
-        .collect()
+    pub(crate) library: FineShapeModel,
 }
 
 impl Em<'_> {
@@ -177,28 +130,20 @@ impl Em<'_> {
     }
 
     /// `log p(s | θ_k)` of every global segment and primitive under the fine-shape
-    /// likelihood, `[g · K + k]`.
-    pub(crate) fn fine_scores(&self, mixture: &Mixture, fine: &FineLibrary) -> Result<Vec<f64>> {
+    /// likelihood ([`FineShapeModel::log_densities`], as a library applied to new data scores
+    /// them), `[g · K + k]`.
+    pub(crate) fn fine_scores(&self, mixture: &Mixture, fine: &FineShapeModel) -> Result<Vec<f64>> {
         let context = self.fine_context();
         let k_count = mixture.promps.len();
-        let coarse = coarse_densities(mixture)?;
         let total = self.context.lengths.len();
         let mut shape = vec![0.0; total * k_count];
         shape
             .par_chunks_mut(k_count)
             .enumerate()
-            .for_each(|(g, out)| {
+            .try_for_each(|(g, out)| {
                 let member = context.member(g, 1.0);
-                let remainder = member
-                    .stats
-                    .remainder_log_density(member.geometry, &fine.sigma2);
-                for (k, value) in out.iter_mut().enumerate() {
-                    let coarse_term = coarse[k].log_density(&member.stats.weights);
-                    let (fine_term, _, _) =
-                        fine.parts[k].log_density(member.stats, member.geometry, &fine.sigma2);
-                    *value = coarse_term + fine_term + remainder;
-                }
-            });
+                fine.log_densities(&mixture.promps, member.stats, member.geometry, out)
+            })?;
         Ok(shape)
     }
 
@@ -234,7 +179,7 @@ impl Em<'_> {
         gamma: &[f64],
         labels: usize,
         kept: &[usize],
-        previous: Option<&FineLibrary>,
+        previous: Option<&FineShapeModel>,
     ) -> Result<FineStep> {
         let context = self.fine_context();
         let total = self.context.lengths.len();
@@ -281,7 +226,11 @@ impl Em<'_> {
         Ok(FineStep {
             means,
             covariances,
-            library: FineLibrary { parts, sigma2 },
+            library: FineShapeModel {
+                basis: context.basis.clone(),
+                parts,
+                noise: sigma2,
+            },
         })
     }
 
@@ -330,18 +279,22 @@ impl Em<'_> {
             .as_ref()
             .expect("a fine-shape library has its fine parts");
         let k_count = mixture.promps.len();
-        let coarse = coarse_densities(mixture)?;
         let mut classes: Vec<Vec<(usize, f64)>> = vec![Vec::new(); k_count];
         let mut plug_in = 0.0;
         for (t, segments) in e.map.iter().enumerate() {
             for (segment, &label) in segments.iter().zip(&step.labels[t]) {
                 let g = self.context.global(t, *segment);
                 classes[label].push((g, 1.0));
-                plug_in += coarse[label].log_density(&context.stats[g].weights);
+                plug_in += mixture.promps[label]
+                    .weight_log_density(&context.stats[g].weights)
+                    .map_err(|source| Error::Promp {
+                        context: format!("segment {g}'s weights"),
+                        source: Box::new(source),
+                    })?;
             }
         }
         classes.retain(|c| !c.is_empty());
-        let (_, evidence) = self.pooled_prior(&classes, &fine.sigma2)?;
+        let (_, evidence) = self.pooled_prior(&classes, &fine.noise)?;
         let dims = self.context.dims() as f64;
         // Per class the rank of `V` its segments reach.
         let fine_parameters: f64 = classes

@@ -73,7 +73,7 @@ fn fine_scores_are_the_coarse_density_plus_the_fine_part_plus_the_remainder() {
         let remainder: f64 = (0..dims)
             .map(|d| {
                 let rss: f64 = (0..m).map(|i| residual[(i, d)].powi(2)).sum();
-                let s2 = fine.sigma2[d];
+                let s2 = fine.noise[d];
                 -0.5 * (m - rank) as f64 * (2.0 * PI * s2).ln() - 0.5 * rss / s2
             })
             .sum::<f64>()
@@ -82,7 +82,7 @@ fn fine_scores_are_the_coarse_density_plus_the_fine_part_plus_the_remainder() {
         for k in 0..k_count {
             let coarse = log_resp[(0, k)] + log_density - semi.gmm.weights()[k].ln();
             let fine_term = fine.parts[k]
-                .log_density(member.stats, member.geometry, &fine.sigma2)
+                .log_density(member.stats, member.geometry, &fine.noise)
                 .0;
             let expected = coarse + fine_term + remainder;
             let got = es.shape[g * k_count + k];
@@ -91,5 +91,62 @@ fn fine_scores_are_the_coarse_density_plus_the_fine_part_plus_the_remainder() {
                 "segment {g}, primitive {k}: {got} against {expected}"
             );
         }
+    }
+}
+
+#[test]
+fn a_fine_shape_library_scores_every_segment_as_training_did() {
+    // The one scorer: the fine-shape E-step's `log p(s | θ_k)` equals the assembled library's
+    // `segment_log_likelihoods` on the raw rows, with and without translation invariance,
+    // also for the library read back from JSON and bincode; a library whose fine-shape model
+    // does not fit its primitives is refused.
+    let (trajectories, _) = super::tests::small_trajectories();
+    for params in [
+        Params::default().likelihood(Likelihood::FineShape),
+        Params::default()
+            .likelihood(Likelihood::FineShape)
+            .translation_invariant(false)
+            .scale(true),
+    ] {
+        let em = small_problem(&params);
+        let paper = all_cuts_mixture(&em);
+        let e = em.e_step(&paper).unwrap();
+        let semi = em.semi_markov_start(&paper, &e, 1).unwrap();
+        let es = em.e_step(&semi).unwrap();
+        let library = em.model(&trajectories, &semi, &es).library;
+        assert_eq!(library.scorer.likelihood, Likelihood::FineShape);
+        let path = std::path::Path::new("m");
+        let from_json = crate::Library::from_json(library.to_json().as_bytes(), path).unwrap();
+        let from_bincode = crate::Library::from_bincode(&library.to_bincode(), path).unwrap();
+        let k_count = semi.promps.len();
+        for (g, &(t, k)) in em.context.owner.iter().enumerate().step_by(2) {
+            let graph = &em.context.graphs[t];
+            let segment = graph.segments()[k];
+            let (start, end) = graph.rows(segment);
+            let last = segment.end == graph.cuts().count() + 1;
+            for library in [&library, &from_json, &from_bincode] {
+                let got = library
+                    .segment_log_likelihoods(trajectories[t].data.as_ref(), start, end, last)
+                    .unwrap();
+                for (k, got) in got.iter().enumerate() {
+                    let expected = es.shape[g * k_count + k];
+                    assert!(
+                        (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+                        "{params:?}: segment {g}, primitive {k}: library {got}, training {expected}"
+                    );
+                }
+            }
+        }
+        let mut broken = library.clone();
+        broken.scorer.fine.as_mut().unwrap().parts.pop();
+        let error = crate::Library::from_json(broken.to_json().as_bytes(), path).unwrap_err();
+        assert!(error.to_string().contains("fine parts"), "{error}");
+        let mut broken = library.clone();
+        broken.scorer.fine = None;
+        let error = crate::Library::from_json(broken.to_json().as_bytes(), path).unwrap_err();
+        assert!(error.to_string().contains("no fine-shape model"), "{error}");
+        let mut broken = library.clone();
+        broken.scorer.fine.as_mut().unwrap().noise[0] = f64::NAN;
+        assert!(crate::Library::from_bincode(&broken.to_bincode(), path).is_err());
     }
 }

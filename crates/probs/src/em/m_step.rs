@@ -34,7 +34,7 @@ pub(crate) struct Mixture {
     /// Durations and transitions of the semi-Markov model (`None`: the paper's model).
     pub(crate) order: Option<Order>,
     /// The fine parts and noise of the fine-shape likelihood (`None`: the segment scorer's).
-    pub(crate) fine: Option<super::fine::FineLibrary>,
+    pub(crate) fine: Option<crate::scorer::FineShapeModel>,
 }
 
 impl Em<'_> {

@@ -66,7 +66,7 @@ pub(super) fn all_cuts_mixture(em: &Em<'_>) -> Mixture {
 }
 
 /// The trajectories and candidate cuts of [`small_problem`].
-fn small_trajectories() -> (Vec<Trajectory>, Vec<Cuts>) {
+pub(super) fn small_trajectories() -> (Vec<Trajectory>, Vec<Cuts>) {
     let trajectories: Vec<Trajectory> = (0..3)
         .map(|i| {
             let phase = 0.4 * i as f64;
