@@ -1,5 +1,6 @@
 //! ProMP hot paths: projecting one 7-DoF, 60-sample segment with 10 basis functions per DoF
-//! (Eq. 1), and its log-likelihood under a library of 10 primitives.
+//! (Eq. 1), and its log-likelihood under a library of 10 primitives, per step (the paper) and
+//! under the fine-shape likelihood (`probs::FineShapeModel`).
 //!
 //! The peer is `movement_primitives`' `ProMP.weights`, which builds the dense block-diagonal Φ
 //! and a pseudo-inverse on every call (`benches/peers/run.py`; its time is in `BENCHMARKS.md`).
@@ -172,5 +173,61 @@ fn marginals(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, projection, likelihood, marginals);
+/// The fine-shape likelihood of the same segment under the same 10 primitives: what an E-step
+/// pays per segment (its statistics are computed once per run, so only
+/// `FineShapeModel::log_densities`), and with the statistics (what applying a library pays,
+/// the geometry of the length cached). Compare with `marginals_cached` above.
+fn fine_shape(c: &mut Criterion) {
+    let mut rng = StdRng::seed_from_u64(2);
+    let basis = RbfBasis::new(BASIS, 0.5).unwrap();
+    let projector = Projector::new(basis.clone(), 1e-6).unwrap();
+    let primitives = library(&mut rng, &projector);
+    let segment = segment(&mut rng);
+    let fine_basis = RbfBasis::new(
+        promp::fine::DEFAULT_FINE_COUNT,
+        promp::fine::DEFAULT_FINE_WIDTH,
+    )
+    .unwrap();
+    let bf = fine_basis.count();
+    let model = probs::FineShapeModel {
+        basis: fine_basis,
+        parts: (0..PRIMITIVES)
+            .map(|_| promp::fine::FinePart {
+                eta: (0..DIMS * bf)
+                    .map(|_| {
+                        let x: f64 = StandardNormal.sample(&mut rng);
+                        0.01 * x
+                    })
+                    .collect(),
+                beta: vec![0.1; DIMS],
+                a2: vec![1e-4; DIMS],
+            })
+            .collect(),
+        noise: vec![1e-3; DIMS],
+    };
+    let geometry = model.geometry(&basis, STEPS, 0..STEPS);
+    let stats = geometry.stats(DIMS, |i, d| segment[(i, d)]);
+    let mut out = vec![0.0; PRIMITIVES];
+    let mut group = c.benchmark_group("fine_shape_log_likelihood_7dof_60_under_10_primitives");
+    group.bench_function("statistics_cached", |b| {
+        b.iter(|| {
+            model
+                .log_densities(&primitives, black_box(&stats), &geometry, &mut out)
+                .unwrap();
+            black_box(&out);
+        })
+    });
+    group.bench_function("including_statistics", |b| {
+        b.iter(|| {
+            let stats = geometry.stats(DIMS, |i, d| black_box(&segment)[(i, d)]);
+            model
+                .log_densities(&primitives, &stats, &geometry, &mut out)
+                .unwrap();
+            black_box(&out);
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, projection, likelihood, marginals, fine_shape);
 criterion_main!(benches);

@@ -1220,6 +1220,7 @@ mod tests {
             seconds: 0.0,
             nmi: Some(nmi),
             hamming: None,
+            shifted: None,
         };
         let mut drawn = crate::seeds::SeedSummary::new();
         drawn.insert(

@@ -6,7 +6,9 @@
 
 use crate::exact::ExactDraw;
 use crate::tasks::{BUILT_IN, Cell, EXACT, TOLERANCE, fit_from_truth, prepare, score, truth_tasks};
-use probs::Params;
+use datasets::Task;
+use probs::{Params, Trajectory};
+use segment_graph::Cuts;
 use std::path::PathBuf;
 
 /// Settings from `spec`: inline JSON (starting with `{`) or the path of a JSON file; missing
@@ -73,19 +75,29 @@ pub fn run(
             seconds,
             nmi,
             hamming,
+            shifted,
         } = score(&task, &trajectories, &cuts, params)?;
         let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"))
             + &hamming.map_or(String::new(), |v| format!("  Hamming {v:.3}"));
+        let shifted_text = match shifted {
+            Some((f1, shift)) if shift != 0 => format!(" (shifted by {shift:+}: {f1:.3})"),
+            _ => String::new(),
+        };
         let contained = crate::tasks::candidate_recall(&task, &cuts).map_or(String::new(), |r| {
             format!(" ({:.0} % of the truth)", 100.0 * r)
         });
         println!(
-            "{:<40} F1 {f1:.3} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1}{contained} (truth {truth:.1})  K {primitives}{nmi_text}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
+            "{:<40} F1 {f1:.3}{shifted_text} (P {precision:.2} R {recall:.2})  cuts {kept:.1} of {candidates:.1}{contained} (truth {truth:.1})  K {primitives}{nmi_text}  bits x{bits_ratio:.2}  log p {log_likelihood:.4e}  objective {objective:.4e}  {seconds:.1} s",
             task.name
         );
         // The same task drawn from the other generator seeds.
         let mut scores = vec![f1];
         let mut nmis = vec![nmi];
+        let mut objectives = vec![objective];
+        let mut oracles = Vec::new();
+        if oracle {
+            oracles.push(oracle_line(&task, &trajectories, &cuts, params)?);
+        }
         if let Some(&(generate, _, name)) = BUILT_IN.get(index) {
             for seed in 2..=seeds {
                 let drawn = generate(seed);
@@ -99,6 +111,10 @@ pub fn run(
                 let drawn_cell = score(&drawn, &trajectories, &cuts, params)?;
                 scores.push(drawn_cell.f1);
                 nmis.push(drawn_cell.nmi);
+                objectives.push(drawn_cell.objective);
+                if oracle {
+                    oracles.push(oracle_line(&drawn, &trajectories, &cuts, params)?);
+                }
             }
         }
         if scores.len() > 1 {
@@ -115,27 +131,20 @@ pub fn run(
             } else {
                 String::new()
             };
+            let objective_list: Vec<String> =
+                objectives.iter().map(|o| format!("{o:.4e}")).collect();
             println!(
-                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}{nmi_text}",
+                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}{nmi_text}  objective {}",
                 "",
-                list.join(" ")
+                list.join(" "),
+                objective_list.join(" ")
             );
         }
         drew_seeds |= scores.len() > 1;
         means.push(scores.iter().sum::<f64>() / scores.len() as f64);
-        if oracle {
-            // The true cuts snapped to the nearest candidate within the tolerance: ProbS's
-            // objective for a library learned on them, before and after EM.
-            for iterations in [0, params.em.max_iterations] {
-                let fit = fit_from_truth(&task, &trajectories, &cuts, params, iterations)?;
-                let kept = fit.probs.mean_cuts();
-                let log_p = fit.probs.log_likelihood();
-                println!(
-                    "{:<40} from truth, {iterations:>2} iterations: K {}  MAP cuts {kept:.1}  log p {log_p:.4e}  objective {:.4e}",
-                    "",
-                    fit.probs.library.len(),
-                    fit.objective
-                );
+        for (seed, lines) in oracles.iter().enumerate() {
+            for line in lines {
+                println!("{:<40} seed {}: {line}", "", seed + 1);
             }
         }
     }
@@ -151,6 +160,29 @@ pub fn run(
         );
     }
     Ok(())
+}
+
+/// The objective of the true segmentation of `task` (snapped to the nearest candidate within
+/// the tolerance): a library learned on it, before and after EM, one line each.
+fn oracle_line(
+    task: &Task,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+    params: &Params,
+) -> Result<Vec<String>, String> {
+    [0, params.em.max_iterations]
+        .into_iter()
+        .map(|iterations| {
+            let fit = fit_from_truth(task, trajectories, cuts, params, iterations)?;
+            Ok(format!(
+                "from truth, {iterations:>2} iterations: K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
+                fit.probs.library.len(),
+                fit.probs.mean_cuts(),
+                fit.probs.log_likelihood(),
+                fit.objective
+            ))
+        })
+        .collect()
 }
 
 /// Runs ProbS with `params` on the generators with an exact answer ([`EXACT`]) for seeds

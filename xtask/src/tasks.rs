@@ -271,6 +271,9 @@ pub(crate) struct Cell {
     /// Per-sample Hungarian Hamming distance against the truth, where the task labels every
     /// sample.
     pub hamming: Option<f64>,
+    /// Boundary F1 after the best constant shift along the candidates and that shift
+    /// ([`shifted_boundary_scores`]), where the task has true boundaries.
+    pub shifted: Option<(f64, isize)>,
 }
 
 /// Fits ProbS with `params` and scores it against the task's true cuts.
@@ -328,6 +331,16 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         seconds,
         nmi: labels.map(|(nmi, _)| nmi),
         hamming: labels.map(|(_, hamming)| hamming),
+        shifted: {
+            let estimate: Vec<Vec<usize>> = fit
+                .probs
+                .segmentations
+                .iter()
+                .map(|s| s.cuts.clone())
+                .collect();
+            shifted_boundary_scores(task, &estimate, &fit.candidates)
+                .map(|s| (s.scores.f1, s.shift))
+        },
     }
 }
 

@@ -74,7 +74,7 @@ pub use results::{
     AssignedSegment, Ending, Event, Fit, Iteration, LibraryMove, Model, Profile,
     TrajectorySegmentation,
 };
-pub use scorer::SegmentScorer;
+pub use scorer::{FineShapeModel, SegmentScorer};
 
 // The crates whose types the public API takes and returns, so that a user needs no matching
 // versions of their own: `probs::faer::Mat`, `probs::rand::SeedableRng`, `probs::promp::Promp`,
