@@ -175,4 +175,17 @@ fn results_do_not_depend_on_threads_and_the_paper_model_stays_available() {
         .unwrap();
     assert!(paper.probs.library.semi_markov.is_none());
     assert!(one.probs.library.semi_markov.is_some());
+    // The fine-shape likelihood (whose M-step fits the primitives in parallel) alike, to the
+    // bit.
+    let fine = |threads| {
+        Params::default()
+            .likelihood(probs::Likelihood::FineShape)
+            .threads(Some(threads))
+            .fit(&trajectories, &cuts)
+            .unwrap()
+    };
+    let (one, two) = (fine(1), fine(2));
+    assert_eq!(one.probs.segmentations, two.probs.segmentations);
+    assert_eq!(one.objective.to_bits(), two.objective.to_bits());
+    assert_eq!(one.probs.library.scorer, two.probs.library.scorer);
 }

@@ -175,7 +175,8 @@ fn oracle_line(
         .map(|iterations| {
             let fit = fit_from_truth(task, trajectories, cuts, params, iterations)?;
             Ok(format!(
-                "from truth, {iterations:>2} iterations: K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
+                "from truth, {iterations:>2} iterations: F1 {:.3}  K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
+                crate::tasks::cell(task, &fit, 0.0).f1,
                 fit.probs.library.len(),
                 fit.probs.mean_cuts(),
                 fit.probs.log_likelihood(),

@@ -36,11 +36,14 @@ pub enum Start {
     /// p(S|τ)^β = Π_{s∈S} f(s)^β` (the factors `f(s) = p(c_s) p(s|Θ)` of Eq. 11 raised to `β`), then
     /// untempered (`β = 1`). A flatter posterior spreads the weights `α` of the weighted EM-GMM
     /// over many segmentations before it commits to one, so it can escape fixed points that
-    /// the other starts share. Beyond the paper; not part of `Best`; with `max_iterations = 0`,
-    /// all-cuts.
+    /// the other starts share. Beyond the paper; part of `Best` with the fine-shape likelihood
+    /// only; with `max_iterations = 0`, all-cuts.
     Annealed,
-    /// Run all-cuts, all-segments and random-segmentation and keep the run with the highest
-    /// final objective (with `max_iterations = 0`, only all-cuts).
+    /// Run all-cuts, all-segments and random-segmentation (and, with the fine-shape
+    /// likelihood, annealed) and keep the run with the highest final objective (with
+    /// `max_iterations = 0`, only all-cuts). The per-step objective ranks an annealed answer
+    /// that is not a fixed point of EM above the truth, so it does not choose among annealed
+    /// runs (`docs/conventions.md`, "Starts").
     Best,
     /// A segmentation given to [`Params::fit_from`] (reported only; not a setting).
     #[cfg_attr(feature = "cli", value(skip))]

@@ -649,3 +649,27 @@ fn fine_shape_recovers_true_cuts_and_primitives_and_segments_new_demonstrations(
         .unwrap_err();
     assert!(error.to_string().contains("semi-Markov"), "{error}");
 }
+
+#[test]
+fn the_best_start_anneals_with_the_fine_shape_likelihood_only() {
+    // Tempered iterations reach the progress callback, marked: the best start runs the
+    // annealed start too under the fine-shape likelihood, not under the per-step one.
+    let task = common::synthetic(6, 3, 2);
+    let cuts = cuts_of(&task);
+    for (likelihood, anneals) in [
+        (probseg::Likelihood::PerStep, false),
+        (probseg::Likelihood::FineShape, true),
+    ] {
+        let mut tempered = 0;
+        let fit = Params::default()
+            .likelihood(likelihood)
+            .fit_with_progress(&task.trajectories, &cuts, &mut |record| {
+                if record.tempered.is_some() {
+                    tempered += 1;
+                }
+            })
+            .unwrap();
+        assert_eq!(tempered > 0, anneals, "{likelihood:?}: {tempered}");
+        assert!(fit.history.iter().all(|r| r.tempered.is_none()));
+    }
+}

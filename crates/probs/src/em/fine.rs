@@ -198,30 +198,44 @@ impl Em<'_> {
             .collect();
         let (prior, _) = self.pooled_prior(&classes, &sigma2)?;
         let p = prior.dims();
+        // Each primitive's fit is its own, so the primitives run in parallel (the result does
+        // not depend on the threads).
+        type Fitted = (Vec<f64>, faer::Mat<f64>, FinePart);
+        let fitted: Vec<Fitted> = classes
+            .par_iter()
+            .zip(kept)
+            .map(|(class, &k)| {
+                let posterior = prior.posterior(
+                    class
+                        .iter()
+                        .map(|&(g, w)| (context.stats[g].weights.as_slice(), w)),
+                );
+                let covariance = posterior.expected_covariance();
+                let members: Vec<Member<'_>> =
+                    class.iter().map(|&(g, w)| context.member(g, w)).collect();
+                let start = previous.and_then(|f| f.parts.get(k)).cloned();
+                let settings = FineFit {
+                    max_iterations: if start.is_some() {
+                        WARM_ITERATIONS
+                    } else {
+                        COLD_ITERATIONS
+                    },
+                    ..FineFit::default()
+                };
+                (
+                    posterior.mean,
+                    faer::Mat::from_fn(p, p, |i, j| covariance[i * p + j]),
+                    FinePart::fit(&members, &sigma2, start, settings).1,
+                )
+            })
+            .collect();
         let mut means = Vec::with_capacity(kept.len());
         let mut covariances = Vec::with_capacity(kept.len());
         let mut parts = Vec::with_capacity(kept.len());
-        for (class, &k) in classes.iter().zip(kept) {
-            let posterior = prior.posterior(
-                class
-                    .iter()
-                    .map(|&(g, w)| (context.stats[g].weights.as_slice(), w)),
-            );
-            let covariance = posterior.expected_covariance();
-            means.push(posterior.mean.clone());
-            covariances.push(faer::Mat::from_fn(p, p, |i, j| covariance[i * p + j]));
-            let members: Vec<Member<'_>> =
-                class.iter().map(|&(g, w)| context.member(g, w)).collect();
-            let start = previous.and_then(|f| f.parts.get(k)).cloned();
-            let settings = FineFit {
-                max_iterations: if start.is_some() {
-                    WARM_ITERATIONS
-                } else {
-                    COLD_ITERATIONS
-                },
-                ..FineFit::default()
-            };
-            parts.push(FinePart::fit(&members, &sigma2, start, settings).1);
+        for (mean, covariance, part) in fitted {
+            means.push(mean);
+            covariances.push(covariance);
+            parts.push(part);
         }
         Ok(FineStep {
             means,

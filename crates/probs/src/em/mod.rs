@@ -31,7 +31,7 @@ mod starts;
 
 use crate::data::Trajectory;
 use crate::error::{Error, Result};
-use crate::params::{Params, SegmentModel, Start};
+use crate::params::{Likelihood, Params, SegmentModel, Start};
 use crate::results::{Ending, Fit, Iteration, Profile};
 use context::{Context, all_cuts_segmentation};
 use e_step::EStep;
@@ -325,11 +325,15 @@ fn run(
         // Without iterations there is nothing to continue from the second start, nor anything
         // to anneal.
         Start::Best if max_iterations > 0 => {
-            vec![
+            let mut starts = vec![
                 Start::AllCuts,
                 Start::AllSegments,
                 Start::RandomSegmentation,
-            ]
+            ];
+            if params.likelihood.kind == Likelihood::FineShape {
+                starts.push(Start::Annealed);
+            }
+            starts
         }
         Start::Best => vec![Start::AllCuts],
         Start::Annealed if max_iterations == 0 => vec![Start::AllCuts],
