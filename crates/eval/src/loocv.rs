@@ -21,6 +21,9 @@ use segment_graph::Cuts;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum LoocvError {
+    /// A likelihood whose held-out libraries this LOOCV cannot learn.
+    #[error("{0}")]
+    Unsupported(String),
     /// Fewer than two trajectories: nothing to leave out.
     #[error("leave-one-out needs at least 2 trajectories, got {0}")]
     TooFew(usize),
@@ -134,6 +137,13 @@ fn held_out(
     candidates: Option<&[Cuts]>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<(Loocv, Option<Loocv>), LoocvError> {
+    if params.likelihood.kind == probs::Likelihood::FineShape {
+        // The held-in libraries are learned without EM, and without EM a library is the
+        // EM-GMM baseline's, scored per step: a fine-shape LOOCV would silently be another.
+        return Err(LoocvError::Unsupported(
+            "LOOCV of the fine-shape likelihood is not built: its held-in libraries need the semi-Markov EM".into(),
+        ));
+    }
     let validated = validate(trajectories, cuts)?;
     let predictive = candidates
         .map(|c| Predictive::new(params, trajectories, c))

@@ -71,6 +71,14 @@ fn bad_input_is_refused() {
     )
     .unwrap_err();
     assert!(err.to_string().contains("trajectory 1"), "{err}");
+    // The fine-shape likelihood is refused by name rather than scored per step.
+    let err = probseg_eval::loocv::loocv(
+        &Params::default().likelihood(probs::Likelihood::FineShape),
+        &[t.clone(), t.clone()],
+        &[vec![], vec![]],
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("fine-shape"), "{err}");
 }
 
 /// The predictive held-out score is Eq. 6 summed by brute force: every subset of the held-out
