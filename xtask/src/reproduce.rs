@@ -364,13 +364,7 @@ fn evaluate(
         fit.start,
         fit.history.len() - 1
     );
-    let estimate: Vec<Vec<usize>> = fit
-        .probs
-        .segmentations
-        .iter()
-        .map(|s| s.cuts.clone())
-        .collect();
-    if let Some(shifted) = crate::tasks::shifted_boundary_scores(task, &estimate, &fit.candidates) {
+    if let Some(shifted) = crate::tasks::shifted_scores_of(task, &fit) {
         let _ = write!(
             text,
             " ProbS's boundary F1 after the best constant shift of its cuts along the candidates (at most {} positions; issue 18 accepts a consistent shift of the joins): {:.2} (shift {:+}).",

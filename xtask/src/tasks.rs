@@ -253,6 +253,20 @@ pub(crate) fn shifted_boundary_scores(
     metrics::best_shift_boundary_scores(&truth, cuts, candidates, TOLERANCE, MAX_SHIFT).ok()
 }
 
+/// [`shifted_boundary_scores`] of a fit's cuts along its candidates.
+pub(crate) fn shifted_scores_of(
+    task: &Task,
+    fit: &probs::Fit,
+) -> Option<metrics::ShiftedBoundaryScores> {
+    let estimate: Vec<Vec<usize>> = fit
+        .probs
+        .segmentations
+        .iter()
+        .map(|s| s.cuts.clone())
+        .collect();
+    shifted_boundary_scores(task, &estimate, &fit.candidates)
+}
+
 /// ProbS's scores on one task with one set of settings.
 #[derive(Clone)]
 pub(crate) struct Cell {
@@ -331,16 +345,7 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         seconds,
         nmi: labels.map(|(nmi, _)| nmi),
         hamming: labels.map(|(_, hamming)| hamming),
-        shifted: {
-            let estimate: Vec<Vec<usize>> = fit
-                .probs
-                .segmentations
-                .iter()
-                .map(|s| s.cuts.clone())
-                .collect();
-            shifted_boundary_scores(task, &estimate, &fit.candidates)
-                .map(|s| (s.scores.f1, s.shift))
-        },
+        shifted: shifted_scores_of(task, fit).map(|s| (s.scores.f1, s.shift)),
     }
 }
 
