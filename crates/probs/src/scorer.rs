@@ -118,6 +118,14 @@ impl FineShapeModel {
     /// A one-line message naming what is wrong.
     pub fn check(&self, primitives: usize, dims: usize) -> std::result::Result<(), String> {
         let bf = self.basis.count();
+        // Every geometry holds `B_f × B_f` values: the fine basis is bounded before anything
+        // of its size is allocated.
+        if bf > crate::limits::MAX_WEIGHTS_PER_SEGMENT {
+            return Err(format!(
+                "the fine-shape model's basis has {bf} functions, more than {}",
+                crate::limits::MAX_WEIGHTS_PER_SEGMENT
+            ));
+        }
         if self.parts.len() != primitives {
             return Err(format!(
                 "the fine-shape model has {} fine parts for {primitives} primitives",
@@ -270,15 +278,16 @@ impl SegmentScorer {
             }
             (Likelihood::FineShape, Some(model)) => {
                 let coarse = primitives.first().map(|p| p.basis().clone());
-                let geometries = match &coarse {
-                    Some(coarse) => [false, true]
-                        .map(|last| {
-                            let range = self.scored_rows(n, last);
-                            (range.clone(), model.geometry(coarse, n, range))
-                        })
-                        .into(),
-                    None => Vec::new(),
-                };
+                let mut geometries: Vec<(Range<usize>, Geometry)> = Vec::new();
+                if let Some(coarse) = &coarse {
+                    for last in [false, true] {
+                        let range = self.scored_rows(n, last);
+                        if geometries.iter().all(|(r, _)| *r != range) {
+                            let geometry = model.geometry(coarse, n, range.clone());
+                            geometries.push((range, geometry));
+                        }
+                    }
+                }
                 Some(FineAtLength {
                     model,
                     primitives,

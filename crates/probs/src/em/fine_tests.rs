@@ -146,6 +146,10 @@ fn a_fine_shape_library_scores_every_segment_as_training_did() {
         let error = crate::Library::from_json(broken.to_json().as_bytes(), path).unwrap_err();
         assert!(error.to_string().contains("no fine-shape model"), "{error}");
         let mut broken = library.clone();
+        broken.scorer.fine.as_mut().unwrap().basis = promp::RbfBasis::new(5000, 1.0).unwrap();
+        let error = crate::Library::from_json(broken.to_json().as_bytes(), path).unwrap_err();
+        assert!(error.to_string().contains("5000 functions"), "{error}");
+        let mut broken = library.clone();
         broken.scorer.fine.as_mut().unwrap().noise[0] = f64::NAN;
         assert!(crate::Library::from_bincode(&broken.to_bincode(), path).is_err());
     }
