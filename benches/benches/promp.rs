@@ -174,9 +174,10 @@ fn marginals(c: &mut Criterion) {
 }
 
 /// The fine-shape likelihood of the same segment under the same 10 primitives: what an E-step
-/// pays per segment (its statistics are computed once per run, so only
-/// `FineShapeModel::log_densities`), and with the statistics (what applying a library pays,
-/// the geometry of the length cached). Compare with `marginals_cached` above.
+/// pays per segment (its statistics are computed once per run and `‖Mη‖²` once per geometry,
+/// so only `FineShapeModel::log_densities_given`), with the statistics (what applying a
+/// library pays, the geometry of the length cached), and without the geometry's energies
+/// cached. Compare with `marginals_cached` above.
 fn fine_shape(c: &mut Criterion) {
     let mut rng = StdRng::seed_from_u64(2);
     let basis = RbfBasis::new(BASIS, 0.5).unwrap();
@@ -207,12 +208,19 @@ fn fine_shape(c: &mut Criterion) {
     };
     let geometry = model.geometry(&basis, STEPS, 0..STEPS);
     let stats = geometry.stats(DIMS, |i, d| segment[(i, d)]);
+    let energies = model.mean_energies(&geometry);
     let mut out = vec![0.0; PRIMITIVES];
     let mut group = c.benchmark_group("fine_shape_log_likelihood_7dof_60_under_10_primitives");
     group.bench_function("statistics_cached", |b| {
         b.iter(|| {
             model
-                .log_densities(&primitives, black_box(&stats), &geometry, &mut out)
+                .log_densities_given(
+                    &primitives,
+                    black_box(&stats),
+                    &geometry,
+                    &energies,
+                    &mut out,
+                )
                 .unwrap();
             black_box(&out);
         })
@@ -221,7 +229,15 @@ fn fine_shape(c: &mut Criterion) {
         b.iter(|| {
             let stats = geometry.stats(DIMS, |i, d| black_box(&segment)[(i, d)]);
             model
-                .log_densities(&primitives, &stats, &geometry, &mut out)
+                .log_densities_given(&primitives, &stats, &geometry, &energies, &mut out)
+                .unwrap();
+            black_box(&out);
+        })
+    });
+    group.bench_function("statistics_cached_energies_not", |b| {
+        b.iter(|| {
+            model
+                .log_densities(&primitives, black_box(&stats), &geometry, &mut out)
                 .unwrap();
             black_box(&out);
         })

@@ -97,8 +97,39 @@ impl FineShapeModel {
         geometry: &Geometry,
         out: &mut [f64],
     ) -> Result<()> {
+        let energies = self.mean_energies(geometry);
+        self.log_densities_given(promps, stats, geometry, &energies, out)
+    }
+
+    /// [`FinePart::mean_energies`] of every primitive in `geometry`: what
+    /// [`FineShapeModel::log_densities_given`] needs once per geometry.
+    pub fn mean_energies(&self, geometry: &Geometry) -> Vec<Vec<f64>> {
+        self.parts
+            .iter()
+            .map(|part| part.mean_energies(geometry))
+            .collect()
+    }
+
+    /// [`FineShapeModel::log_densities`] with the geometry's
+    /// [`FineShapeModel::mean_energies`] given.
+    ///
+    /// # Errors
+    /// As [`FineShapeModel::log_densities`].
+    pub fn log_densities_given<'p>(
+        &self,
+        promps: impl IntoIterator<Item = &'p Promp>,
+        stats: &SegmentStats,
+        geometry: &Geometry,
+        mean_energies: &[Vec<f64>],
+        out: &mut [f64],
+    ) -> Result<()> {
         let remainder = stats.remainder_log_density(geometry, &self.noise);
-        for ((value, promp), part) in out.iter_mut().zip(promps).zip(&self.parts) {
+        for (((value, promp), part), energies) in out
+            .iter_mut()
+            .zip(promps)
+            .zip(&self.parts)
+            .zip(mean_energies)
+        {
             let coarse =
                 promp
                     .weight_log_density(&stats.weights)
@@ -106,7 +137,7 @@ impl FineShapeModel {
                         context: "a segment's weights".into(),
                         source: Box::new(source),
                     })?;
-            let (fine, _, _) = part.log_density(stats, geometry, &self.noise);
+            let (fine, _, _) = part.log_density_given(stats, geometry, &self.noise, energies);
             *value = coarse + fine + remainder;
         }
         Ok(())
@@ -278,13 +309,18 @@ impl SegmentScorer {
             }
             (Likelihood::FineShape, Some(model)) => {
                 let coarse = primitives.first().map(|p| p.basis().clone());
-                let mut geometries: Vec<(Range<usize>, Geometry)> = Vec::new();
+                let mut geometries: Vec<AtRange> = Vec::new();
                 if let Some(coarse) = &coarse {
                     for last in [false, true] {
                         let range = self.scored_rows(n, last);
-                        if geometries.iter().all(|(r, _)| *r != range) {
+                        if geometries.iter().all(|g| g.range != range) {
                             let geometry = model.geometry(coarse, n, range.clone());
-                            geometries.push((range, geometry));
+                            let energies = model.mean_energies(&geometry);
+                            geometries.push(AtRange {
+                                range,
+                                geometry,
+                                energies,
+                            });
                         }
                     }
                 }
@@ -320,7 +356,14 @@ pub struct LengthScorer<'a> {
 struct FineAtLength<'a> {
     model: &'a FineShapeModel,
     primitives: Vec<&'a Promp>,
-    geometries: Vec<(Range<usize>, Geometry)>,
+    geometries: Vec<AtRange>,
+}
+
+/// The geometry of one scored range and [`FineShapeModel::mean_energies`] in it.
+struct AtRange {
+    range: Range<usize>,
+    geometry: Geometry,
+    energies: Vec<Vec<f64>>,
 }
 
 /// What [`Likelihood::Split`] needs of a segment besides its shape: its projection `ŵ` and the
@@ -403,18 +446,30 @@ impl LengthScorer<'_> {
                     return Ok(());
                 };
                 let built;
-                let geometry = match fine.geometries.iter().find(|(r, _)| *r == scored) {
-                    Some((_, geometry)) => geometry,
+                let at = match fine.geometries.iter().find(|g| g.range == scored) {
+                    Some(at) => at,
                     None => {
-                        built = fine
-                            .model
-                            .geometry(first.basis(), shape.nrows(), scored.clone());
+                        let geometry =
+                            fine.model
+                                .geometry(first.basis(), shape.nrows(), scored.clone());
+                        built = AtRange {
+                            range: scored.clone(),
+                            energies: fine.model.mean_energies(&geometry),
+                            geometry,
+                        };
                         &built
                     }
                 };
-                let stats = geometry.stats(shape.ncols(), |i, d| shape[(scored.start + i, d)]);
-                fine.model
-                    .log_densities(fine.primitives.iter().copied(), &stats, geometry, out)?;
+                let stats = at
+                    .geometry
+                    .stats(shape.ncols(), |i, d| shape[(scored.start + i, d)]);
+                fine.model.log_densities_given(
+                    fine.primitives.iter().copied(),
+                    &stats,
+                    &at.geometry,
+                    &at.energies,
+                    out,
+                )?;
                 for (value, lw) in out.iter_mut().zip(log_weights) {
                     *value = lw + c * *value;
                 }

@@ -362,6 +362,18 @@ impl FinePart {
         }
     }
 
+    /// `‖M η_d‖² = η_dᵀ MᵀM η_d` per dimension `d`: all that [`FinePart::log_density`] needs
+    /// of the geometry besides the segment, the same for every segment of that geometry.
+    pub fn mean_energies(&self, geometry: &Geometry) -> Vec<f64> {
+        let bf = geometry.fine_count();
+        (0..self.beta.len())
+            .map(|d| {
+                let eta = &self.eta[d * bf..(d + 1) * bf];
+                quad(eta, &geometry.fine_gram, eta)
+            })
+            .collect()
+    }
+
     /// `log N(Vᵀs | Mη, diag_d(m a_d² + σ_d²) + (β ⊙ Mη)(β ⊙ Mη)ᵀ)` of one segment (the
     /// middle term of the factorised density; Woodbury and the determinant lemma on the
     /// rank-one amplitude term), and the posterior mean and second moment of its `z`.
@@ -371,13 +383,25 @@ impl FinePart {
         geometry: &Geometry,
         sigma2: &[f64],
     ) -> (f64, f64, f64) {
+        self.log_density_given(stats, geometry, sigma2, &self.mean_energies(geometry))
+    }
+
+    /// [`FinePart::log_density`] with the geometry's [`FinePart::mean_energies`] given (to
+    /// compute them once per geometry rather than once per segment).
+    pub fn log_density_given(
+        &self,
+        stats: &SegmentStats,
+        geometry: &Geometry,
+        sigma2: &[f64],
+        mean_energies: &[f64],
+    ) -> (f64, f64, f64) {
         let r = geometry.fine_rank as f64;
         let bf = geometry.fine_count();
         let (mut value, mut precision, mut numerator) = (0.0, 1.0, 0.0);
         for (d, &s2) in sigma2.iter().enumerate() {
             let v = geometry.rows as f64 * self.a2[d] + s2;
             let eta = &self.eta[d * bf..(d + 1) * bf];
-            let mm = quad(eta, &geometry.fine_gram, eta);
+            let mm = mean_energies[d];
             let ms = dot(eta, &stats.fine_rhs[d * bf..(d + 1) * bf]);
             let e2 = stats.fine_energy[d] - 2.0 * ms + mm;
             let beta = self.beta[d];
@@ -419,10 +443,30 @@ impl FinePart {
         if !settings.amplitude {
             fine.beta.iter_mut().for_each(|b| *b = 0.0);
         }
+        // The members' geometries, in order of first appearance (deterministic): what depends
+        // only on the geometry is computed once per geometry.
+        let mut geometries: Vec<&Geometry> = Vec::new();
+        let mut group_of = Vec::with_capacity(members.len());
+        {
+            let mut index: std::collections::HashMap<*const Geometry, usize> =
+                std::collections::HashMap::new();
+            for x in members {
+                let group = *index
+                    .entry(x.geometry as *const Geometry)
+                    .or_insert_with(|| {
+                        geometries.push(x.geometry);
+                        geometries.len() - 1
+                    });
+                group_of.push(group);
+            }
+        }
         let weighted = |fine: &FinePart| -> Vec<(f64, f64, f64)> {
+            let energies: Vec<Vec<f64>> =
+                geometries.iter().map(|g| fine.mean_energies(g)).collect();
             members
                 .iter()
-                .map(|x| fine.log_density(x.stats, x.geometry, sigma2))
+                .zip(&group_of)
+                .map(|(x, &g)| fine.log_density_given(x.stats, x.geometry, sigma2, &energies[g]))
                 .collect()
         };
         let total = |scored: &[(f64, f64, f64)]| -> f64 {
@@ -446,19 +490,23 @@ impl FinePart {
                 // η given β and the posterior: Σ_i w_i E[(1 + βz)²] MᵀM η / v_i
                 //   = Σ_i w_i E[1 + βz] Mᵀc / v_i.
                 let beta = fine.beta[d];
-                let mut normal = vec![0.0; bf * bf];
                 let mut rhs = vec![0.0; bf];
-                for (x, &(_, z, z2)) in members.iter().zip(&scored) {
+                // Σ_i second_i MᵢᵀMᵢ, summed per geometry first.
+                let mut per_geometry = vec![0.0; geometries.len()];
+                for ((x, &(_, z, z2)), &g) in members.iter().zip(&scored).zip(&group_of) {
                     let v = x.geometry.rows as f64 * fine.a2[d] + sigma2[d];
                     let first = x.weight * (1.0 + beta * z) / v;
-                    let second = x.weight * (1.0 + 2.0 * beta * z + beta * beta * z2) / v;
-                    normal
-                        .iter_mut()
-                        .zip(&x.geometry.fine_gram)
-                        .for_each(|(a, g)| *a += second * g);
+                    per_geometry[g] += x.weight * (1.0 + 2.0 * beta * z + beta * beta * z2) / v;
                     rhs.iter_mut()
                         .zip(&x.stats.fine_rhs[d * bf..(d + 1) * bf])
                         .for_each(|(a, c)| *a += first * c);
+                }
+                let mut normal = vec![0.0; bf * bf];
+                for (geometry, &second) in geometries.iter().zip(&per_geometry) {
+                    normal
+                        .iter_mut()
+                        .zip(&geometry.fine_gram)
+                        .for_each(|(a, g)| *a += second * g);
                 }
                 let trace: f64 = (0..bf).map(|i| normal[i * bf + i]).sum();
                 (0..bf).for_each(|i| normal[i * bf + i] += 1e-12 * trace / bf as f64);
@@ -470,14 +518,14 @@ impl FinePart {
                 }
                 // `‖Mη‖²` and `ηᵀMᵀc` of every member, for β and a².
                 let eta = &fine.eta[d * bf..(d + 1) * bf];
+                let norms: Vec<f64> = geometries
+                    .iter()
+                    .map(|g| quad(eta, &g.fine_gram, eta))
+                    .collect();
                 let moments: Vec<(f64, f64)> = members
                     .iter()
-                    .map(|x| {
-                        (
-                            quad(eta, &x.geometry.fine_gram, eta),
-                            dot(eta, &x.stats.fine_rhs[d * bf..(d + 1) * bf]),
-                        )
-                    })
+                    .zip(&group_of)
+                    .map(|(x, &g)| (norms[g], dot(eta, &x.stats.fine_rhs[d * bf..(d + 1) * bf])))
                     .collect();
                 // β given η: weighted least squares of the residual on z Mη (not while the
                 // z are those of η = 0, all 0).

@@ -136,13 +136,25 @@ impl Em<'_> {
         let context = self.fine_context();
         let k_count = mixture.promps.len();
         let total = self.context.lengths.len();
+        // What depends only on (geometry, primitive), once.
+        let energies: Vec<Vec<Vec<f64>>> = context
+            .geometries
+            .par_iter()
+            .map(|geometry| fine.mean_energies(geometry))
+            .collect();
         let mut shape = vec![0.0; total * k_count];
         shape
             .par_chunks_mut(k_count)
             .enumerate()
             .try_for_each(|(g, out)| {
                 let member = context.member(g, 1.0);
-                fine.log_densities(&mixture.promps, member.stats, member.geometry, out)
+                fine.log_densities_given(
+                    &mixture.promps,
+                    member.stats,
+                    member.geometry,
+                    &energies[context.geometry_of[g]],
+                    out,
+                )
             })?;
         Ok(shape)
     }
