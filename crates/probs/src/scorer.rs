@@ -61,6 +61,10 @@ pub struct SegmentScorer {
     pub fine: Option<FineShapeModel>,
 }
 
+/// The most functions of a [`FineShapeModel::basis`] a library may hold: each geometry
+/// holds `B_f × B_f` values per length.
+pub const MAX_FINE_FUNCTIONS: usize = 1024;
+
 /// What [`Likelihood::FineShape`] adds to a library (`promp::fine`): a finer basis, every
 /// primitive's fine part on what that basis adds beyond the primitives' own, and the white
 /// noise of the rest.
@@ -151,10 +155,9 @@ impl FineShapeModel {
         let bf = self.basis.count();
         // Every geometry holds `B_f × B_f` values: the fine basis is bounded before anything
         // of its size is allocated.
-        if bf > crate::limits::MAX_WEIGHTS_PER_SEGMENT {
+        if bf > MAX_FINE_FUNCTIONS {
             return Err(format!(
-                "the fine-shape model's basis has {bf} functions, more than {}",
-                crate::limits::MAX_WEIGHTS_PER_SEGMENT
+                "the fine-shape model's basis has {bf} functions, more than {MAX_FINE_FUNCTIONS}"
             ));
         }
         if self.parts.len() != primitives {
