@@ -86,8 +86,7 @@ fn stats(
 ) -> Stats {
     let data = trajectory.data.as_ref();
     let n = end - start + 1;
-    let phases: Vec<f64> = (1..n).map(|t| promp::phase(t, n)).collect();
-    let geometry = Geometry::new(coarse, fine, &phases);
+    let geometry = Geometry::of_rows(coarse, fine, n, 1..n);
     let stats = geometry.stats(data.ncols(), |i, d| {
         data[(start + 1 + i, d)] - data[(start, d)]
     });

@@ -82,8 +82,7 @@ impl FineShapeModel {
     /// The geometry of a segment's scored rows `scored` of `n` (phases `t / (n − 1)`) under
     /// the primitives' basis `coarse` and [`FineShapeModel::basis`].
     pub fn geometry(&self, coarse: &RbfBasis, n: usize, scored: Range<usize>) -> Geometry {
-        let phases: Vec<f64> = scored.map(|t| promp::phase(t, n)).collect();
-        Geometry::new(coarse, &self.basis, &phases)
+        Geometry::of_rows(coarse, &self.basis, n, scored)
     }
 
     /// `out[k] = log p(s | θ_k)` of a segment with statistics `stats` in `geometry` under

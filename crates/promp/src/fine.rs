@@ -177,6 +177,18 @@ impl Geometry {
         }
     }
 
+    /// The geometry of rows `scored` of a segment of `n` rows, at their phases `t / (n − 1)`
+    /// ([`crate::phase`]): [`Geometry::new`] at those phases.
+    pub fn of_rows(
+        coarse: &RbfBasis,
+        fine: &RbfBasis,
+        n: usize,
+        scored: std::ops::Range<usize>,
+    ) -> Geometry {
+        let phases: Vec<f64> = scored.map(|t| crate::phase(t, n)).collect();
+        Geometry::new(coarse, fine, &phases)
+    }
+
     /// `m`, the scored rows.
     pub fn rows(&self) -> usize {
         self.rows

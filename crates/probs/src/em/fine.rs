@@ -71,10 +71,7 @@ impl FineContext {
         ordered.sort_by_key(|&(_, index)| index);
         let geometries: Vec<Geometry> = ordered
             .par_iter()
-            .map(|&((n, start, end), _)| {
-                let phases: Vec<f64> = (start..end).map(|t| promp::phase(t, n)).collect();
-                Geometry::new(&context.basis, &fine, &phases)
-            })
+            .map(|&((n, start, end), _)| Geometry::of_rows(&context.basis, &fine, n, start..end))
             .collect();
         let dims = context.dims();
         let stats = (0..total)

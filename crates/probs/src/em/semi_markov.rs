@@ -221,21 +221,21 @@ impl Em<'_> {
                     .filter(|&g| gamma[g * labels + k] > ALPHA_FLOOR)
                     .collect();
                 let weights: Vec<f64> = active.iter().map(|&g| gamma[g * labels + k]).collect();
-                let points = context.projection_rows(&active)?;
-                let sum: f64 = weights.iter().sum();
-                let mean: Vec<f64> = (0..width)
-                    .map(|j| {
-                        (0..active.len())
-                            .map(|i| weights[i] * points[(i, j)])
-                            .sum::<f64>()
-                            / sum
-                    })
-                    .collect();
                 let (mean, covariance) = match &fine_moments {
                     Some((means, covariances)) => {
                         (means[index].clone(), covariances[index].clone())
                     }
                     None => {
+                        let points = context.projection_rows(&active)?;
+                        let sum: f64 = weights.iter().sum();
+                        let mean: Vec<f64> = (0..width)
+                            .map(|j| {
+                                (0..active.len())
+                                    .map(|i| weights[i] * points[(i, j)])
+                                    .sum::<f64>()
+                                    / sum
+                            })
+                            .collect();
                         let mut covariance = weighted_covariance(&points, &weights);
                         for j in 0..width {
                             covariance[(j, j)] += context.regularization;
