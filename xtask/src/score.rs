@@ -94,6 +94,7 @@ pub fn run(
         let mut scores = vec![f1];
         let mut nmis = vec![nmi];
         let mut objectives = vec![objective];
+        let mut sizes = vec![(primitives, kept)];
         let mut oracles = Vec::new();
         if oracle {
             oracles.push(oracle_line(&task, &trajectories, &cuts, params)?);
@@ -112,6 +113,7 @@ pub fn run(
                 scores.push(drawn_cell.f1);
                 nmis.push(drawn_cell.nmi);
                 objectives.push(drawn_cell.objective);
+                sizes.push((drawn_cell.primitives, drawn_cell.cuts));
                 if oracle {
                     oracles.push(oracle_line(&drawn, &trajectories, &cuts, params)?);
                 }
@@ -133,10 +135,14 @@ pub fn run(
             };
             let objective_list: Vec<String> =
                 objectives.iter().map(|o| format!("{o:.4e}")).collect();
+            let k_list: Vec<String> = sizes.iter().map(|(k, _)| k.to_string()).collect();
+            let cut_list: Vec<String> = sizes.iter().map(|(_, c)| format!("{c:.1}")).collect();
             println!(
-                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}{nmi_text}  objective {}",
+                "{:<40} F1 over seeds 1..={seeds}: {}  mean {mean:.3}{nmi_text}  K {}  cuts {}  objective {}",
                 "",
                 list.join(" "),
+                k_list.join(" "),
+                cut_list.join(" "),
                 objective_list.join(" ")
             );
         }
@@ -170,20 +176,22 @@ fn oracle_line(
     cuts: &[Cuts],
     params: &Params,
 ) -> Result<Vec<String>, String> {
-    [0, params.em.max_iterations]
-        .into_iter()
-        .map(|iterations| {
-            let fit = fit_from_truth(task, trajectories, cuts, params, iterations)?;
-            Ok(format!(
-                "from truth, {iterations:>2} iterations: F1 {:.3}  K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
-                crate::tasks::cell(task, &fit, 0.0).f1,
-                fit.probs.library.len(),
-                fit.probs.mean_cuts(),
-                fit.probs.log_likelihood(),
-                fit.objective
-            ))
-        })
-        .collect()
+    let describe = |what: &str, iterations: usize, fit: &probs::Fit| {
+        format!(
+            "from {what}, {iterations:>2} iterations: F1 {:.3}  K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
+            crate::tasks::cell(task, fit, 0.0).f1,
+            fit.probs.library.len(),
+            fit.probs.mean_cuts(),
+            fit.probs.log_likelihood(),
+            fit.objective
+        )
+    };
+    let mut lines = Vec::new();
+    for iterations in [0, params.em.max_iterations] {
+        let fit = fit_from_truth(task, trajectories, cuts, params, iterations)?;
+        lines.push(describe("truth", iterations, &fit));
+    }
+    Ok(lines)
 }
 
 /// Runs ProbS with `params` on the generators with an exact answer ([`EXACT`]) for seeds

@@ -84,34 +84,61 @@ pub(crate) fn tasks(
 }
 
 /// The true cuts of every demonstration snapped to the nearest candidate within the
-/// tolerance of the cut's window (its pause or wait, or the cut itself); true cuts without one
-/// are dropped.
-pub(crate) fn snapped_truth(task: &Task, cuts: &[segment_graph::Cuts]) -> Vec<Vec<usize>> {
-    task.demonstrations
-        .iter()
-        .zip(cuts)
-        .map(|(d, c)| {
-            let centres = d.true_cuts.clone().unwrap_or_default();
-            let windows = d.true_windows().unwrap_or_default();
-            let mut out: Vec<usize> = centres
-                .iter()
-                .zip(&windows)
-                .filter_map(|(&t, &(first, last))| {
-                    c.interior()
-                        .iter()
-                        .copied()
-                        .filter(|&x| eval::metrics::window_distance((first, last), x) <= TOLERANCE)
-                        .min_by_key(|&x| x.abs_diff(t))
-                })
-                .collect();
-            out.dedup();
-            out
+/// tolerance of the cut's window (its pause or wait, or the cut itself), true cuts without one
+/// (or snapping to the previous one's candidate) dropped; and, where every demonstration has
+/// them, its segments' true labels, renamed `0..K` in the order they first appear (a dropped
+/// true cut joins its two segments under the first one's label).
+fn snapped_truth(
+    task: &Task,
+    cuts: &[segment_graph::Cuts],
+) -> (Vec<Vec<usize>>, Option<Vec<Vec<usize>>>) {
+    let mut names: Vec<usize> = Vec::new();
+    let mut name = |label: usize| {
+        names.iter().position(|&n| n == label).unwrap_or_else(|| {
+            names.push(label);
+            names.len() - 1
         })
-        .collect()
+    };
+    let mut all_cuts = Vec::new();
+    let mut all_labels = Some(Vec::new());
+    for (d, c) in task.demonstrations.iter().zip(cuts) {
+        let centres = d.true_cuts.clone().unwrap_or_default();
+        let windows = d.true_windows().unwrap_or_default();
+        let true_labels = d
+            .segment_labels
+            .as_ref()
+            .filter(|l| l.len() == centres.len() + 1);
+        let mut labels = true_labels.map(|l| vec![name(l[0])]);
+        let mut kept: Vec<usize> = Vec::new();
+        for (i, (&t, &(first, last))) in centres.iter().zip(&windows).enumerate() {
+            let snapped = c
+                .interior()
+                .iter()
+                .copied()
+                .filter(|&x| eval::metrics::window_distance((first, last), x) <= TOLERANCE)
+                .min_by_key(|&x| x.abs_diff(t));
+            if let Some(x) = snapped
+                && kept.last().is_none_or(|&previous| x > previous)
+            {
+                kept.push(x);
+                if let (Some(labels), Some(true_labels)) = (labels.as_mut(), true_labels) {
+                    labels.push(name(true_labels[i + 1]));
+                }
+            }
+        }
+        all_cuts.push(kept);
+        match (all_labels.as_mut(), labels) {
+            (Some(all), Some(labels)) => all.push(labels),
+            _ => all_labels = None,
+        }
+    }
+    (all_cuts, all_labels)
 }
 
 /// ProbS with `params` and `iterations` EM iterations, started from the task's true
-/// segmentation ([`snapped_truth`]): with 0 iterations, the objective of the truth.
+/// segmentation ([`snapped_truth`]); with the semi-Markov model and true labels from the
+/// truth's own classes ([`Params::fit_from_labelled`], no G-means in between): with 0
+/// iterations, the objective of the truth.
 pub(crate) fn fit_from_truth(
     task: &Task,
     trajectories: &[probs::Trajectory],
@@ -126,25 +153,25 @@ pub(crate) fn fit_from_truth(
     });
     let params = params.clone().max_iterations(iterations);
     let mut run = probs::progress::FitProgress::new(&params, true);
-    params
-        .fit_from_with_progress(
-            trajectories,
-            cuts,
-            &snapped_truth(task, cuts),
-            &mut |record: &probs::Iteration| {
-                run.update(record);
-                stage.report(
-                    Some(run.fraction(record.iteration, iterations)),
-                    format!(
-                        "{}, iteration {}, {} primitives",
-                        run.describe(),
-                        record.iteration,
-                        record.primitives
-                    ),
-                );
-            },
-        )
-        .map_err(|e| format!("{}: from the truth: {e}", task.name))
+    let mut progress = |record: &probs::Iteration| {
+        run.update(record);
+        stage.report(
+            Some(run.fraction(record.iteration, iterations)),
+            format!(
+                "{}, iteration {}, {} primitives",
+                run.describe(),
+                record.iteration,
+                record.primitives
+            ),
+        );
+    };
+    let (initial, labels) = snapped_truth(task, cuts);
+    match labels {
+        Some(labels) if params.model == probs::SegmentModel::SemiMarkov => params
+            .fit_from_labelled_with_progress(trajectories, cuts, &initial, &labels, &mut progress),
+        _ => params.fit_from_with_progress(trajectories, cuts, &initial, &mut progress),
+    }
+    .map_err(|e| format!("{}: from the truth: {e}", task.name))
 }
 
 /// A task's demonstrations as trajectories, with candidate cuts: the demonstration's own
@@ -428,7 +455,17 @@ mod tests {
     fn a_consistent_shift_of_the_joins_is_undone() {
         let task = datasets::writing(1);
         let (_, cuts) = prepare(&task, "curvature", false).unwrap();
-        let truth = snapped_truth(&task, &cuts);
+        let (truth, labels) = snapped_truth(&task, &cuts);
+        // One label per snapped segment, named 0..K in the order they appear.
+        let labels = labels.expect("writing labels its letters");
+        let mut seen = 0;
+        for (cuts, labels) in truth.iter().zip(&labels) {
+            assert_eq!(labels.len(), cuts.len() + 1);
+            for &label in labels {
+                assert!(label <= seen, "label {label} after {seen} names");
+                seen = seen.max(label + 1);
+            }
+        }
         let candidates: Vec<Vec<usize>> = cuts.iter().map(|c| c.interior().to_vec()).collect();
         let strict = shifted_boundary_scores(&task, &truth, &candidates).unwrap();
         assert_eq!((strict.scores.f1, strict.shift), (1.0, 0));

@@ -116,6 +116,15 @@ pub enum LibraryMove {
         /// Where each segment is cut, in per cent of its length.
         percent: u8,
     },
+    /// Every segment of `first` directly followed by one of `second` was joined with it
+    /// into one segment of `first` (the inverse of [`LibraryMove::Divide`]: two primitives,
+    /// or two runs of one, that cover one phase).
+    Join {
+        /// The primitive that keeps the joined segments.
+        first: usize,
+        /// The primitive whose segments after `first` were joined to them.
+        second: usize,
+    },
 }
 
 impl Event {
@@ -179,6 +188,9 @@ impl Event {
                     LibraryMove::Divide { primitive, percent } => {
                         format!("divided primitive {primitive}'s segments in time at {percent} %")
                     }
+                    LibraryMove::Join { first, second } => format!(
+                        "joined every segment of primitive {first} with a following one of primitive {second}"
+                    ),
                 };
                 format!(
                     "library size {from} -> {to}: {action}; log p minus the library's BIC cost rose by {gain:.3e}"

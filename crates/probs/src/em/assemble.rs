@@ -86,7 +86,7 @@ impl Em<'_> {
                     .map(|v| v.exp())
                     .collect(),
                 durations: order.durations.clone(),
-                segment_cost: context.segment_cost,
+                segment_cost: self.segment_cost_of(mixture),
             }),
             training: trajectories.iter().map(|t| t.name.clone()).collect(),
             application: Application::default(),

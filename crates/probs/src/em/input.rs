@@ -161,3 +161,63 @@ pub(crate) fn given_segmentations(
     }
     Ok(segmentations)
 }
+
+/// Checks [`Params::fit_from_labelled`]'s `labels` against the given segmentations: one list
+/// per trajectory, one label per segment, and the labels exactly `0..K` for some `K` (each
+/// used), so that no primitive starts without segments.
+pub(crate) fn given_labels(
+    trajectories: &[Trajectory],
+    segmentations: &[Vec<Segment>],
+    labels: &[Vec<usize>],
+) -> Result<()> {
+    if labels.len() != segmentations.len() {
+        return Err(Error::config(
+            "labels",
+            format!(
+                "{} label lists for {} trajectories",
+                labels.len(),
+                segmentations.len()
+            ),
+        ));
+    }
+    for (t, (segments, labels)) in segmentations.iter().zip(labels).enumerate() {
+        if segments.len() != labels.len() {
+            return Err(Error::Trajectory {
+                index: t,
+                name: trajectories[t].name.clone(),
+                message: format!(
+                    "{} labels for the {} segments of its initial cuts",
+                    labels.len(),
+                    segments.len()
+                ),
+            });
+        }
+    }
+    let count: usize = labels.iter().map(Vec::len).sum();
+    let mut used = vec![false; count];
+    for (t, labels) in labels.iter().enumerate() {
+        for &label in labels {
+            if label >= count {
+                return Err(Error::Trajectory {
+                    index: t,
+                    name: trajectories[t].name.clone(),
+                    message: format!(
+                        "label {label}: the labels must be 0..K, and there are only {count} segments"
+                    ),
+                });
+            }
+            used[label] = true;
+        }
+    }
+    let k = used.iter().rposition(|&u| u).map_or(0, |k| k + 1);
+    if let Some(unused) = used[..k].iter().position(|&u| !u) {
+        return Err(Error::config(
+            "labels",
+            format!(
+                "label {unused} is not used, but label {} is: the labels must be 0..K, each used",
+                k - 1
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -54,6 +54,31 @@ pub(crate) struct Em<'a> {
 }
 
 impl Em<'_> {
+    /// Whether every start's (and restart's) library is searched over sizes
+    /// ([`Em::semi_markov_search`]) before the runs are compared, rather than only the best's:
+    /// with the semi-Markov model and the fine-shape likelihood, whose search moves each start
+    /// by far more than the starts differ before it.
+    pub(crate) fn searches_each_start(&self) -> bool {
+        self.params.model == SegmentModel::SemiMarkov
+            && self.params.likelihood.kind == Likelihood::FineShape
+            && self.params.em.max_iterations > 0
+    }
+
+    /// The cut prior's cost per segment (Eq. 8, "Cut prior as a cost per segment") of
+    /// `mixture`'s model: [`Params::segment_cost`] for the paper model and the per-step and
+    /// split likelihoods, none with the fine-shape likelihood. Its density is one of the
+    /// segment's values (`c = 1`), which pays for every segment's coarse weights through
+    /// their evidence, and the semi-Markov durations model how many segments there are; the
+    /// per-segment cost, a description-length calibration of the composite per-step
+    /// likelihood, would charge every segment a second time (`docs/conventions.md`).
+    pub(crate) fn segment_cost_of(&self, mixture: &Mixture) -> f64 {
+        if mixture.fine.is_some() {
+            0.0
+        } else {
+            self.context.segment_cost
+        }
+    }
+
     /// Whether the time limit has run out.
     pub(crate) fn out_of_time(&self) -> bool {
         self.deadline.is_some_and(|d| Instant::now() >= d)
@@ -233,8 +258,64 @@ impl Params {
         self.validate()?;
         input::check(trajectories, cuts)?;
         let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
+        let given = Given {
+            segmentations,
+            labels: None,
+        };
         self.pool()?
-            .install(|| caught(|| run(self, trajectories, cuts, Some(segmentations), progress)))
+            .install(|| caught(|| run(self, trajectories, cuts, Some(given), progress)))
+    }
+
+    /// ProbS's semi-Markov EM started from a given *labelled* segmentation: the first library
+    /// is the semi-Markov M-step on the segments of `initial` (as in [`Params::fit_from`]) with
+    /// `labels[t][i]` the primitive of trajectory `t`'s `i`-th segment (the labels `0..K`,
+    /// each used), and the transitions counted from the label sequences. EM at that size and
+    /// the search over library sizes follow, as after every start. With
+    /// `max_iterations = 0` the result scores the labelled segmentation (e.g. a ground truth
+    /// with its classes) under the objective, with no G-means in between.
+    ///
+    /// # Errors
+    /// As [`Params::fit_from`], and [`Error::Config`] with the paper model (which has no
+    /// labelled start) or labels that are not `0..K` each used, [`Error::Trajectory`] naming
+    /// the trajectory whose labels do not match its segments.
+    pub fn fit_from_labelled(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+        labels: &[Vec<usize>],
+    ) -> Result<Fit> {
+        self.fit_from_labelled_with_progress(trajectories, cuts, initial, labels, &mut |_| {})
+    }
+
+    /// [`Params::fit_from_labelled`] calling `progress` after every iteration.
+    ///
+    /// # Errors
+    /// As [`Params::fit_from_labelled`].
+    pub fn fit_from_labelled_with_progress(
+        &self,
+        trajectories: &[Trajectory],
+        cuts: &[Cuts],
+        initial: &[Vec<usize>],
+        labels: &[Vec<usize>],
+        progress: &mut (dyn FnMut(&Iteration) + Send),
+    ) -> Result<Fit> {
+        self.validate()?;
+        if self.model != SegmentModel::SemiMarkov {
+            return Err(Error::config(
+                "model",
+                "a labelled start needs the semi-Markov model",
+            ));
+        }
+        input::check(trajectories, cuts)?;
+        let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
+        input::given_labels(trajectories, &segmentations, labels)?;
+        let given = Given {
+            segmentations,
+            labels: Some(labels.to_vec()),
+        };
+        self.pool()?
+            .install(|| caught(|| run(self, trajectories, cuts, Some(given), progress)))
     }
 
     /// The worker pool of [`Params::threads`].
@@ -263,6 +344,39 @@ fn caught<T>(f: impl FnOnce() -> Result<T>) -> Result<T> {
     })
 }
 
+/// A start given to [`Params::fit_from`] or [`Params::fit_from_labelled`]: one list of
+/// segments per trajectory, and with the latter one label per segment.
+struct Given {
+    segmentations: Vec<Vec<Segment>>,
+    labels: Option<Vec<Vec<usize>>>,
+}
+
+/// The most probable labelled segmentations of a semi-Markov E-step, its labels renamed in the
+/// order they first appear (so two runs that differ only by the primitives' order compare
+/// equal).
+fn canonical_labelling(e: &EStep) -> Vec<Vec<(Segment, usize)>> {
+    let labels = e.semi_markov.as_ref().map(|s| s.labels.as_slice());
+    let mut names: Vec<usize> = Vec::new();
+    e.map
+        .iter()
+        .enumerate()
+        .map(|(t, segments)| {
+            segments
+                .iter()
+                .enumerate()
+                .map(|(i, &segment)| {
+                    let label = labels.map_or(0, |l| l[t][i]);
+                    let name = names.iter().position(|&n| n == label).unwrap_or_else(|| {
+                        names.push(label);
+                        names.len() - 1
+                    });
+                    (segment, name)
+                })
+                .collect()
+        })
+        .collect()
+}
+
 /// Algorithm 1: iteration 0 is the EM-GMM baseline (all candidate cuts active); EM then runs
 /// from every start of [`SearchSettings::start`](crate::params::SearchSettings::start) (or
 /// from the `initial` segmentation), the run with the highest objective is kept, and the
@@ -271,7 +385,7 @@ fn run(
     params: &Params,
     trajectories: &[Trajectory],
     cuts: &[Cuts],
-    initial: Option<Vec<Vec<Segment>>>,
+    initial: Option<Given>,
     progress: &mut (dyn FnMut(&Iteration) + Send),
 ) -> Result<Fit> {
     let clock = Instant::now();
@@ -339,6 +453,12 @@ fn run(
         Start::Annealed if max_iterations == 0 => vec![Start::AllCuts],
         other => vec![other],
     };
+    // With the fine-shape likelihood every start's library is searched over sizes before the
+    // starts are compared: the search moves each by far more than the starts differ before it.
+    // A start whose semi-Markov EM ends in a labelled segmentation already searched is not
+    // searched again.
+    let search_each = em.searches_each_start();
+    let mut searched: Vec<Vec<Vec<(Segment, usize)>>> = Vec::new();
     let mut best: Option<Run> = None;
     for start in starts {
         if best.is_some() && em.out_of_time() {
@@ -347,7 +467,18 @@ fn run(
         let mut history = vec![baseline_record.clone()];
         // A start other than the baseline: a library learned with weights `alpha` on the
         // segmentations `map`, then its E-step.
+        // A labelled start begins with the semi-Markov model; every other with the paper's.
+        let labelled = initial.as_ref().and_then(|given| given.labels.as_ref());
         let (mixture, e) = match start {
+            Start::Given if labelled.is_some() => {
+                let given = initial.as_ref().expect("a given start has a segmentation");
+                let labels = labelled.expect("checked");
+                let (mixture, e, record) =
+                    em.learn_labelled(&given.segmentations, labels, Instant::now())?;
+                progress(&record);
+                history.push(record);
+                (mixture, e)
+            }
             Start::AllSegments | Start::RandomSegmentation | Start::Given => {
                 let started = Instant::now();
                 let (alpha, map, note) = match start {
@@ -357,12 +488,13 @@ fn run(
                         "start: library fitted on all segments, each weighted by its probability in a uniformly random segmentation",
                     ),
                     Start::Given => {
-                        let given = initial
-                            .as_deref()
-                            .expect("a given start has a segmentation");
+                        let given = &initial
+                            .as_ref()
+                            .expect("a given start has a segmentation")
+                            .segmentations;
                         (
                             segmentation_weights(context, given),
-                            given,
+                            given.as_slice(),
                             "start: library learned on the given segmentation",
                         )
                     }
@@ -385,8 +517,23 @@ fn run(
             }
             _ => (baseline_mixture.clone(), baseline_e.clone()),
         };
-        let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
-        let (mixture, e, ending) = em.staged(mixture, e, ending, &mut history, progress)?;
+        let (mixture, e, ending) = if labelled.is_some() {
+            em.semi_markov_iterate(mixture, e, &mut history, progress)?
+        } else {
+            let (mixture, e, ending) = em.iterate(mixture, e, &mut history, progress)?;
+            em.staged(mixture, e, ending, &mut history, progress)?
+        };
+        let (mixture, e, ending) = if search_each {
+            let labelled = canonical_labelling(&e);
+            if searched.contains(&labelled) {
+                (mixture, e, ending)
+            } else {
+                searched.push(labelled);
+                em.semi_markov_search(mixture, e, ending, &mut history, progress)?
+            }
+        } else {
+            (mixture, e, ending)
+        };
         let run = em.finish(start, mixture, e, history, ending)?;
         if best.as_ref().is_none_or(|b| run.objective > b.objective) {
             best = Some(run);
@@ -406,7 +553,7 @@ fn run(
         ending,
         ..
     } = best;
-    let (mixture, e, ending) = if params.model == SegmentModel::SemiMarkov {
+    let (mixture, e, ending) = if params.model == SegmentModel::SemiMarkov && !search_each {
         em.semi_markov_search(mixture, e, ending, &mut history, progress)?
     } else {
         (mixture, e, ending)
@@ -422,7 +569,7 @@ fn run(
         restart,
         ending,
         likelihood_weight: context.scorer.weight,
-        segment_cost: context.segment_cost,
+        segment_cost: em.segment_cost_of(&mixture),
         objective,
         seconds: clock.elapsed().as_secs_f64(),
         profile: em.timers.profile(prepare_seconds),

@@ -176,6 +176,11 @@ impl Em<'_> {
             if k > 1 {
                 actions.extend((0..k).map(LibraryMove::Remove));
             }
+            // Joins only where the objective judges them (`docs/experiments.md`, "Merge and
+            // join moves": under the per-step likelihood a joined phase pays).
+            if mixture.fine.is_some() {
+                actions.extend(joins(&e, k));
+            }
             // Every move is screened by a few iterations; the best one then runs to the end.
             type Candidate = (LibraryMove, f64, Mixture, EStep, Vec<Iteration>);
             let mut best: Option<Candidate> = None;
@@ -320,6 +325,45 @@ impl Em<'_> {
                 self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration, Some(mixture))
                     .map(Some)
             }
+            LibraryMove::Join { first, second } => {
+                // The most probable labelled segmentations with every `first` segment and the
+                // `second` one right after it made one `first` segment, then the M-step.
+                let mut gamma = vec![0.0; total * k_count];
+                let mut counts = Transitions::empty(k_count);
+                let mut joined = false;
+                for (t, segments) in e.map.iter().enumerate() {
+                    let graph = &context.graphs[t];
+                    let labels = &step.labels[t];
+                    let mut labelled: Vec<(Segment, usize)> = Vec::with_capacity(segments.len());
+                    let mut i = 0;
+                    while i < segments.len() {
+                        if labels[i] == first && i + 1 < segments.len() && labels[i + 1] == second {
+                            labelled.push((
+                                Segment::new(segments[i].start, segments[i + 1].end),
+                                first,
+                            ));
+                            joined = true;
+                            i += 2;
+                        } else {
+                            labelled.push((segments[i], labels[i]));
+                            i += 1;
+                        }
+                    }
+                    for &(segment, label) in &labelled {
+                        let Some(index) = graph.index(segment) else {
+                            // Longer than the maximum span: this join is not a segmentation.
+                            return Ok(None);
+                        };
+                        gamma[(context.offsets[t] + index) * k_count + label] += 1.0;
+                    }
+                    counts.add_sequence(labelled.iter().map(|&(_, label)| label));
+                }
+                if !joined {
+                    return Ok(None);
+                }
+                self.semi_markov_m_step(&gamma, &counts.counts, k_count, iteration, Some(mixture))
+                    .map(Some)
+            }
             LibraryMove::Divide { primitive, percent } => {
                 // The most probable labelled segmentations with every `primitive` segment cut
                 // at its candidate nearest to `percent` %, then the M-step on them.
@@ -367,4 +411,33 @@ impl Em<'_> {
             }
         }
     }
+}
+
+/// The [`LibraryMove::Join`]s worth screening in `e`'s most probable labelled segmentations:
+/// every pair `(a, b)` where `b` follows at least half of `a`'s segments (`a = b` included: a
+/// phase cut in two runs of one primitive), in the order of `a` then `b`.
+fn joins(e: &EStep, k_count: usize) -> Vec<LibraryMove> {
+    let Some(step) = e.semi_markov.as_ref() else {
+        return Vec::new();
+    };
+    let mut occurrences = vec![0usize; k_count];
+    let mut followed = vec![0usize; k_count * k_count];
+    for labels in &step.labels {
+        for (i, &a) in labels.iter().enumerate() {
+            occurrences[a] += 1;
+            if let Some(&b) = labels.get(i + 1) {
+                followed[a * k_count + b] += 1;
+            }
+        }
+    }
+    let mut moves = Vec::new();
+    for first in 0..k_count {
+        for second in 0..k_count {
+            let count = followed[first * k_count + second];
+            if count > 0 && 2 * count >= occurrences[first] {
+                moves.push(LibraryMove::Join { first, second });
+            }
+        }
+    }
+    moves
 }

@@ -92,6 +92,8 @@ impl Em<'_> {
                 order.durations.iter().map(move |m| m.log_probability(d))
             })
             .collect();
+        // Without the cut prior for the fine-shape likelihood (`Em::segment_cost_of`).
+        let cut_prior = mixture.fine.is_none();
         type PerTrajectory = (
             semi_markov::LabelledPosterior,
             semi_markov::LabelledSegmentation,
@@ -105,7 +107,12 @@ impl Em<'_> {
                 let scores: Vec<f64> = (0..graph.len() * k_count)
                     .map(|i| {
                         let (s, g) = (i / k_count, offset * k_count + i);
-                        beta * (shape[g] + durations[g] + context.log_priors[t][s])
+                        let prior = if cut_prior {
+                            context.log_priors[t][s]
+                        } else {
+                            0.0
+                        };
+                        beta * (shape[g] + durations[g] + prior)
                     })
                     .collect();
                 let posterior =

@@ -34,6 +34,41 @@ impl Em<'_> {
         Ok((mixture, e, record))
     }
 
+    /// The first library of a labelled start ([`Params::fit_from_labelled`]): the
+    /// semi-Markov M-step with `γ` one-hot on the given segments and labels and the
+    /// transitions counted from the label sequences, its E-step, and the history record
+    /// (iteration 1). `labels` are checked by `input::given_labels`: one per segment, every
+    /// one of `0..K` used.
+    ///
+    /// [`Params::fit_from_labelled`]: crate::Params::fit_from_labelled
+    pub(crate) fn learn_labelled(
+        &self,
+        segmentations: &[Vec<Segment>],
+        labels: &[Vec<usize>],
+        started: Instant,
+    ) -> Result<(Mixture, EStep, Iteration)> {
+        let context = &self.context;
+        let k_count = labels.iter().flatten().max().map_or(1, |&k| k + 1);
+        let total = context.lengths.len();
+        let mut gamma = vec![0.0; total * k_count];
+        let mut counts = crate::transitions::Transitions::empty(k_count);
+        for (t, (segments, labels)) in segmentations.iter().zip(labels).enumerate() {
+            for (&segment, &label) in segments.iter().zip(labels) {
+                gamma[context.global(t, segment) * k_count + label] += 1.0;
+            }
+            counts.add_sequence(labels.iter().copied());
+        }
+        let mixture = self.semi_markov_m_step(&gamma, &counts.counts, k_count, 1, None)?;
+        let e = self.e_step(&mixture)?;
+        let record = start_record(
+            &e,
+            &mixture,
+            started,
+            "start: semi-Markov library learned on the given labelled segmentation".into(),
+        );
+        Ok((mixture, e, record))
+    }
+
     /// The library of [`Start::Annealed`]: EM from `mixture` converged at every `β` of
     /// [`ANNEALING_SCHEDULE`] in turn, its untempered E-step, and the history record
     /// (iteration 1) that says how many tempered iterations it took.
@@ -116,6 +151,11 @@ impl Em<'_> {
             let mut history = vec![baseline.clone(), record];
             let (mixture, e, ending) = self.iterate(mixture, e, &mut history, progress)?;
             let (mixture, e, ending) = self.staged(mixture, e, ending, &mut history, progress)?;
+            let (mixture, e, ending) = if self.searches_each_start() {
+                self.semi_markov_search(mixture, e, ending, &mut history, progress)?
+            } else {
+                (mixture, e, ending)
+            };
             let run = self.finish(best.start, mixture, e, history, ending)?;
             if run.objective > best.objective {
                 *best = run;
