@@ -89,7 +89,9 @@ impl FineShapeModel {
     /// every primitive of `promps` (with [`FineShapeModel::parts`] in the same order): the
     /// factorised density `log N(ŵ | μ_k, Σ_k) + log N(Vᵀs | M η_k, …) + remainder(σ²)`
     /// ([`Promp::weight_log_density`], [`FinePart::log_density`],
-    /// [`SegmentStats::remainder_log_density`]).
+    /// [`SegmentStats::remainder_log_density`]); `−∞` under every primitive where the scored
+    /// rows do not determine the weights ([`Geometry::determines_weights`]: too few of them
+    /// for the basis), which the model cannot score.
     ///
     /// # Errors
     /// [`Error::Promp`] when a segment's weights are not finite.
@@ -126,6 +128,11 @@ impl FineShapeModel {
         mean_energies: &[Vec<f64>],
         out: &mut [f64],
     ) -> Result<()> {
+        // Too few rows for the weights: not a segment of the model.
+        if !geometry.determines_weights() {
+            out.fill(f64::NEG_INFINITY);
+            return Ok(());
+        }
         let remainder = stats.remainder_log_density(geometry, &self.noise);
         for (((value, promp), part), energies) in out
             .iter_mut()

@@ -200,3 +200,57 @@ fn the_search_joins_a_phase_cut_in_two() {
     });
     assert!(joined, "no join in {:#?}", fit.history);
 }
+
+#[test]
+fn the_fine_shape_model_does_not_score_segments_too_short_for_their_weights() {
+    // Candidates two rows apart around every true cut of a draw: with those, a segment of
+    // fewer scored rows than the basis's 8 functions would be one of the model's under the
+    // regularised Jacobian; none is.
+    let mut task = common::synthetic(8, 3, 5);
+    for (candidates, truth) in task.candidates.iter_mut().zip(&task.true_cuts) {
+        for &cut in truth {
+            candidates.extend([cut - 3, cut + 3]);
+        }
+        candidates.sort_unstable();
+        candidates.dedup();
+    }
+    let fit = Params::default()
+        .likelihood(Likelihood::FineShape)
+        .fit(&task.trajectories, &task.cuts())
+        .unwrap();
+    for (segmentation, truth) in fit.probs.segmentations.iter().zip(&task.true_cuts) {
+        for segment in &segmentation.segments {
+            assert!(segment.end - segment.start >= 8, "{segmentation:?}");
+        }
+        assert_eq!(&segmentation.cuts, truth);
+    }
+    // A trajectory with no such segmentation is refused by name, in training and when the
+    // library is applied.
+    let mut short = task.trajectories.clone();
+    short[3] = probseg::Trajectory::new("tiny", short[3].data.subrows(0, 6).to_owned());
+    let mut cuts = task.cuts();
+    cuts[3] = segment_graph::Cuts::new(6, vec![]).unwrap();
+    match Params::default()
+        .likelihood(Likelihood::FineShape)
+        .fit(&short, &cuts)
+    {
+        Err(Error::Trajectory {
+            index,
+            name,
+            message,
+        }) => {
+            assert_eq!((index, name.as_str()), (3, "tiny"));
+            assert!(
+                message.contains("fine-shape likelihood scores none"),
+                "{message}"
+            );
+        }
+        other => panic!("expected a trajectory error, got {other:?}"),
+    }
+    let applied = fit
+        .probs
+        .library
+        .segment(short[3].data.as_ref(), &cuts[3])
+        .unwrap_err();
+    assert!(matches!(applied, Error::Graph { .. }), "{applied}");
+}

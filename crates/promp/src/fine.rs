@@ -211,6 +211,14 @@ impl Geometry {
         self.coarse_rank
     }
 
+    /// Whether the scored rows determine the segment's weights: `Φ` has full column rank `B`
+    /// over them. Otherwise `ΦᵀΦ` is singular, the factorisation of the segment's density
+    /// through its least-squares weights `ŵ` does not hold (its Jacobian `−(D/2) ln |ΦᵀΦ|`
+    /// grows without bound as `ΦᵀΦ` loses rank), and a fine-shape model cannot score it.
+    pub fn determines_weights(&self) -> bool {
+        self.coarse_rank == self.phi.len()
+    }
+
     /// `r`, the rank of `V`.
     pub fn fine_rank(&self) -> usize {
         self.fine_rank
@@ -584,6 +592,18 @@ mod tests {
     use faer::Mat;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn fewer_rows_than_functions_do_not_determine_the_weights() {
+        let coarse = RbfBasis::new(8, 0.5).unwrap();
+        let fine = RbfBasis::new(DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH).unwrap();
+        for (rows, determined) in [(2, false), (5, false), (7, false), (20, true), (60, true)] {
+            let geometry = Geometry::of_rows(&coarse, &fine, rows + 1, 1..rows + 1);
+            assert_eq!(geometry.rows(), rows);
+            assert_eq!(geometry.determines_weights(), determined, "{rows} rows");
+            assert_eq!(geometry.coarse_rank() == 8, determined, "{rows} rows");
+        }
+    }
 
     fn random_shape(dims: usize, m: usize, rng: &mut StdRng) -> Vec<Vec<f64>> {
         (0..dims)

@@ -381,7 +381,19 @@ impl<'a> Context<'a> {
             fine: None,
         };
         if fine_shape {
-            context.fine = Some(super::fine::FineContext::prepare(&context)?);
+            let fine = super::fine::FineContext::prepare(&context)?;
+            if let Some(index) = fine.unsegmentable(&context) {
+                return Err(Error::Trajectory {
+                    index,
+                    name: trajectories[index].name.clone(),
+                    message: format!(
+                        "{} rows, and no segmentation of it into segments with enough scored rows for the {} basis functions: the fine-shape likelihood scores none",
+                        trajectories[index].len(),
+                        params.basis.count
+                    ),
+                });
+            }
+            context.fine = Some(fine);
         }
         Ok(context)
     }

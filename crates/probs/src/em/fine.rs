@@ -95,6 +95,27 @@ impl FineContext {
         })
     }
 
+    /// The first trajectory of `context` with no segmentation into segments whose scored rows
+    /// determine their weights ([`Geometry::determines_weights`]): the fine-shape likelihood
+    /// scores no segmentation of it.
+    pub(crate) fn unsegmentable(&self, context: &Context<'_>) -> Option<usize> {
+        context.graphs.iter().enumerate().position(|(t, graph)| {
+            // Which cut points a segmentation of scorable segments reaches from the first;
+            // segments come ordered by start, so a point is settled before any leaves it.
+            let mut reached = vec![false; graph.point_count()];
+            reached[0] = true;
+            for (k, segment) in graph.segments().iter().enumerate() {
+                let g = context.offsets[t] + k;
+                if reached[segment.start]
+                    && self.geometries[self.geometry_of[g]].determines_weights()
+                {
+                    reached[segment.end] = true;
+                }
+            }
+            !reached[graph.point_count() - 1]
+        })
+    }
+
     /// Global segment `g` as a [`Member`] of weight 1.
     #[cfg(test)]
     pub(crate) fn member_of(&self, g: usize) -> Member<'_> {
