@@ -40,7 +40,8 @@ pub enum Start {
     /// only; with `max_iterations = 0`, all-cuts.
     Annealed,
     /// Run all-cuts, all-segments and random-segmentation (and, with the fine-shape
-    /// likelihood, annealed) and keep the run with the highest final objective (with
+    /// likelihood, annealed, each start's library searched over sizes before they are
+    /// compared) and keep the run with the highest final objective (with
     /// `max_iterations = 0`, only all-cuts). The per-step objective ranks an annealed answer
     /// that is not a fixed point of EM above the truth, so it does not choose among annealed
     /// runs (`docs/conventions.md`, "Starts").

@@ -16,7 +16,8 @@
 //!
 //! Every segment is scored by the one [`SegmentScorer`](crate::SegmentScorer). With the
 //! semi-Markov model (the default) the paper model's EM from each start is followed by the
-//! semi-Markov EM from its library; the best start's is then searched over library sizes.
+//! semi-Markov EM from its library; the best start's is then searched over library sizes
+//! (with the fine-shape likelihood, every start's before they are compared).
 
 mod assemble;
 mod context;

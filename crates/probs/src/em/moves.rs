@@ -1,6 +1,7 @@
 //! The semi-Markov model's loop and its search over library sizes: EM at a fixed size until
 //! it converges, then moves — split a primitive in two, divide its segments in time, remove
-//! one — each screened by an EM iteration; the best runs EM to the end and is taken if it
+//! one, and with the fine-shape likelihood join a primitive's segments with the next — each
+//! screened by an EM iteration; the best runs EM to the end and is taken if it
 //! raises the objective (ICL minus the library's BIC cost), until none does. G-means only
 //! proposes the first size (through the paper-model start); the objective decides every
 //! change.
@@ -139,7 +140,7 @@ impl Em<'_> {
     }
 
     /// From a converged semi-Markov `(mixture, e)`: try every move (split, divide in time,
-    /// remove a primitive), each screened by [`SCREENING_ITERATIONS`] EM iterations; the best
+    /// remove a primitive; with the fine-shape likelihood also [`joins`]), each screened by [`SCREENING_ITERATIONS`] EM iterations; the best
     /// by [`Em::penalised`] then runs [`Em::semi_markov_iterate`] to the end and is taken if
     /// it raises the objective; repeat until no move does. Deterministic: moves are tried in a
     /// fixed order and ties (to a relative 1e-9) keep the earlier one. The accepted move's iterations join
