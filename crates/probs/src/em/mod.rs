@@ -466,10 +466,10 @@ fn run(
             break;
         }
         let mut history = vec![baseline_record.clone()];
-        // A start other than the baseline: a library learned with weights `alpha` on the
-        // segmentations `map`, then its E-step.
         // A labelled start begins with the semi-Markov model; every other with the paper's.
         let labelled = initial.as_ref().and_then(|given| given.labels.as_ref());
+        // A start other than the baseline: a library learned with weights `alpha` on the
+        // segmentations `map` (or on the labelled ones), then its E-step.
         let (mixture, e) = match start {
             Start::Given if labelled.is_some() => {
                 let given = initial.as_ref().expect("a given start has a segmentation");

@@ -140,10 +140,11 @@ impl Em<'_> {
     }
 
     /// From a converged semi-Markov `(mixture, e)`: try every move (split, divide in time,
-    /// remove a primitive; with the fine-shape likelihood also [`joins`]), each screened by [`SCREENING_ITERATIONS`] EM iterations; the best
-    /// by [`Em::penalised`] then runs [`Em::semi_markov_iterate`] to the end and is taken if
-    /// it raises the objective; repeat until no move does. Deterministic: moves are tried in a
-    /// fixed order and ties (to a relative 1e-9) keep the earlier one. The accepted move's iterations join
+    /// remove a primitive; with the fine-shape likelihood also [`joins`]), each screened by
+    /// [`SCREENING_ITERATIONS`] EM iterations; the best by [`Em::penalised`] then runs
+    /// [`Em::semi_markov_iterate`] to the end and is taken if it raises the objective; repeat
+    /// until no move does. Deterministic: moves are tried in a fixed order and ties (to a
+    /// relative 1e-9) keep the earlier one. The accepted move's iterations join
     /// `history`, its first record carrying [`Event::LibraryMove`].
     pub(crate) fn semi_markov_search(
         &self,
@@ -329,12 +330,9 @@ impl Em<'_> {
             LibraryMove::Join { first, second } => {
                 // The most probable labelled segmentations with every `first` segment and the
                 // `second` one right after it made one `first` segment, then the M-step.
-                let mut gamma = vec![0.0; total * k_count];
-                let mut counts = Transitions::empty(k_count);
                 let mut joined = false;
-                for (t, segments) in e.map.iter().enumerate() {
-                    let graph = &context.graphs[t];
-                    let labels = &step.labels[t];
+                let mut all = Vec::with_capacity(e.map.len());
+                for (segments, labels) in e.map.iter().zip(&step.labels) {
                     let mut labelled: Vec<(Segment, usize)> = Vec::with_capacity(segments.len());
                     let mut i = 0;
                     while i < segments.len() {
@@ -350,28 +348,19 @@ impl Em<'_> {
                             i += 1;
                         }
                     }
-                    for &(segment, label) in &labelled {
-                        let Some(index) = graph.index(segment) else {
-                            // Longer than the maximum span: this join is not a segmentation.
-                            return Ok(None);
-                        };
-                        gamma[(context.offsets[t] + index) * k_count + label] += 1.0;
-                    }
-                    counts.add_sequence(labelled.iter().map(|&(_, label)| label));
+                    all.push(labelled);
                 }
                 if !joined {
                     return Ok(None);
                 }
-                self.semi_markov_m_step(&gamma, &counts.counts, k_count, iteration, Some(mixture))
-                    .map(Some)
+                // A joined segment longer than the maximum span makes no segmentation: `None`.
+                self.labelled_m_step(&all, k_count, iteration, Some(mixture))
             }
             LibraryMove::Divide { primitive, percent } => {
                 // The most probable labelled segmentations with every `primitive` segment cut
                 // at its candidate nearest to `percent` %, then the M-step on them.
-                let labels = k_count + 1;
-                let mut gamma = vec![0.0; total * labels];
-                let mut counts = Transitions::empty(labels);
                 let mut divided = false;
+                let mut all = Vec::with_capacity(e.map.len());
                 for (t, segments) in e.map.iter().enumerate() {
                     let graph = &context.graphs[t];
                     let mut labelled = Vec::with_capacity(segments.len() + 1);
@@ -395,22 +384,43 @@ impl Em<'_> {
                         labelled.push((Segment::new(middle, segment.end), k_count));
                         divided = true;
                     }
-                    for &(segment, label) in &labelled {
-                        let g = context.offsets[t]
-                            + graph
-                                .index(segment)
-                                .expect("a part of a segment is a segment");
-                        gamma[g * labels + label] += 1.0;
-                    }
-                    counts.add_sequence(labelled.iter().map(|&(_, label)| label));
+                    all.push(labelled);
                 }
                 if !divided {
                     return Ok(None);
                 }
-                self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration, Some(mixture))
-                    .map(Some)
+                // Both parts of a segment are segments of its graph.
+                let moved = self.labelled_m_step(&all, k_count + 1, iteration, Some(mixture))?;
+                Ok(Some(moved.expect("a part of a segment is a segment")))
             }
         }
+    }
+
+    /// The semi-Markov M-step on labelled segmentations (one list of `(segment, label)` per
+    /// trajectory, labels below `labels`): `γ` one-hot on them and the transitions counted
+    /// from their label sequences. `None` when a segment is not one of its trajectory's
+    /// graph (longer than the maximum span).
+    pub(crate) fn labelled_m_step(
+        &self,
+        labelled: &[Vec<(Segment, usize)>],
+        labels: usize,
+        iteration: usize,
+        previous: Option<&Mixture>,
+    ) -> Result<Option<Mixture>> {
+        let context = &self.context;
+        let mut gamma = vec![0.0; context.lengths.len() * labels];
+        let mut counts = Transitions::empty(labels);
+        for (t, segments) in labelled.iter().enumerate() {
+            for &(segment, label) in segments {
+                let Some(index) = context.graphs[t].index(segment) else {
+                    return Ok(None);
+                };
+                gamma[(context.offsets[t] + index) * labels + label] += 1.0;
+            }
+            counts.add_sequence(segments.iter().map(|&(_, label)| label));
+        }
+        self.semi_markov_m_step(&gamma, &counts.counts, labels, iteration, previous)
+            .map(Some)
     }
 }
 

@@ -47,18 +47,22 @@ impl Em<'_> {
         labels: &[Vec<usize>],
         started: Instant,
     ) -> Result<(Mixture, EStep, Iteration)> {
-        let context = &self.context;
         let k_count = labels.iter().flatten().max().map_or(1, |&k| k + 1);
-        let total = context.lengths.len();
-        let mut gamma = vec![0.0; total * k_count];
-        let mut counts = crate::transitions::Transitions::empty(k_count);
-        for (t, (segments, labels)) in segmentations.iter().zip(labels).enumerate() {
-            for (&segment, &label) in segments.iter().zip(labels) {
-                gamma[context.global(t, segment) * k_count + label] += 1.0;
-            }
-            counts.add_sequence(labels.iter().copied());
-        }
-        let mixture = self.semi_markov_m_step(&gamma, &counts.counts, k_count, 1, None)?;
+        let labelled: Vec<Vec<(Segment, usize)>> = segmentations
+            .iter()
+            .zip(labels)
+            .map(|(segments, labels)| {
+                segments
+                    .iter()
+                    .copied()
+                    .zip(labels.iter().copied())
+                    .collect()
+            })
+            .collect();
+        // The given segmentations were checked against the maximum span.
+        let mixture = self
+            .labelled_m_step(&labelled, k_count, 1, None)?
+            .expect("a given segment is one of its graph's");
         let e = self.e_step(&mixture)?;
         let record = start_record(
             &e,
