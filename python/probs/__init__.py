@@ -77,6 +77,24 @@ def _float_arrays(demos, what="demos"):
     return out
 
 
+def _segment_arrays(initial, count):
+    if initial is None:
+        return None
+    if isinstance(initial, np.ndarray):
+        raise ValueError("initial: a list of (m_i, 3) arrays, not one array")
+    out = []
+    for i, s in enumerate(initial):
+        a = np.ascontiguousarray(s, dtype=np.int64)
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise ValueError(
+                f"initial[{i}]: shape {a.shape}, expected (m, 3): start, end, primitive"
+            )
+        out.append(a)
+    if len(out) != count:
+        raise ValueError(f"initial: {len(out)} segmentations for {count} demonstrations")
+    return out
+
+
 def _cut_lists(cuts):
     if cuts is None:
         return None
@@ -122,7 +140,7 @@ class ProbS:
         """The constructor's arguments (scikit-learn convention)."""
         return {"heuristic": self.heuristic, "verbose": self.verbose, **self.params}
 
-    def fit(self, demos, cuts=None, dt=1.0):
+    def fit(self, demos, cuts=None, dt=1.0, initial=None):
         """Learn a library and segment ``demos``.
 
         The E-step weighs every possible segment by exact message passing over all
@@ -138,18 +156,33 @@ class ProbS:
             heuristic's.
         dt : float
             Sampling interval (the heuristics' derivatives use it).
+        initial : list of (m_i, 3) int arrays, optional
+            A labelled segmentation to start from instead of the default starts (no
+            restarts; semi-Markov model only): per demonstration the rows ``start, end
+            (inclusive), primitive`` tiling it, as ``segmentations_`` and ``predict`` give
+            them (a ground truth, or an edited result). The primitives may be any distinct
+            numbers and become ``0..K`` in increasing order; the cuts are added to the
+            candidates. With ``max_iterations=0`` the fit scores this
+            segmentation under the objective.
 
         Returns
         -------
         self
         """
         arrays = _float_arrays(demos)
+        start = _segment_arrays(initial, len(arrays))
         heuristics = self.heuristic
         if heuristics is None:
             dims = arrays[0].shape[1] if arrays else 2
             heuristics = [] if cuts is not None else _default_heuristics(dims)
         library, segmentations = _fit(
-            arrays, _cut_lists(cuts), self._settings, heuristics, float(dt), self.verbose
+            arrays,
+            _cut_lists(cuts),
+            self._settings,
+            heuristics,
+            float(dt),
+            self.verbose,
+            start,
         )
         self.library_ = library
         self.segmentations_ = segmentations
@@ -162,9 +195,9 @@ class ProbS:
         """
         return self._library().predict(_float_arrays(demos), _cut_lists(cuts))
 
-    def fit_predict(self, demos, cuts=None, dt=1.0):
+    def fit_predict(self, demos, cuts=None, dt=1.0, initial=None):
         """``fit`` and return ``segmentations_``."""
-        return self.fit(demos, cuts=cuts, dt=dt).segmentations_
+        return self.fit(demos, cuts=cuts, dt=dt, initial=initial).segmentations_
 
     def _library(self):
         library = getattr(self, "library_", None)

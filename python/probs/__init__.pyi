@@ -92,6 +92,7 @@ class ProbS:
         demos: Sequence[FloatArray],
         cuts: Optional[Sequence[Sequence[int]]] = None,
         dt: float = 1.0,
+        initial: Optional[Sequence[IntArray]] = None,
     ) -> ProbS: ...
     def predict(
         self, demos: Sequence[FloatArray], cuts: Optional[Sequence[Sequence[int]]] = None
@@ -101,4 +102,5 @@ class ProbS:
         demos: Sequence[FloatArray],
         cuts: Optional[Sequence[Sequence[int]]] = None,
         dt: float = 1.0,
+        initial: Optional[Sequence[IntArray]] = None,
     ) -> list[IntArray]: ...

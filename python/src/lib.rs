@@ -84,11 +84,51 @@ fn segments_array<'py>(
         .into_pyarray(py)
 }
 
+/// The labelled segmentation of `(m, 3)` arrays `start, end (inclusive), primitive` (as
+/// [`segments_array`] gives them), one per trajectory, as the start of
+/// [`Params::fit_from_labelled`].
+fn initial_segments(
+    arrays: &[PyReadonlyArray2<'_, i64>],
+    trajectories: &[Trajectory],
+) -> PyResult<probs_core::LabelledStart> {
+    let mut segments = Vec::with_capacity(arrays.len());
+    for (i, array) in arrays.iter().enumerate() {
+        let view = array.as_array();
+        if view.ncols() != 3 {
+            return Err(value_error(format!(
+                "initial {i}: {} columns; expected 3 (start, end, primitive)",
+                view.ncols()
+            )));
+        }
+        let list = view
+            .rows()
+            .into_iter()
+            .map(|row| {
+                let value = |j: usize| {
+                    usize::try_from(row[j])
+                        .map_err(|_| value_error(format!("initial {i}: {} is negative", row[j])))
+                };
+                Ok(probs_core::AssignedSegment {
+                    start: value(0)?,
+                    end: value(1)?,
+                    primitive: value(2)?,
+                })
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        segments.push(list);
+    }
+    probs_core::labelled_start(trajectories, &segments)
+        .map_err(|e| value_error(format!("initial: {e}")))
+}
+
 /// Fits ProbS (Algorithm 1) on `demos`; the candidate cuts are the union of the heuristics'
-/// (`NAME[:key=value,...]`) and the given `cuts`. Returns the library and the most probable
-/// segmentations as `(m, 3)` arrays. Releases the GIL while fitting.
+/// (`NAME[:key=value,...]`), the given `cuts` and those of `initial`. With `initial` (a
+/// labelled segmentation per demonstration) the semi-Markov EM starts from it
+/// ([`Params::fit_from_labelled`]). Returns the library and the most probable segmentations
+/// as `(m, 3)` arrays. Releases the GIL while fitting.
 #[pyfunction]
-#[pyo3(signature = (demos, cuts, params_json, heuristics, dt, verbose))]
+#[pyo3(signature = (demos, cuts, params_json, heuristics, dt, verbose, initial=None))]
+#[allow(clippy::too_many_arguments)]
 fn fit<'py>(
     py: Python<'py>,
     demos: Vec<PyReadonlyArray2<'py, f64>>,
@@ -97,6 +137,7 @@ fn fit<'py>(
     heuristics: Vec<String>,
     dt: f64,
     verbose: bool,
+    initial: Option<Vec<PyReadonlyArray2<'py, i64>>>,
 ) -> PyResult<(Library, Vec<Bound<'py, PyArray2<i64>>>)> {
     let params = Params::from_json(params_json, "ProbS(...)").map_err(value_error)?;
     params.validate().map_err(value_error)?;
@@ -116,6 +157,10 @@ fn fit<'py>(
         .as_ref()
         .map(|c| given_cuts(c, &trajectories))
         .transpose()?;
+    let start = initial
+        .as_ref()
+        .map(|arrays| initial_segments(arrays, &trajectories))
+        .transpose()?;
     let fitted = py.detach(|| {
         let finder = heuristics::Candidates::new(parsed);
         let mut candidates = Vec::with_capacity(trajectories.len());
@@ -127,9 +172,14 @@ fn fit<'py>(
                     .find(t.data.as_ref(), t.dt)
                     .map_err(|e| format!("trajectory {i} ({}): {e}", t.name))?
             };
-            candidates.push(match &given {
+            let found = match &given {
                 Some(given) => heuristics::merge_cuts(&found, given[i].interior())
                     .map_err(|e| format!("trajectory {i} ({}): cuts: {e}", t.name))?,
+                None => found,
+            };
+            candidates.push(match &start {
+                Some(start) => heuristics::merge_cuts(&found, &start.cuts[i])
+                    .map_err(|e| format!("trajectory {i} ({}): initial: {e}", t.name))?,
                 None => found,
             });
         }
@@ -145,9 +195,17 @@ fn fit<'py>(
                 );
             }
         };
-        params
-            .fit_with_progress(&trajectories, &candidates, &mut progress)
-            .map_err(|e| e.to_string())
+        match &start {
+            Some(start) => params.fit_from_labelled_with_progress(
+                &trajectories,
+                &candidates,
+                &start.cuts,
+                &start.labels,
+                &mut progress,
+            ),
+            None => params.fit_with_progress(&trajectories, &candidates, &mut progress),
+        }
+        .map_err(|e| e.to_string())
     });
     let mut fit = fitted.map_err(value_error)?;
     fit.probs.library.application = probs_core::Application {

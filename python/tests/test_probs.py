@@ -210,3 +210,37 @@ def test_fit_and_predict_match_the_cli_on_the_same_csv_files(tmp_path):
         mine = [[int(r["start"]), int(r["end"]), int(r["primitive"])] for r in rows
                 if Path(r["file"]).name == name]
         assert seg.tolist() == mine, name
+
+
+def test_fit_starts_from_a_labelled_segmentation(task):
+    demos, candidates, truths, labels = task
+    # The truth as predict's rows, its classes numbered 5 and 7 and 9: they become 0, 1, 2.
+    initial = []
+    for demo, cuts, labs in zip(demos, truths, labels):
+        bounds = [0] + cuts + [len(demo) - 1]
+        initial.append(
+            np.array([[a, b, 5 + 2 * k] for a, b, k in zip(bounds, bounds[1:], labs)])
+        )
+    scored = probs.ProbS(seed=0, max_iterations=0).fit(
+        demos, cuts=candidates, initial=initial
+    )
+    pairs = set()
+    for seg, truth, labs in zip(scored.segmentations_, truths, labels):
+        assert list(seg[1:, 0]) == truth
+        pairs.update(zip(labs, seg[:, 2]))
+    classes = {k for labs in labels for k in labs}
+    assert len(pairs) == len(classes) == len({p for _, p in pairs})
+    # A result's own segmentations start it again; what is wrong is named.
+    probs.ProbS(seed=0, max_iterations=0).fit(
+        demos, cuts=candidates, initial=scored.segmentations_
+    )
+    broken = [s.copy() for s in initial]
+    broken[1][0, 0] = 1
+    with pytest.raises(ValueError, match="starts at row 1"):
+        probs.ProbS(seed=0).fit(demos, cuts=candidates, initial=broken)
+    with pytest.raises(ValueError, match="expected \\(m, 3\\)"):
+        probs.ProbS(seed=0).fit(demos, initial=[s[:, :2] for s in initial])
+    with pytest.raises(ValueError, match="segmentations for"):
+        probs.ProbS(seed=0).fit(demos, initial=initial[:-1])
+    with pytest.raises(ValueError, match="semi-Markov"):
+        probs.ProbS(seed=0, model="paper").fit(demos, cuts=candidates, initial=initial)

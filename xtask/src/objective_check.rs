@@ -312,9 +312,10 @@ fn compact(mut segmentation: Vec<Seg>) -> Vec<Seg> {
 }
 
 /// The truth's perturbations: every class of at least 4 segments split in two by 2-means on
-/// its weights and divided at the middle of every segment, every pair of classes merged, and
+/// its weights and divided at the middle of every segment, every pair of classes merged,
 /// every pair of classes that follow each other at least twice joined (each occurrence one
-/// segment of a new class).
+/// segment of a new class), and every class split by the class that follows it (a primitive
+/// per context, as where a movement's end depends on the next one).
 fn perturbations(
     truth: &[Seg],
     cache: &mut HashMap<(usize, usize, usize), Stats>,
@@ -422,6 +423,23 @@ fn perturbations(
             }
         }
     }
+    // Every class split by what follows its segments (the next segment's class, or the
+    // demonstration's end): a library of one primitive per context.
+    let context: Vec<Seg> = truth
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let next = truth
+                .get(i + 1)
+                .filter(|n| n.traj == s.traj)
+                .map_or(k, |n| n.label);
+            Seg {
+                label: s.label * (k + 1) + next,
+                ..*s
+            }
+        })
+        .collect();
+    out.push(("split by the next class".to_string(), compact(context)));
     for (_, segmentation) in &out {
         for s in segmentation {
             cache
@@ -663,6 +681,11 @@ mod tests {
         let alternatives = perturbations(&truth, &mut cache, &make);
         assert!(alternatives.iter().any(|(n, _)| n.starts_with("split")));
         assert!(alternatives.iter().any(|(n, _)| n.starts_with("join")));
+        assert!(
+            alternatives
+                .iter()
+                .any(|(n, _)| n == "split by the next class")
+        );
         for (name, segmentation) in &alternatives {
             for t in 0..3 {
                 let segs: Vec<&Seg> = segmentation.iter().filter(|s| s.traj == t).collect();
@@ -671,9 +694,13 @@ mod tests {
                 assert!(segs.windows(2).all(|w| w[0].end == w[1].start), "{name}");
             }
             // A split or divide adds a class and a merge removes one; a join adds one and
-            // removes those it absorbs every occurrence of.
+            // removes those it absorbs every occurrence of; the split by the next class has
+            // one per (class, next class or end) that occurs: 0→1, 0→2, 0→end, 1→0, 1→end,
+            // 2→1, 2→end.
             let k = segmentation.iter().map(|s| s.label).max().unwrap() + 1;
-            if name.starts_with("merge") {
+            if name == "split by the next class" {
+                assert_eq!(k, 7, "{name}");
+            } else if name.starts_with("merge") {
                 assert_eq!(k, 2, "{name}");
             } else if name.starts_with("join") {
                 assert!((2..=4).contains(&k), "{name}: K {k}");

@@ -75,6 +75,7 @@ pub use results::{
     TrajectorySegmentation,
 };
 pub use scorer::{FineShapeModel, SegmentScorer};
+pub use segmentation::{LabelledStart, labelled_start, read_segmentation_csv};
 
 // The crates whose types the public API takes and returns, so that a user needs no matching
 // versions of their own: `probs::faer::Mat`, `probs::rand::SeedableRng`, `probs::promp::Promp`,

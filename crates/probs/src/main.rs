@@ -87,8 +87,16 @@ struct SegmentArgs {
     /// not candidates are added to them, with a warning: more candidates change n̄, and with
     /// it the likelihood weight and the cut cost. With --max-iter 0 the result scores this
     /// segmentation (a ground truth, say) under ProbS's objective.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "initial_segmentation")]
     initial_cuts: Option<PathBuf>,
+    /// Start the semi-Markov EM from this labelled segmentation instead of --start (no
+    /// restarts): CSV `file,segment,start,end,primitive`, the `segmentation.csv` of a result
+    /// (edited, say) or a ground truth written the same way. Every input needs its segments,
+    /// tiling it; the primitives may be any distinct numbers and become 0..K in increasing
+    /// order. Its cuts are added to the candidates as for --initial-cuts. With --max-iter 0 the
+    /// result scores this labelled segmentation under the objective.
+    #[arg(long)]
+    initial_segmentation: Option<PathBuf>,
     /// Settings as a JSON file: the groups of probseg::Params, e.g. {"prior": {"strength": 2},
     /// "search": {"start": "annealed"}}; missing fields take their defaults, unknown keys are
     /// refused. The options below override it.
@@ -322,6 +330,9 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         if args.initial_cuts.is_some() {
             return Err("--baseline and --initial-cuts: choose one".into());
         }
+        if args.initial_segmentation.is_some() {
+            return Err("--baseline and --initial-segmentation: choose one".into());
+        }
         params = params.max_iterations(0).start(Start::AllCuts);
     }
     params.validate().map_err(|e| option_message(&e))?;
@@ -433,7 +444,7 @@ fn add_cuts(
 }
 
 /// The candidate cuts of every trajectory: the heuristics', plus those of --cuts and of the
-/// initial segmentation `initial` (--initial-cuts).
+/// initial segmentation `initial` (--initial-cuts or --initial-segmentation).
 fn candidates(
     args: &SegmentArgs,
     trajectories: &[Trajectory],
@@ -469,11 +480,17 @@ fn candidates(
     if let Some((path, explicit)) = &explicit {
         add_cuts(&mut all, explicit, "--cuts", path)?;
     }
-    if let (Some(initial), Some(path)) = (initial, &args.initial_cuts) {
-        let added = add_cuts(&mut all, initial, "--initial-cuts", path)?;
+    let given = [
+        ("--initial-cuts", &args.initial_cuts),
+        ("--initial-segmentation", &args.initial_segmentation),
+    ];
+    if let (Some(initial), Some((flag, Some(path)))) =
+        (initial, given.iter().find(|(_, path)| path.is_some()))
+    {
+        let added = add_cuts(&mut all, initial, flag, path)?;
         if added > 0 && !args.quiet {
             eprintln!(
-                "probs: --initial-cuts {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
+                "probs: {flag} {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
                 path.display()
             );
         }
@@ -491,7 +508,12 @@ fn default_heuristics(dims: usize) -> Vec<String> {
 
 fn segment(args: &SegmentArgs) -> Result<(), String> {
     let mut params = params(args)?;
-    let files = [&args.cuts, &args.initial_cuts, &args.params];
+    let files = [
+        &args.cuts,
+        &args.initial_cuts,
+        &args.initial_segmentation,
+        &args.params,
+    ];
     let read: Vec<&Path> = args
         .inputs
         .iter()
@@ -500,11 +522,11 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .collect();
     check_out_spares_inputs(&args.out, &read)?;
     let trajectories = load(args)?;
-    let initial = args
-        .initial_cuts
-        .as_ref()
-        .map(|path| cli::cuts_file("--initial-cuts", path, &trajectories, true))
-        .transpose()?;
+    let (labelled, initial) = cli::initial_start(
+        args.initial_segmentation.as_deref(),
+        args.initial_cuts.as_deref(),
+        &trajectories,
+    )?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
     let auto = matches!(args.max_span, Some(MaxSpan::Auto));
     check_memory(auto, args.quiet, &mut params, &trajectories, &cuts)?;
@@ -553,11 +575,18 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let mut fit = match &initial {
-        Some(initial) => {
+    let mut fit = match (&labelled, &initial) {
+        (Some(start), _) => params.fit_from_labelled_with_progress(
+            &trajectories,
+            &cuts,
+            &start.cuts,
+            &start.labels,
+            &mut on_iteration,
+        ),
+        (None, Some(initial)) => {
             params.fit_from_with_progress(&trajectories, &cuts, initial, &mut on_iteration)
         }
-        None => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
+        (None, None) => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
     }
     .map_err(|e| option_message(&e))?;
     bar.finish_and_clear();

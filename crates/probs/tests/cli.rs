@@ -655,3 +655,128 @@ fn initial_cuts_start_em_and_score_a_segmentation() {
     );
     assert!(message.contains("--initial-cuts"), "{message}");
 }
+
+#[test]
+fn an_initial_segmentation_starts_em_from_its_labels() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _, task) = write_task(dir.path(), 6);
+    // The truth in `segmentation.csv`'s form, its classes numbered 10 and up: they become
+    // 0..K.
+    let write = |name: &str, body: &str| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, body).unwrap();
+        path
+    };
+    let mut truth = String::from("file,segment,start,end,primitive\n");
+    for (t, file) in files.iter().enumerate() {
+        let n = task.trajectories[t].len();
+        let mut bounds = vec![0];
+        bounds.extend(&task.true_cuts[t]);
+        bounds.push(n - 1);
+        for (i, pair) in bounds.windows(2).enumerate() {
+            truth.push_str(&format!(
+                "{},{i},{},{},{}\n",
+                file.display(),
+                pair[0],
+                pair[1],
+                10 * (task.labels[t][i] + 1)
+            ));
+        }
+    }
+    let initial = write("truth.csv", &truth);
+    let out = dir.path().join("scored");
+    run_ok(
+        segment_command(&files, &out)
+            .arg("--initial-segmentation")
+            .arg(&initial)
+            .args(["--max-iter", "0"]),
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["ending"].as_str(), Some("no-iterations"));
+    // The library learned on the true classes keeps them: every true segment, with one
+    // primitive per true class.
+    let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();
+    let mut pairs = std::collections::BTreeSet::new();
+    for (t, file) in files.iter().enumerate() {
+        let name = file.display().to_string();
+        let rows: Vec<Vec<usize>> = csv
+            .lines()
+            .skip(1)
+            .filter(|l| l.starts_with(&format!("{name},")))
+            .map(|l| l.split(',').skip(2).map(|x| x.parse().unwrap()).collect())
+            .collect();
+        let starts: Vec<usize> = rows.iter().skip(1).map(|r| r[0]).collect();
+        assert_eq!(&starts, &task.true_cuts[t], "{name}");
+        for (row, &label) in rows.iter().zip(&task.labels[t]) {
+            pairs.insert((label, row[2]));
+        }
+    }
+    let classes: std::collections::BTreeSet<usize> =
+        task.labels.iter().flatten().copied().collect();
+    let primitives: std::collections::BTreeSet<usize> = pairs.iter().map(|p| p.1).collect();
+    assert!(classes.len() > 1);
+    assert_eq!(pairs.len(), classes.len(), "{pairs:?}");
+    assert_eq!(primitives.len(), classes.len(), "{pairs:?}");
+    // A result's own segmentation.csv starts it again.
+    run_ok(
+        segment_command(&files, dir.path().join("again"))
+            .arg("--initial-segmentation")
+            .arg(out.join("segmentation.csv"))
+            .args(["--max-iter", "0"]),
+    );
+    // What is wrong is named: the option, the file or line, the trajectory.
+    let first = files[0].display().to_string();
+    let cases = [
+        ("header.csv", "file,start,end\n".to_string(), "header"),
+        (
+            "order.csv",
+            truth.replacen(&format!("{first},0,"), &format!("{first},1,"), 1),
+            "segment 1",
+        ),
+        (
+            "gap.csv",
+            truth.replacen(&format!("{first},0,0,"), &format!("{first},0,1,"), 1),
+            "starts at row 1",
+        ),
+        (
+            "unknown.csv",
+            format!("{truth}nowhere.csv,0,0,10,1\n"),
+            "nowhere.csv",
+        ),
+        (
+            "missing.csv",
+            truth
+                .lines()
+                .filter(|l| !l.starts_with(&format!("{first},")))
+                .map(|l| format!("{l}\n"))
+                .collect(),
+            "no segments",
+        ),
+        (
+            "number.csv",
+            truth.replacen(",10\n", ",ten\n", 1),
+            "not a non-negative integer",
+        ),
+    ];
+    for (name, body, expected) in cases {
+        let message = run_err(
+            segment_command(&files, dir.path().join("bad"))
+                .arg("--initial-segmentation")
+                .arg(write(name, &body)),
+        );
+        assert!(
+            message.contains("--initial-segmentation") && message.contains(expected),
+            "{name}: {message}"
+        );
+    }
+    for other in [vec!["--baseline"], vec!["--initial-cuts", "x.csv"]] {
+        let message = run_err(
+            segment_command(&files, dir.path().join("bad"))
+                .arg("--initial-segmentation")
+                .arg(&initial)
+                .args(&other),
+        );
+        assert!(message.contains("--initial-segmentation"), "{message}");
+    }
+}

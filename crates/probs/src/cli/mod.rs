@@ -123,6 +123,31 @@ pub fn cuts_file(
         .collect()
 }
 
+/// The start `probs segment` was given: the labelled segmentation of
+/// `--initial-segmentation` (`labelled`), or the cuts of `--initial-cuts` (`cuts`), and the
+/// initial cuts of either.
+pub fn initial_start(
+    labelled: Option<&Path>,
+    cuts: Option<&Path>,
+    trajectories: &[Trajectory],
+) -> Result<InitialStart, String> {
+    if let Some(path) = labelled {
+        let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
+        let start = probseg::read_segmentation_csv(path, &names)
+            .and_then(|segments| probseg::labelled_start(trajectories, &segments))
+            .map_err(|e| format!("--initial-segmentation: {e}"))?;
+        let cuts = start.cuts.clone();
+        return Ok((Some(start), Some(cuts)));
+    }
+    let cuts = cuts
+        .map(|path| cuts_file("--initial-cuts", path, trajectories, true))
+        .transpose()?;
+    Ok((None, cuts))
+}
+
+/// What [`initial_start`] gives: the labelled start, if any, and the initial cuts.
+pub type InitialStart = (Option<probseg::LabelledStart>, Option<Vec<Vec<usize>>>);
+
 /// The file stem of a trajectory's name, for output file names.
 pub fn stem(trajectory: &Trajectory) -> String {
     Path::new(&trajectory.name)
