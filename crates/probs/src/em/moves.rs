@@ -142,8 +142,8 @@ impl Em<'_> {
     /// From a converged semi-Markov `(mixture, e)`: try every move (split, divide in time,
     /// remove a primitive; with the fine-shape likelihood also [`joins`]), each screened by
     /// [`SCREENING_ITERATIONS`] EM iterations; the best by [`Em::penalised`] then runs
-    /// [`Em::semi_markov_iterate`] to the end and is taken if it raises the objective; repeat
-    /// until no move does. Deterministic: moves are tried in a fixed order and ties (to a
+    /// [`Em::semi_markov_iterate`] to the end and is taken if it raises the objective by more
+    /// than EM's tolerance (relative); repeat until no move does. Deterministic: moves are tried in a fixed order and ties (to a
     /// relative 1e-9) keep the earlier one. The accepted move's iterations join
     /// `history`, its first record carrying [`Event::LibraryMove`].
     pub(crate) fn semi_markov_search(
@@ -217,7 +217,11 @@ impl Em<'_> {
             };
             let (m, e2, end) = self.semi_markov_iterate(m, e2, &mut trial, &mut |_| {})?;
             let score = self.penalised(&m, &e2)?;
-            if score <= current + 1e-9 * current.abs().max(1.0) {
+            // A gain within EM's own convergence tolerance is no gain: EM stops that close to
+            // a fixed point, and moves that only trade such gains (a divide the next M-step
+            // undoes, say) would repeat without end.
+            let tolerance = self.params.em.tolerance.max(1e-9);
+            if score <= current + tolerance * current.abs().max(1.0) {
                 return Ok((mixture, e, ending));
             }
             let first = history.len();
