@@ -30,6 +30,48 @@ pub struct NormalInverseWishart {
     pub dof: f64,
 }
 
+/// The error of a scale matrix `what` that is not positive definite.
+fn not_definite(what: &str) -> Error {
+    Error::InvalidParameter {
+        name: "scale",
+        reason: format!("{what} of the normal–inverse-Wishart is not positive definite"),
+    }
+}
+
+/// What the posterior needs of weighted points: `n = Σ w`, the weighted mean `x̄` and the
+/// scatter `S = Σ w (x − x̄)(x − x̄)ᵀ` (`p × p` row-major), computed once for every prior.
+struct Sums {
+    n: f64,
+    mean: Vec<f64>,
+    scatter: Vec<f64>,
+}
+
+impl Sums {
+    fn of<'a>(p: usize, points: impl IntoIterator<Item = (&'a [f64], f64)> + Clone) -> Sums {
+        let n: f64 = points.clone().into_iter().map(|(_, w)| w).sum();
+        let mut mean = vec![0.0; p];
+        let mut scatter = vec![0.0; p * p];
+        if n <= 0.0 {
+            return Sums { n, mean, scatter };
+        }
+        for (x, w) in points.clone() {
+            mean.iter_mut().zip(x).for_each(|(m, v)| *m += w * v / n);
+        }
+        for (x, w) in points {
+            for i in 0..p {
+                let di = w * (x[i] - mean[i]);
+                for (s, (xj, mj)) in scatter[i * p..(i + 1) * p]
+                    .iter_mut()
+                    .zip(x.iter().zip(&mean))
+                {
+                    *s += di * (xj - mj);
+                }
+            }
+        }
+        Sums { n, mean, scatter }
+    }
+}
+
 /// `ln |A|` of a symmetric positive definite `p × p` matrix (Cholesky), or `None`.
 fn ln_det(matrix: &[f64], p: usize) -> Option<f64> {
     let mut c = matrix.to_vec();
@@ -49,25 +91,22 @@ impl NormalInverseWishart {
         &self,
         points: impl IntoIterator<Item = (&'a [f64], f64)> + Clone,
     ) -> NormalInverseWishart {
+        self.posterior_of(&Sums::of(self.dims(), points))
+    }
+
+    /// [`NormalInverseWishart::posterior`] from the points' [`Sums`].
+    fn posterior_of(&self, sums: &Sums) -> NormalInverseWishart {
         let p = self.dims();
-        let n: f64 = points.clone().into_iter().map(|(_, w)| w).sum();
+        let Sums {
+            n,
+            ref mean,
+            ref scatter,
+        } = *sums;
         if n <= 0.0 {
             return self.clone();
         }
-        let mut mean = vec![0.0; p];
-        for (x, w) in points.clone() {
-            mean.iter_mut().zip(x).for_each(|(m, v)| *m += w * v / n);
-        }
         let (kappa, dof) = (self.kappa + n, self.dof + n);
-        let mut scale = self.scale.clone();
-        for (x, w) in points {
-            for i in 0..p {
-                let di = x[i] - mean[i];
-                for j in 0..p {
-                    scale[i * p + j] += w * di * (x[j] - mean[j]);
-                }
-            }
-        }
+        let mut scale: Vec<f64> = self.scale.iter().zip(scatter).map(|(a, b)| a + b).collect();
         let shrink = self.kappa * n / kappa;
         for i in 0..p {
             for j in 0..p {
@@ -95,13 +134,15 @@ impl NormalInverseWishart {
         points: impl IntoIterator<Item = (&'a [f64], f64)> + Clone,
     ) -> Result<f64> {
         let p = self.dims();
-        let n: f64 = points.clone().into_iter().map(|(_, w)| w).sum();
-        let posterior = self.posterior(points);
-        let not_definite = |what: &str| Error::InvalidParameter {
-            name: "scale",
-            reason: format!("{what} of the normal–inverse-Wishart is not positive definite"),
-        };
         let prior_det = ln_det(&self.scale, p).ok_or_else(|| not_definite("Ψ₀"))?;
+        self.log_evidence_of(&Sums::of(p, points), prior_det)
+    }
+
+    /// [`NormalInverseWishart::log_evidence`] from the points' [`Sums`] and `ln |Ψ₀|`.
+    fn log_evidence_of(&self, sums: &Sums, prior_det: f64) -> Result<f64> {
+        let p = self.dims();
+        let n = sums.n;
+        let posterior = self.posterior_of(sums);
         let posterior_det = ln_det(&posterior.scale, p).ok_or_else(|| not_definite("Ψ_n"))?;
         Ok(-0.5 * n * p as f64 * std::f64::consts::PI.ln()
             + ln_multivariate_gamma(posterior.dof / 2.0, p)
@@ -230,6 +271,12 @@ pub fn pooled_prior(classes: &[Vec<PooledMember<'_>>], sigma2: &[f64]) -> Result
             }
         }
     }
+    // Each class's sums and `ln |Ψ|` once for the whole grid: `ln |fΨ| = p ln f + ln |Ψ|`.
+    let sums: Vec<Sums> = classes
+        .iter()
+        .map(|class| Sums::of(p, class.iter().map(|m| (m.point, m.weight))))
+        .collect();
+    let pooled_det = ln_det(&pooled, p).ok_or_else(|| not_definite("Ψ₀"))?;
     let mut best: Option<PooledPrior> = None;
     for factor in POOLED_FACTORS {
         let prior = NormalInverseWishart {
@@ -238,9 +285,10 @@ pub fn pooled_prior(classes: &[Vec<PooledMember<'_>>], sigma2: &[f64]) -> Result
             scale: pooled.iter().map(|v| v * factor).collect(),
             dof: p as f64 + 1.0 + factor,
         };
+        let prior_det = p as f64 * factor.ln() + pooled_det;
         let mut evidence = 0.0;
-        for class in classes {
-            evidence += prior.log_evidence(class.iter().map(|m| (m.point, m.weight)))?;
+        for class in &sums {
+            evidence += prior.log_evidence_of(class, prior_det)?;
         }
         if best.as_ref().is_none_or(|b| evidence > b.evidence) {
             best = Some(PooledPrior {

@@ -321,16 +321,40 @@ pub fn misfit_value(items: &[(f64, f64, f64, f64)], sigma2: f64, a2: f64) -> f64
 }
 
 /// The `a² ≥ 0` that maximises [`misfit_value`] (golden section on `ln a²` over `σ² · [1e-10,
-/// 1e10]`, and `a² = 0`), and the maximum. The value has one maximum in `a²` when every
+/// 1e10]` to a width of 1e-10, and `a² = 0`), and the maximum. The value has one maximum in `a²` when every
 /// segment has the same `m`; otherwise the search finds a local one.
 pub fn best_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
+    // Items of the same `(m, r)` share `v`: summed first (weights, and weighted energies as
+    // their weighted mean), the value needs one logarithm per group, not per item.
+    let mut groups: Vec<((u64, u64), (f64, f64))> = Vec::new();
+    {
+        let mut index: std::collections::HashMap<(u64, u64), usize> =
+            std::collections::HashMap::new();
+        for &(w, m, r, e) in items {
+            let key = (m.to_bits(), r.to_bits());
+            let at = *index.entry(key).or_insert_with(|| {
+                groups.push((key, (0.0, 0.0)));
+                groups.len() - 1
+            });
+            groups[at].1.0 += w;
+            groups[at].1.1 += w * e;
+        }
+    }
+    let grouped: Vec<(f64, f64, f64, f64)> = groups
+        .iter()
+        .filter(|(_, (w, _))| *w != 0.0)
+        .map(|&((m, r), (w, we))| (w, f64::from_bits(m), f64::from_bits(r), we / w))
+        .collect();
+    let items = grouped.as_slice();
     let value = |a2: f64| misfit_value(items, sigma2, a2);
     let at = |x: f64| value(sigma2 * x.exp());
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
     let (mut lo, mut hi) = ((1e-10f64).ln(), (1e10f64).ln());
     let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
     let (mut f1, mut f2) = (at(x1), at(x2));
-    for _ in 0..120 {
+    // Down to a width of 1e-10 in `ln a²` (56 steps from 46): `a²` to a relative 1e-10,
+    // beyond which the value, flat at its maximum, no longer changes.
+    while hi - lo > 1e-10 {
         if f1 < f2 {
             (lo, x1, f1) = (x1, x2, f2);
             x2 = lo + ratio * (hi - lo);
@@ -743,6 +767,24 @@ mod tests {
         assert!((value(a2) - best).abs() < 1e-12);
         let quiet = [(1.0, 40.0, 10.0, 0.05), (1.0, 60.0, 12.0, 0.08)];
         assert_eq!(best_misfit(&quiet, sigma2).0, 0.0);
+        // Items of the same length and rank are summed before the search: the same maximum
+        // as the items one by one.
+        let repeated: Vec<(f64, f64, f64, f64)> = (0..30)
+            .map(|i| {
+                let (m, r) = [(40.0, 10.0), (60.0, 12.0)][i % 2];
+                (0.5 + (i % 3) as f64, m, r, 1.0 + 0.3 * i as f64)
+            })
+            .collect();
+        let (a2, best) = best_misfit(&repeated, sigma2);
+        let direct = misfit_value(&repeated, sigma2, a2);
+        assert!(
+            (direct - best).abs() < 1e-9 * best.abs(),
+            "{direct} against {best}"
+        );
+        let grid = (0..20_000)
+            .map(|i| misfit_value(&repeated, sigma2, 1e-6 * 1.001f64.powi(i)))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!(best >= grid - 1e-9 * grid.abs());
     }
 
     /// Segments drawn from the model with gains varying by ±10 %, their statistics.

@@ -53,6 +53,30 @@ pub struct Promp {
     step_blocks: Mat<f64>,
     /// `step_blocks` folded onto the `2B − 1` products of the basis, see [`pair_blocks`].
     pair_blocks: Mat<f64>,
+    /// `cholesky` laid out for [`Promp::weight_log_density`].
+    weight_factor: PackedLower,
+}
+
+/// A lower triangular factor `L` packed row by row (row `i` holds its `i + 1` values from
+/// column 0) with `Σ_i ln L_ii`: the forward substitution of [`Promp::weight_log_density`]
+/// reads each row contiguously and takes no logarithm per call.
+#[derive(Clone, Debug, PartialEq)]
+struct PackedLower {
+    rows: Vec<f64>,
+    half_log_det: f64,
+}
+
+impl PackedLower {
+    fn new(lower: MatRef<'_, f64>) -> PackedLower {
+        let size = lower.nrows();
+        let mut rows = Vec::with_capacity(size * (size + 1) / 2);
+        let mut half_log_det = 0.0;
+        for i in 0..size {
+            rows.extend((0..=i).map(|k| lower[(i, k)]));
+            half_log_det += lower[(i, i)].ln();
+        }
+        PackedLower { rows, half_log_det }
+    }
 }
 
 /// The serialized form of a [`Promp`].
@@ -188,6 +212,7 @@ impl Promp {
         })?;
         let step_blocks = packed_blocks(covariance.as_ref(), dims, basis.count());
         let pair_blocks = pair_blocks(step_blocks.as_ref(), &basis);
+        let weight_factor = PackedLower::new(cholesky.as_ref());
         Ok(Promp {
             basis,
             dims,
@@ -197,6 +222,7 @@ impl Promp {
             noise,
             step_blocks,
             pair_blocks,
+            weight_factor,
         })
     }
 
@@ -472,22 +498,25 @@ impl Promp {
                 value,
             });
         }
-        let lower = self.cholesky.as_ref();
+        let factor = &self.weight_factor;
         let mut z: Vec<f64> = w.iter().zip(&self.mean).map(|(a, m)| a - m).collect();
         let mut quadratic = 0.0;
-        let mut half_log_det = 0.0;
+        let mut offset = 0;
         for i in 0..size {
+            let row = &factor.rows[offset..offset + i + 1];
+            offset += i + 1;
             let mut value = z[i];
-            for (k, zk) in z.iter().enumerate().take(i) {
-                value -= lower[(i, k)] * zk;
+            for (l, zk) in row[..i].iter().zip(&z[..i]) {
+                value -= l * zk;
             }
-            let diagonal = lower[(i, i)];
-            value /= diagonal;
+            value /= row[i];
             z[i] = value;
             quadratic += value * value;
-            half_log_det += diagonal.ln();
         }
-        Ok(-0.5 * (size as f64 * (2.0 * std::f64::consts::PI).ln() + quadratic) - half_log_det)
+        Ok(
+            -0.5 * (size as f64 * (2.0 * std::f64::consts::PI).ln() + quadratic)
+                - factor.half_log_det,
+        )
     }
 
     /// The same primitive with `Σ` replaced by `factor · Σ` (`Σ_y` unchanged), e.g. to widen or
@@ -519,6 +548,7 @@ impl Promp {
         }
         let step_blocks = packed_blocks(covariance.as_ref(), self.dims, self.basis.count());
         let pair_blocks = pair_blocks(step_blocks.as_ref(), &self.basis);
+        let weight_factor = PackedLower::new(cholesky.as_ref());
         Ok(Promp {
             basis: self.basis.clone(),
             dims: self.dims,
@@ -528,6 +558,7 @@ impl Promp {
             noise: self.noise.clone(),
             step_blocks,
             pair_blocks,
+            weight_factor,
         })
     }
 }
