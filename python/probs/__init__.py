@@ -84,7 +84,12 @@ def _segment_arrays(initial, count):
         raise ValueError("initial: a list of (m_i, 3) arrays, not one array")
     out = []
     for i, s in enumerate(initial):
-        a = np.ascontiguousarray(s, dtype=np.int64)
+        raw = np.asarray(s)
+        if raw.dtype.kind not in "iu" and not (
+            raw.dtype.kind == "f" and np.all(np.isfinite(raw)) and np.all(raw == np.round(raw))
+        ):
+            raise ValueError(f"initial[{i}]: the rows must be integers, got {raw.dtype}")
+        a = np.ascontiguousarray(raw, dtype=np.int64)
         if a.ndim != 2 or a.shape[1] != 3:
             raise ValueError(
                 f"initial[{i}]: shape {a.shape}, expected (m, 3): start, end, primitive"
@@ -160,10 +165,11 @@ class ProbS:
             A labelled segmentation to start from instead of the default starts (no
             restarts; semi-Markov model only): per demonstration the rows ``start, end
             (inclusive), primitive`` tiling it, as ``segmentations_`` and ``predict`` give
-            them (a ground truth, or an edited result). The primitives may be any distinct
-            numbers and become ``0..K`` in increasing order; the cuts are added to the
-            candidates. With ``max_iterations=0`` the fit scores this
-            segmentation under the objective.
+            them (a ground truth, or an edited result): each segment starts at the row where
+            the one before ends. The primitives are non-negative integers naming the
+            classes, renumbered ``0, 1, ...`` in increasing order; the cuts are added to the
+            candidates. With ``max_iterations=0`` the result is the library learned from
+            this segmentation and that library's own most probable segmentations.
 
         Returns
         -------

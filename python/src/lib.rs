@@ -96,7 +96,7 @@ fn initial_segments(
         let view = array.as_array();
         if view.ncols() != 3 {
             return Err(value_error(format!(
-                "initial {i}: {} columns; expected 3 (start, end, primitive)",
+                "initial[{i}]: {} columns; expected 3 (start, end, primitive)",
                 view.ncols()
             )));
         }

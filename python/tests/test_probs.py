@@ -240,6 +240,8 @@ def test_fit_starts_from_a_labelled_segmentation(task):
         probs.ProbS(seed=0).fit(demos, cuts=candidates, initial=broken)
     with pytest.raises(ValueError, match="expected \\(m, 3\\)"):
         probs.ProbS(seed=0).fit(demos, initial=[s[:, :2] for s in initial])
+    with pytest.raises(ValueError, match="must be integers"):
+        probs.ProbS(seed=0).fit(demos, initial=[s + 0.5 for s in initial])
     with pytest.raises(ValueError, match="segmentations for"):
         probs.ProbS(seed=0).fit(demos, initial=initial[:-1])
     with pytest.raises(ValueError, match="semi-Markov"):

@@ -73,8 +73,8 @@ struct SegmentArgs {
     /// Over-segmentation heuristic NAME[:key=value,...]; repeat for a union. Names and keys:
     /// zero-velocity (hysteresis, dims), curvature (threshold, dims), velocity-extrema (kind,
     /// prominence, dims), low-velocity (threshold, min_run, dims); dims is `all` or a
-    /// `;`-separated list of column indices. Default: velocity-extrema when neither
-    /// --heuristic nor --cuts is given.
+    /// `;`-separated list of column indices. Default: curvature and low-velocity
+    /// (low-velocity alone for 1-D data) when neither --heuristic nor --cuts is given.
     #[arg(long = "heuristic")]
     heuristics: Vec<String>,
     /// Extra candidate cuts as CSV `file,index` (0-based row), added to the heuristic's. `file`
@@ -89,12 +89,17 @@ struct SegmentArgs {
     /// segmentation (a ground truth, say) under ProbS's objective.
     #[arg(long, conflicts_with = "initial_segmentation")]
     initial_cuts: Option<PathBuf>,
-    /// Start the semi-Markov EM from this labelled segmentation instead of --start (no
-    /// restarts): CSV `file,segment,start,end,primitive`, the `segmentation.csv` of a result
-    /// (edited, say) or a ground truth written the same way. Every input needs its segments,
-    /// tiling it; the primitives may be any distinct numbers and become 0..K in increasing
-    /// order. Its cuts are added to the candidates as for --initial-cuts. With --max-iter 0 the
-    /// result scores this labelled segmentation under the objective.
+    /// Start the semi-Markov EM from this labelled segmentation instead of --start and
+    /// --restarts: CSV `file,segment,start,end,primitive`, the `segmentation.csv` of a result
+    /// (copied out of its folder and edited, say) or a ground truth written the same way.
+    /// `file` is the input's name as for --cuts. Each input's segments tile it, in increasing
+    /// `segment` order: the first starts at row 0, each next one at the row where the one
+    /// before ends (rows 0-based, `end` inclusive, so that row is in both), the last ends at
+    /// the last row. The primitives are non-negative integers naming the classes, renumbered
+    /// 0, 1, … in increasing order (the mapping is printed). Its cuts are added to the
+    /// candidates as for --initial-cuts. With --max-iter 0 the result is the library learned
+    /// from this segmentation, its objective, and that library's own most probable
+    /// segmentation (which may differ from the one given).
     #[arg(long)]
     initial_segmentation: Option<PathBuf>,
     /// Settings as a JSON file: the groups of probseg::Params, e.g. {"prior": {"strength": 2},
@@ -333,6 +338,14 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         if args.initial_segmentation.is_some() {
             return Err("--baseline and --initial-segmentation: choose one".into());
         }
+    }
+    if args.initial_segmentation.is_some() && params.model != SegmentModel::SemiMarkov {
+        return Err(
+            "--initial-segmentation starts the semi-Markov model; the paper's model (--model paper) has no labelled start"
+                .into(),
+        );
+    }
+    if args.baseline {
         params = params.max_iterations(0).start(Start::AllCuts);
     }
     params.validate().map_err(|e| option_message(&e))?;
@@ -423,26 +436,6 @@ fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<()
     Ok(())
 }
 
-/// Adds `lists` (one per trajectory, from the file `path` of option `flag`) to the candidate
-/// cuts `all`; returns how many of them were not candidates before.
-fn add_cuts(
-    all: &mut [Cuts],
-    lists: &[Vec<usize>],
-    flag: &str,
-    path: &Path,
-) -> Result<usize, String> {
-    let mut added = 0;
-    for (cuts, extra) in all.iter_mut().zip(lists) {
-        added += extra
-            .iter()
-            .filter(|c| cuts.interior().binary_search(c).is_err())
-            .count();
-        *cuts = heuristics::merge_cuts(cuts, extra)
-            .map_err(|e| format!("{flag} {}: {e}", path.display()))?;
-    }
-    Ok(added)
-}
-
 /// The candidate cuts of every trajectory: the heuristics', plus those of --cuts and of the
 /// initial segmentation `initial` (--initial-cuts or --initial-segmentation).
 fn candidates(
@@ -478,7 +471,7 @@ fn candidates(
         });
     }
     if let Some((path, explicit)) = &explicit {
-        add_cuts(&mut all, explicit, "--cuts", path)?;
+        cli::add_cuts(&mut all, explicit, "--cuts", path)?;
     }
     let given = [
         ("--initial-cuts", &args.initial_cuts),
@@ -487,7 +480,7 @@ fn candidates(
     if let (Some(initial), Some((flag, Some(path)))) =
         (initial, given.iter().find(|(_, path)| path.is_some()))
     {
-        let added = add_cuts(&mut all, initial, flag, path)?;
+        let added = cli::add_cuts(&mut all, initial, flag, path)?;
         if added > 0 && !args.quiet {
             eprintln!(
                 "probs: {flag} {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
@@ -526,6 +519,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         args.initial_segmentation.as_deref(),
         args.initial_cuts.as_deref(),
         &trajectories,
+        args.quiet,
     )?;
     let cuts = candidates(args, &trajectories, initial.as_deref())?;
     let auto = matches!(args.max_span, Some(MaxSpan::Auto));

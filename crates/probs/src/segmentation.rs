@@ -33,14 +33,15 @@ pub const MAX_SEGMENTATION_BYTES: u64 = 1 << 30;
 /// Reads a labelled segmentation in the form [`crate::segmentation_csv`] writes
 /// (`segmentation.csv` of a result; a ground truth can be written the same way): a header that
 /// begins `file,segment,start,end,primitive` (further columns are ignored), then one row per
-/// segment, the segments of each file in order (`segment` = 0, 1, …). One list per name of
-/// `names`, in that order, for [`labelled_start`].
+/// segment, the segments of each file in increasing `segment` order (0, 1, … as written, or
+/// with gaps left by an edit). One list per name of `names`, in that order, for
+/// [`labelled_start`].
 ///
 /// # Errors
 /// [`Error::NotRegularFile`], [`Error::TooLarge`] (beyond [`MAX_SEGMENTATION_BYTES`]) or
 /// [`Error::Io`] when the file cannot be read; [`Error::Parse`] naming the line for a wrong
-/// header, a field that is not a non-negative integer, a file that is not one of `names`, a
-/// segment out of order or a name without segments.
+/// header, a field that is not a non-negative integer (or beyond `usize`), a file that is not
+/// one of `names`, a segment out of order or a name without segments.
 pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<AssignedSegment>>> {
     let bytes = crate::io::read_regular_file(path, MAX_SEGMENTATION_BYTES)?;
     let mut reader = csv::ReaderBuilder::new()
@@ -69,6 +70,7 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
         .map(|(i, n)| (n.as_str(), i))
         .collect();
     let mut out = vec![Vec::new(); names.len()];
+    let mut last: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
     for record in reader.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line() as usize);
@@ -76,14 +78,15 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
         })?;
         let line = record.position().map(|p| p.line() as usize);
         let number = |column: usize| -> Result<usize> {
-            record[column].parse::<usize>().map_err(|_| {
+            record[column].parse::<usize>().map_err(|e| {
+                let what = match e.kind() {
+                    std::num::IntErrorKind::PosOverflow => "is out of range",
+                    _ => "is not a non-negative integer",
+                };
                 Error::parse(
                     path,
                     line,
-                    format!(
-                        "{} `{}` is not a non-negative integer",
-                        expected[column], &record[column]
-                    ),
+                    format!("{} `{}` {what}", expected[column], &record[column]),
                 )
             })
         };
@@ -91,21 +94,27 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
             return Err(Error::parse(
                 path,
                 line,
-                format!("file `{}` is not one of the inputs", &record[0]),
+                format!(
+                    "file `{}` is not one of the inputs, which are named as given on the command line (e.g. `{}`)",
+                    &record[0],
+                    names.first().map_or("", String::as_str)
+                ),
             ));
         };
         let segment = number(1)?;
-        if segment != out[t].len() {
+        if let Some(&before) = last.get(&t)
+            && segment <= before
+        {
             return Err(Error::parse(
                 path,
                 line,
                 format!(
-                    "segment {segment} of `{}` where segment {} was expected (each file's segments in order from 0)",
-                    &record[0],
-                    out[t].len()
+                    "segment {segment} of `{}` after its segment {before}: each file's segments in increasing order",
+                    &record[0]
                 ),
             ));
         }
+        last.insert(t, segment);
         out[t].push(AssignedSegment {
             start: number(2)?,
             end: number(3)?,
@@ -130,7 +139,7 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
 pub struct LabelledStart {
     /// Per trajectory its interior cuts.
     pub cuts: Vec<Vec<usize>>,
-    /// Per trajectory the label of each of its segments, `0..K`.
+    /// Per trajectory the label of each of its segments, `0..K − 1`.
     pub labels: Vec<Vec<usize>>,
     /// The primitive given for each label: label `k` is the `k`-th smallest.
     pub primitives: Vec<usize>,
@@ -140,8 +149,9 @@ pub struct LabelledStart {
 /// [`read_segmentation_csv`] or a previous result's segmentations) for
 /// [`crate::Params::fit_from_labelled`]. Each list must tile its trajectory: the first segment
 /// starts at row 0, each next one where the one before ended, the last ends at the last row,
-/// and every segment spans at least one interval. The primitives given may be any distinct
-/// numbers; they are renumbered `0..K` in increasing order ([`LabelledStart::primitives`]).
+/// and every segment spans at least one interval. The primitives given are any non-negative
+/// integers naming the classes; they are renumbered `0, 1, …, K − 1` in increasing order
+/// ([`LabelledStart::primitives`]).
 ///
 /// # Errors
 /// [`Error::Config`] when there is not one list per trajectory, [`Error::Trajectory`] naming

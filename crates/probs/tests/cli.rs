@@ -685,12 +685,13 @@ fn an_initial_segmentation_starts_em_from_its_labels() {
     }
     let initial = write("truth.csv", &truth);
     let out = dir.path().join("scored");
-    run_ok(
+    let stderr = run_ok(
         segment_command(&files, &out)
             .arg("--initial-segmentation")
             .arg(&initial)
             .args(["--max-iter", "0"]),
     );
+    assert!(stderr.contains("renumbered 10 → 0, 20 → 1"), "{stderr}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["ending"].as_str(), Some("no-iterations"));
@@ -770,6 +771,45 @@ fn an_initial_segmentation_starts_em_from_its_labels() {
             "{name}: {message}"
         );
     }
+    // Gaps in the segment column (an edit removed a row) are accepted: every segment of
+    // the first file renumbered 0, 2, 4, …
+    let mut gaps = String::from("file,segment,start,end,primitive\n");
+    for line in truth.lines().skip(1) {
+        let mut fields: Vec<String> = line.split(',').map(str::to_string).collect();
+        let segment: usize = fields[1].parse().unwrap();
+        fields[1] = (2 * segment).to_string();
+        gaps.push_str(&(fields.join(",") + "\n"));
+    }
+    run_ok(
+        segment_command(&files, dir.path().join("gaps"))
+            .arg("--initial-segmentation")
+            .arg(write("gaps.csv", &gaps))
+            .args(["--max-iter", "0"]),
+    );
+    // More classes than the limit, and the paper's model, are refused by name.
+    let limit = write("limit.json", r#"{"mixture": {"max_primitives": 1}}"#);
+    let message = run_err(
+        segment_command(&files, dir.path().join("bad"))
+            .arg("--initial-segmentation")
+            .arg(&initial)
+            .arg("--params")
+            .arg(&limit)
+            .arg("--quiet"),
+    );
+    assert!(
+        message.contains("max_primitives") && message.contains("more than the limit of 1"),
+        "{message}"
+    );
+    let message = run_err(
+        segment_command(&files, dir.path().join("bad"))
+            .arg("--initial-segmentation")
+            .arg(&initial)
+            .args(["--model", "paper"]),
+    );
+    assert!(
+        message.contains("--initial-segmentation") && message.contains("--model paper"),
+        "{message}"
+    );
     for other in [vec!["--baseline"], vec!["--initial-cuts", "x.csv"]] {
         let message = run_err(
             segment_command(&files, dir.path().join("bad"))

@@ -125,17 +125,30 @@ pub fn cuts_file(
 
 /// The start `probs segment` was given: the labelled segmentation of
 /// `--initial-segmentation` (`labelled`), or the cuts of `--initial-cuts` (`cuts`), and the
-/// initial cuts of either.
+/// initial cuts of either; unless `quiet`, says how the given primitives were renumbered.
 pub fn initial_start(
     labelled: Option<&Path>,
     cuts: Option<&Path>,
     trajectories: &[Trajectory],
+    quiet: bool,
 ) -> Result<InitialStart, String> {
     if let Some(path) = labelled {
         let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
         let start = probseg::read_segmentation_csv(path, &names)
             .and_then(|segments| probseg::labelled_start(trajectories, &segments))
             .map_err(|e| format!("--initial-segmentation: {e}"))?;
+        if !quiet && start.primitives.iter().enumerate().any(|(k, &p)| k != p) {
+            let pairs: Vec<String> = start
+                .primitives
+                .iter()
+                .enumerate()
+                .map(|(k, p)| format!("{p} → {k}"))
+                .collect();
+            eprintln!(
+                "probs: --initial-segmentation: its primitives are renumbered {}",
+                pairs.join(", ")
+            );
+        }
         let cuts = start.cuts.clone();
         return Ok((Some(start), Some(cuts)));
     }
@@ -147,6 +160,26 @@ pub fn initial_start(
 
 /// What [`initial_start`] gives: the labelled start, if any, and the initial cuts.
 pub type InitialStart = (Option<probseg::LabelledStart>, Option<Vec<Vec<usize>>>);
+
+/// Adds `lists` (one per trajectory, from the file `path` of option `flag`) to the candidate
+/// cuts `all`; returns how many of them were not candidates before.
+pub fn add_cuts(
+    all: &mut [Cuts],
+    lists: &[Vec<usize>],
+    flag: &str,
+    path: &Path,
+) -> Result<usize, String> {
+    let mut added = 0;
+    for (cuts, extra) in all.iter_mut().zip(lists) {
+        added += extra
+            .iter()
+            .filter(|c| cuts.interior().binary_search(c).is_err())
+            .count();
+        *cuts = heuristics::merge_cuts(cuts, extra)
+            .map_err(|e| format!("{flag} {}: {e}", path.display()))?;
+    }
+    Ok(added)
+}
 
 /// The file stem of a trajectory's name, for output file names.
 pub fn stem(trajectory: &Trajectory) -> String {

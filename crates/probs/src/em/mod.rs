@@ -277,8 +277,11 @@ impl Params {
     ///
     /// # Errors
     /// As [`Params::fit_from`], and [`Error::Config`] with the paper model (which has no
-    /// labelled start) or labels that are not `0..K` each used, [`Error::Trajectory`] naming
-    /// the trajectory whose labels do not match its segments.
+    /// labelled start), labels that are not `0..K` each used, or more labels than
+    /// [`MixtureSettings::max_primitives`]; [`Error::Trajectory`] naming the trajectory whose
+    /// labels do not match its segments.
+    ///
+    /// [`MixtureSettings::max_primitives`]: crate::params::MixtureSettings::max_primitives
     pub fn fit_from_labelled(
         &self,
         trajectories: &[Trajectory],
@@ -311,6 +314,13 @@ impl Params {
         input::check(trajectories, cuts)?;
         let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
         input::given_labels(trajectories, &segmentations, labels)?;
+        let k = labels.iter().flatten().max().map_or(0, |k| k + 1);
+        if let Some(cap) = self.mixture.max_primitives.filter(|&cap| k > cap) {
+            return Err(Error::config(
+                "mixture.max_primitives",
+                format!("the labelled start has {k} primitives, more than the limit of {cap}"),
+            ));
+        }
         let given = Given {
             segmentations,
             labels: Some(labels.to_vec()),
