@@ -142,7 +142,7 @@ pub(crate) fn given_segmentations(
                 index: t,
                 name: trajectories[t].name.clone(),
                 message: format!(
-                    "initial cuts leave a segment over {} candidate cuts (from row {} to row {}), more than max_span = {limit}",
+                    "initial cuts leave a segment over {} candidate cuts (from row {} to row {}), more than the longest segment the fit enumerates, search.max_span = {limit} (--max-span; set by --max-span auto from the memory limit): raise it, or start from a segmentation with shorter segments",
                     w[1] - w[0] - 1,
                     candidates.point(w[0]),
                     candidates.point(w[1])
