@@ -87,7 +87,7 @@ struct SegmentArgs {
     /// not candidates are added to them, with a warning: more candidates change n̄, and with
     /// it the likelihood weight and the cut cost. With --max-iter 0 the result scores this
     /// segmentation (a ground truth, say) under ProbS's objective.
-    #[arg(long, conflicts_with = "initial_segmentation")]
+    #[arg(long, conflicts_with_all = ["initial_segmentation", "start", "restarts"])]
     initial_cuts: Option<PathBuf>,
     /// Start the semi-Markov EM from this labelled segmentation instead of --start and
     /// --restarts: CSV `file,segment,start,end,primitive`, the `segmentation.csv` of a result
@@ -100,7 +100,7 @@ struct SegmentArgs {
     /// candidates as for --initial-cuts. With --max-iter 0 the result is the library learned
     /// from this segmentation, its objective, and that library's own most probable
     /// segmentation (which may differ from the one given).
-    #[arg(long)]
+    #[arg(long, conflicts_with_all = ["start", "restarts"])]
     initial_segmentation: Option<PathBuf>,
     /// Settings as a JSON file: the groups of probseg::Params, e.g. {"prior": {"strength": 2},
     /// "search": {"start": "annealed"}}; missing fields take their defaults, unknown keys are

@@ -810,7 +810,13 @@ fn an_initial_segmentation_starts_em_from_its_labels() {
         message.contains("--initial-segmentation") && message.contains("--model paper"),
         "{message}"
     );
-    for other in [vec!["--baseline"], vec!["--initial-cuts", "x.csv"]] {
+    // A given start has no --start or restarts: the flags are refused, not recorded unused.
+    for other in [
+        vec!["--baseline"],
+        vec!["--initial-cuts", "x.csv"],
+        vec!["--restarts", "2"],
+        vec!["--start", "annealed"],
+    ] {
         let message = run_err(
             segment_command(&files, dir.path().join("bad"))
                 .arg("--initial-segmentation")
