@@ -106,7 +106,7 @@ fn initial_segments(
             .map(|row| {
                 let value = |j: usize| {
                     usize::try_from(row[j])
-                        .map_err(|_| value_error(format!("initial {i}: {} is negative", row[j])))
+                        .map_err(|_| value_error(format!("initial[{i}]: {} is negative", row[j])))
                 };
                 Ok(probs_core::AssignedSegment {
                     start: value(0)?,

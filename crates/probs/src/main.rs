@@ -331,14 +331,6 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
             })?),
         };
     }
-    if args.baseline {
-        if args.initial_cuts.is_some() {
-            return Err("--baseline and --initial-cuts: choose one".into());
-        }
-        if args.initial_segmentation.is_some() {
-            return Err("--baseline and --initial-segmentation: choose one".into());
-        }
-    }
     if args.initial_segmentation.is_some() && params.model != SegmentModel::SemiMarkov {
         return Err(
             "--initial-segmentation starts the semi-Markov model; the paper's model (--model paper) has no labelled start"
@@ -346,6 +338,12 @@ fn params(args: &SegmentArgs) -> Result<Params, String> {
         );
     }
     if args.baseline {
+        if args.initial_cuts.is_some() {
+            return Err("--baseline and --initial-cuts: choose one".into());
+        }
+        if args.initial_segmentation.is_some() {
+            return Err("--baseline and --initial-segmentation: choose one".into());
+        }
         params = params.max_iterations(0).start(Start::AllCuts);
     }
     params.validate().map_err(|e| option_message(&e))?;
@@ -437,11 +435,11 @@ fn fix_quaternions(args: &SegmentArgs, trajectory: &mut Trajectory) -> Result<()
 }
 
 /// The candidate cuts of every trajectory: the heuristics', plus those of --cuts and of the
-/// initial segmentation `initial` (--initial-cuts or --initial-segmentation).
+/// given start `initial` (--initial-cuts or --initial-segmentation).
 fn candidates(
     args: &SegmentArgs,
     trajectories: &[Trajectory],
-    initial: Option<&[Vec<usize>]>,
+    initial: &cli::InitialStart,
 ) -> Result<Vec<Cuts>, String> {
     let mut specs = args.heuristics.clone();
     if specs.is_empty() && args.cuts.is_none() {
@@ -473,14 +471,14 @@ fn candidates(
     if let Some((path, explicit)) = &explicit {
         cli::add_cuts(&mut all, explicit, "--cuts", path)?;
     }
-    let given = [
-        ("--initial-cuts", &args.initial_cuts),
-        ("--initial-segmentation", &args.initial_segmentation),
-    ];
-    if let (Some(initial), Some((flag, Some(path)))) =
-        (initial, given.iter().find(|(_, path)| path.is_some()))
-    {
-        let added = cli::add_cuts(&mut all, initial, flag, path)?;
+    // The two options conflict: at most one file gave the start.
+    let path = args
+        .initial_cuts
+        .as_ref()
+        .or(args.initial_segmentation.as_ref());
+    if let (Some(lists), Some(path)) = (initial.cuts(), path) {
+        let flag = initial.flag();
+        let added = cli::add_cuts(&mut all, lists, flag, path)?;
         if added > 0 && !args.quiet {
             eprintln!(
                 "probs: {flag} {}: {added} cuts were not candidates and were added to them (this changes n̄, the likelihood weight and the cut cost)",
@@ -515,13 +513,13 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .collect();
     check_out_spares_inputs(&args.out, &read)?;
     let trajectories = load(args)?;
-    let (labelled, initial) = cli::initial_start(
+    let initial = cli::initial_start(
         args.initial_segmentation.as_deref(),
         args.initial_cuts.as_deref(),
         &trajectories,
         args.quiet,
     )?;
-    let cuts = candidates(args, &trajectories, initial.as_deref())?;
+    let cuts = candidates(args, &trajectories, &initial)?;
     let auto = matches!(args.max_span, Some(MaxSpan::Auto));
     check_memory(auto, args.quiet, &mut params, &trajectories, &cuts)?;
     let params = params;
@@ -545,7 +543,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         bar.enable_steady_tick(std::time::Duration::from_millis(250));
         bar
     };
-    let mut run = probseg::progress::FitProgress::new(&params, initial.is_some());
+    let mut run = probseg::progress::FitProgress::new(&params, initial.cuts().is_some());
     let mut on_iteration = |it: &probseg::Iteration| {
         let cuts = it.active_cuts.iter().sum::<usize>() as f64 / it.active_cuts.len().max(1) as f64;
         // The tempered iterations of `--start annealed` count from 0 at every β and carry the
@@ -569,18 +567,20 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
             it.primitives, it.log_likelihood
         ));
     };
-    let mut fit = match (&labelled, &initial) {
-        (Some(start), _) => params.fit_from_labelled_with_progress(
+    let mut fit = match &initial {
+        cli::InitialStart::Labelled(start) => params.fit_from_labelled_with_progress(
             &trajectories,
             &cuts,
             &start.cuts,
             &start.labels,
             &mut on_iteration,
         ),
-        (None, Some(initial)) => {
+        cli::InitialStart::Cuts(initial) => {
             params.fit_from_with_progress(&trajectories, &cuts, initial, &mut on_iteration)
         }
-        (None, None) => params.fit_with_progress(&trajectories, &cuts, &mut on_iteration),
+        cli::InitialStart::Default => {
+            params.fit_with_progress(&trajectories, &cuts, &mut on_iteration)
+        }
     }
     .map_err(|e| option_message(&e))?;
     bar.finish_and_clear();

@@ -70,7 +70,8 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
         .map(|(i, n)| (n.as_str(), i))
         .collect();
     let mut out = vec![Vec::new(); names.len()];
-    let mut last: std::collections::HashMap<usize, usize> = std::collections::HashMap::new();
+    // The `segment` number of each file's row before, for the order check.
+    let mut last: Vec<Option<usize>> = vec![None; names.len()];
     for record in reader.records() {
         let record = record.map_err(|e| {
             let line = e.position().map(|p| p.line() as usize);
@@ -102,7 +103,7 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
             ));
         };
         let segment = number(1)?;
-        if let Some(&before) = last.get(&t)
+        if let Some(before) = last[t]
             && segment <= before
         {
             return Err(Error::parse(
@@ -114,7 +115,7 @@ pub fn read_segmentation_csv(path: &Path, names: &[String]) -> Result<Vec<Vec<As
                 ),
             ));
         }
-        last.insert(t, segment);
+        last[t] = Some(segment);
         out[t].push(AssignedSegment {
             start: number(2)?,
             end: number(3)?,

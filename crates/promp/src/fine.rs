@@ -321,8 +321,8 @@ pub fn misfit_value(items: &[(f64, f64, f64, f64)], sigma2: f64, a2: f64) -> f64
 }
 
 /// The `a² ≥ 0` that maximises [`misfit_value`] (golden section on `ln a²` over `σ² · [1e-10,
-/// 1e10]` to a width of 1e-10, and `a² = 0`), and the maximum. The value has one maximum in `a²` when every
-/// segment has the same `m`; otherwise the search finds a local one.
+/// 1e10]` to a width of 1e-10, and `a² = 0`), and the maximum. The value has one maximum in
+/// `a²` when every segment has the same `m`; otherwise the search finds a local one.
 pub fn best_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
     // Items of the same `(m, r)` share `v`: summed first (weights, and weighted energies as
     // their weighted mean), the value needs one logarithm per group, not per item.

@@ -124,8 +124,8 @@ pub fn cuts_file(
 }
 
 /// The start `probs segment` was given: the labelled segmentation of
-/// `--initial-segmentation` (`labelled`), or the cuts of `--initial-cuts` (`cuts`), and the
-/// initial cuts of either; unless `quiet`, says how the given primitives were renumbered.
+/// `--initial-segmentation` (`labelled`) or the cuts of `--initial-cuts` (`cuts`); unless
+/// `quiet`, says how the given primitives were renumbered.
 pub fn initial_start(
     labelled: Option<&Path>,
     cuts: Option<&Path>,
@@ -149,17 +149,42 @@ pub fn initial_start(
                 pairs.join(", ")
             );
         }
-        let cuts = start.cuts.clone();
-        return Ok((Some(start), Some(cuts)));
+        return Ok(InitialStart::Labelled(start));
     }
-    let cuts = cuts
-        .map(|path| cuts_file("--initial-cuts", path, trajectories, true))
-        .transpose()?;
-    Ok((None, cuts))
+    Ok(match cuts {
+        Some(path) => InitialStart::Cuts(cuts_file("--initial-cuts", path, trajectories, true)?),
+        None => InitialStart::Default,
+    })
 }
 
-/// What [`initial_start`] gives: the labelled start, if any, and the initial cuts.
-pub type InitialStart = (Option<probseg::LabelledStart>, Option<Vec<Vec<usize>>>);
+/// Where `probs segment` starts EM ([`initial_start`]).
+pub enum InitialStart {
+    /// The settings' start (`--start`).
+    Default,
+    /// The active interior cuts of every trajectory (`--initial-cuts`).
+    Cuts(Vec<Vec<usize>>),
+    /// A labelled segmentation (`--initial-segmentation`).
+    Labelled(probseg::LabelledStart),
+}
+
+impl InitialStart {
+    /// The initial cuts of every trajectory, if a start was given.
+    pub fn cuts(&self) -> Option<&[Vec<usize>]> {
+        match self {
+            InitialStart::Default => None,
+            InitialStart::Cuts(cuts) => Some(cuts),
+            InitialStart::Labelled(start) => Some(&start.cuts),
+        }
+    }
+
+    /// The option that gave the start.
+    pub fn flag(&self) -> &'static str {
+        match self {
+            InitialStart::Labelled(_) => "--initial-segmentation",
+            _ => "--initial-cuts",
+        }
+    }
+}
 
 /// Adds `lists` (one per trajectory, from the file `path` of option `flag`) to the candidate
 /// cuts `all`; returns how many of them were not candidates before.

@@ -164,12 +164,12 @@ pub(crate) fn given_segmentations(
 
 /// Checks [`Params::fit_from_labelled`]'s `labels` against the given segmentations: one list
 /// per trajectory, one label per segment, and the labels exactly `0..K` for some `K` (each
-/// used), so that no primitive starts without segments.
+/// used), so that no primitive starts without segments: that `K`.
 pub(crate) fn given_labels(
     trajectories: &[Trajectory],
     segmentations: &[Vec<Segment>],
     labels: &[Vec<usize>],
-) -> Result<()> {
+) -> Result<usize> {
     if labels.len() != segmentations.len() {
         return Err(Error::config(
             "labels",
@@ -219,5 +219,5 @@ pub(crate) fn given_labels(
             ),
         ));
     }
-    Ok(())
+    Ok(k)
 }

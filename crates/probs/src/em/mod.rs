@@ -313,8 +313,7 @@ impl Params {
         }
         input::check(trajectories, cuts)?;
         let segmentations = input::given_segmentations(self, trajectories, cuts, initial)?;
-        input::given_labels(trajectories, &segmentations, labels)?;
-        let k = labels.iter().flatten().max().map_or(0, |k| k + 1);
+        let k = input::given_labels(trajectories, &segmentations, labels)?;
         if let Some(cap) = self.mixture.max_primitives.filter(|&cap| k > cap) {
             return Err(Error::config(
                 "mixture.max_primitives",

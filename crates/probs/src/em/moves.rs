@@ -143,9 +143,9 @@ impl Em<'_> {
     /// remove a primitive; with the fine-shape likelihood also [`joins`]), each screened by
     /// [`SCREENING_ITERATIONS`] EM iterations; the best by [`Em::penalised`] then runs
     /// [`Em::semi_markov_iterate`] to the end and is taken if it raises the objective by more
-    /// than EM's tolerance (relative); repeat until no move does. Deterministic: moves are tried in a fixed order and ties (to a
-    /// relative 1e-9) keep the earlier one. The accepted move's iterations join
-    /// `history`, its first record carrying [`Event::LibraryMove`].
+    /// than EM's tolerance (relative); repeat until no move does. Deterministic: moves are
+    /// tried in a fixed order and ties (to a relative 1e-9) keep the earlier one. The accepted
+    /// move's iterations join `history`, its first record carrying [`Event::LibraryMove`].
     pub(crate) fn semi_markov_search(
         &self,
         mut mixture: Mixture,
