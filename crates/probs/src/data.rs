@@ -183,7 +183,7 @@ pub fn read_trajectory(path: &Path) -> Result<Trajectory> {
 /// # Errors
 /// [`Error::NotRegularFile`] for a FIFO, device or directory, [`Error::Io`] when the file
 /// cannot be read, [`Error::TooLarge`] for a file beyond [`crate::io::MAX_INPUT_BYTES`], and
-/// [`Error::Parse`] naming the row and column when it is malformed (see [`parse_csv`],
+/// [`Error::Parse`] naming the line and column when it is malformed (see [`parse_csv`],
 /// [`parse_npy`]).
 pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> {
     let kind = extension(path);
@@ -209,7 +209,7 @@ pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> 
 /// finite numbers of magnitude at most [`MAX_MAGNITUDE`]; at least two rows.
 ///
 /// # Errors
-/// [`Error::Parse`] naming the row (1-based line, header = 1) and the column.
+/// [`Error::Parse`] naming the line (1-based, header = 1) and the column.
 pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajectory> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = bytes[..e.valid_up_to()]
@@ -381,7 +381,7 @@ pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajector
     })
 }
 
-/// The csv crate's message without its own position (ours names the row).
+/// The csv crate's message without its own position (ours names the line).
 fn csv_message(error: &csv::Error) -> String {
     match error.kind() {
         csv::ErrorKind::Utf8 { .. } => "not UTF-8 text".into(),
@@ -724,7 +724,7 @@ mod tests {
         std::fs::write(&path, "x,y\n1,2\n3,oops\n").unwrap();
         let message = read_trajectory(&path).unwrap_err().to_string();
         assert!(
-            message.contains("row 3") && message.contains("oops"),
+            message.contains("line 3") && message.contains("oops"),
             "{message}"
         );
         std::fs::write(&path, "x,y\n1,2\n3,NaN\n").unwrap();

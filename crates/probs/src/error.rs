@@ -18,12 +18,13 @@ pub enum Error {
         source: std::io::Error,
     },
     /// A demonstration file is malformed.
-    #[error("{path}{}: {message}", row.map(|r| format!(", row {r}")).unwrap_or_default())]
+    #[error("{path}{}: {message}", line.map(|l| format!(", line {l}")).unwrap_or_default())]
     Parse {
         /// The file.
         path: PathBuf,
-        /// 1-based line number (header = line 1), when the problem is in one row.
-        row: Option<usize>,
+        /// 1-based line of the file (the header is line 1), when the problem is in one line.
+        /// Rows of a trajectory's data, as elsewhere in messages, count from 0 after the header.
+        line: Option<usize>,
         /// What is wrong.
         message: String,
     },
@@ -167,12 +168,12 @@ impl Error {
 
     pub(crate) fn parse(
         path: impl Into<PathBuf>,
-        row: Option<usize>,
+        line: Option<usize>,
         message: impl Into<String>,
     ) -> Self {
         Self::Parse {
             path: path.into(),
-            row,
+            line,
             message: message.into(),
         }
     }

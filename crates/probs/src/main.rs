@@ -593,7 +593,17 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     );
     fit.baseline.library.application = fit.probs.library.application.clone();
     let baseline_only = args.baseline;
-    write_outputs(&args.out, &trajectories, &fit, &params, baseline_only)?;
+    let given = [
+        ("--cuts", args.cuts.as_deref()),
+        ("--initial-cuts", args.initial_cuts.as_deref()),
+        (
+            "--initial-segmentation",
+            args.initial_segmentation.as_deref(),
+        ),
+    ];
+    let names: Vec<String> = trajectories.iter().map(|t| t.name.clone()).collect();
+    let report = Report::new(&names, &fit, &params, baseline_only).with_files(given);
+    write_outputs(&args.out, &trajectories, &fit, &report, baseline_only)?;
     if !args.quiet {
         let model = if baseline_only {
             &fit.baseline
@@ -645,7 +655,7 @@ fn write_outputs(
     out: &Path,
     trajectories: &[Trajectory],
     fit: &probseg::Fit,
-    params: &Params,
+    report: &Report,
     baseline_only: bool,
 ) -> Result<(), String> {
     // Everything is written into a fresh folder beside `out`, then moved into place at once.
@@ -672,12 +682,7 @@ fn write_outputs(
         out.join("segmentation.csv"),
         probseg::segmentation_csv(&names, model).as_bytes(),
     )?;
-    write(
-        out.join("report.json"),
-        Report::new(&names, fit, params, baseline_only)
-            .to_json()
-            .as_bytes(),
-    )?;
+    write(out.join("report.json"), report.to_json().as_bytes())?;
     for (i, trajectory) in trajectories.iter().enumerate() {
         let stem = Path::new(&trajectory.name)
             .file_stem()

@@ -103,6 +103,10 @@ pub struct Report {
     pub seconds: f64,
     /// The settings.
     pub params: crate::Params,
+    /// The files given beside the demonstrations, by option (`--cuts`, `--initial-cuts`,
+    /// `--initial-segmentation`), as given on the command line.
+    #[serde(skip_serializing_if = "BTreeMap::is_empty")]
+    pub files: BTreeMap<String, String>,
 }
 
 impl Report {
@@ -170,7 +174,24 @@ impl Report {
             segment_cost: fit.segment_cost,
             seconds: fit.seconds,
             params: params.clone(),
+            files: BTreeMap::new(),
         }
+    }
+
+    /// The report with the files given by option ([`Report::files`]); an option without a
+    /// file is left out.
+    #[must_use]
+    pub fn with_files<'a>(
+        mut self,
+        files: impl IntoIterator<Item = (&'a str, Option<&'a std::path::Path>)>,
+    ) -> Self {
+        for (option, path) in files {
+            if let Some(path) = path {
+                self.files
+                    .insert(option.to_string(), path.display().to_string());
+            }
+        }
+        self
     }
 
     /// Pretty JSON.

@@ -184,17 +184,23 @@ pub fn labelled_start(
         };
         let last = trajectory.len().saturating_sub(1);
         let mut at = 0;
-        for (i, s) in list.iter().enumerate() {
+        // Rows of the trajectory count from 0, as in `segmentation.csv`.
+        for s in list {
             if s.start != at {
+                let expected = if at == 0 {
+                    "row 0, the first row".to_string()
+                } else {
+                    format!("row {at}, where the segment before ends")
+                };
                 return Err(fail(format!(
-                    "initial segment {i} starts at row {} where row {at} was expected (the segments must tile the trajectory)",
+                    "an initial segment starts at row {} where {expected} (rows count from 0): the segments must tile the trajectory",
                     s.start
                 )));
             }
             if s.end <= s.start || s.end > last {
                 return Err(fail(format!(
-                    "initial segment {i} ends at row {}: it must end after its start {} and at most at the last row {last}",
-                    s.end, s.start
+                    "the initial segment that starts at row {} ends at row {}: it must end after its start and at most at the last row {last}",
+                    s.start, s.end
                 )));
             }
             at = s.end;

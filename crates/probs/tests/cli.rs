@@ -99,6 +99,11 @@ fn segment_writes_every_output() {
     );
     assert!(report["encoding_bits"][files[0].display().to_string()].is_f64());
     assert!(report["seconds"].is_f64());
+    // The one file given beside the demonstrations is recorded.
+    assert_eq!(
+        report["files"],
+        serde_json::json!({ "--cuts": cuts.display().to_string() })
+    );
     // How EM ended agrees with the last iteration's note.
     let stopped = iterations
         .last()
@@ -253,7 +258,7 @@ fn bad_input_gives_one_line_errors() {
     std::fs::write(&bad, "x,y\n1,2\n3,NaN\n4,5\n").unwrap();
     let message = run_err(segment().arg(&bad));
     assert!(
-        message.contains("bad.csv") && message.contains("row 3"),
+        message.contains("bad.csv") && message.contains("line 3"),
         "{message}"
     );
 
@@ -695,6 +700,13 @@ fn an_initial_segmentation_starts_em_from_its_labels() {
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["ending"].as_str(), Some("no-iterations"));
+    // The report names the start it was given, and only that file.
+    let given = report["files"].as_object().unwrap();
+    assert_eq!(given.len(), 1, "{given:?}");
+    assert_eq!(
+        given["--initial-segmentation"].as_str(),
+        Some(initial.display().to_string().as_str())
+    );
     // The library learned on the true classes keeps them: every true segment, with one
     // primitive per true class.
     let csv = std::fs::read_to_string(out.join("segmentation.csv")).unwrap();

@@ -280,7 +280,7 @@ fn csv_files_that_used_to_be_accepted_silently_are_refused() {
         (
             "dup.csv",
             "x,x\n1,2\n3,4\n",
-            vec!["dup.csv", "row 1", "`x` appears twice"],
+            vec!["dup.csv", "line 1", "`x` appears twice"],
         ),
         (
             "empty.csv",
@@ -305,7 +305,7 @@ fn csv_files_that_used_to_be_accepted_silently_are_refused() {
         (
             "huge.csv",
             "x,y\n1,2\n1e308,3\n4,5\n",
-            vec!["huge.csv", "row 3", "column `x`", "beyond"],
+            vec!["huge.csv", "line 3", "column `x`", "beyond"],
         ),
     ] {
         let path = scene.write(name, text);
@@ -314,7 +314,7 @@ fn csv_files_that_used_to_be_accepted_silently_are_refused() {
     let path = scene.write("real_binary.csv", b"x,y\n1,2\n\xff\xfe,3\n");
     scene.refuses(
         &mut scene.segment(&[&path], &[]),
-        &["real_binary.csv", "row 3", "not UTF-8"],
+        &["real_binary.csv", "line 3", "not UTF-8"],
         10,
     );
     let file = scene.files[0].as_path();
