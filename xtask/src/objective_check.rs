@@ -34,6 +34,11 @@
 //! (log-normal, in samples) and transitions are at maximum likelihood, with `½ ln N` per
 //! parameter (`N` segments). Segments with fewer scored rows than `B` are not scored (their
 //! `ŵ` is not determined).
+//!
+//! The last column adds a time warp per segment: both bases are read at `g(t / (n − 1))`, one
+//! of [`WARPS`] under a uniform prior, chosen per segment as a label is (the classification
+//! likelihood: `− ln |WARPS|` per segment). Each warp gives a density of the segment's
+//! values, so no Jacobian enters. Findings: `docs/experiments.md`, "Time warps per segment".
 
 use crate::tasks;
 use datasets::Task;
@@ -84,9 +89,51 @@ fn stats(
     coarse: &RbfBasis,
     fine: &RbfBasis,
 ) -> Stats {
+    warped_stats(trajectory, start, end, coarse, fine, (0.0, 0.0))
+}
+
+/// The time warps `(a, b)` of [`Model::Warped`] ([`warp_phase`]): `a` moves the middle of a
+/// segment by `a / 4` of its duration, `b` its first and last thirds against each other; the
+/// identity first.
+const WARPS: [(f64, f64); 15] = [
+    (0.0, 0.0),
+    (-0.5, 0.0),
+    (0.5, 0.0),
+    (-0.25, 0.0),
+    (0.25, 0.0),
+    (0.0, -0.4),
+    (-0.5, -0.4),
+    (0.5, -0.4),
+    (-0.25, -0.4),
+    (0.25, -0.4),
+    (0.0, 0.4),
+    (-0.5, 0.4),
+    (0.5, 0.4),
+    (-0.25, 0.4),
+    (0.25, 0.4),
+];
+
+/// `g(z) = z + a z (1 − z) + b z (1 − z)(2z − 1)` of the warp `(a, b)`: 0 and 1 stay, and
+/// for every warp of [`WARPS`] it increases (`g′ ≥ 0.1` on `[0, 1]`).
+fn warp_phase(z: f64, (a, b): (f64, f64)) -> f64 {
+    z + a * z * (1.0 - z) + b * z * (1.0 - z) * (2.0 * z - 1.0)
+}
+
+/// [`stats`] with both bases read at the warped phases `g_a(t / (n − 1))` ([`WARPS`]).
+fn warped_stats(
+    trajectory: &probs::Trajectory,
+    start: usize,
+    end: usize,
+    coarse: &RbfBasis,
+    fine: &RbfBasis,
+    warp: (f64, f64),
+) -> Stats {
     let data = trajectory.data.as_ref();
     let n = end - start + 1;
-    let geometry = Geometry::of_rows(coarse, fine, n, 1..n);
+    let phases: Vec<f64> = (1..n)
+        .map(|t| warp_phase(promp::phase(t, n), warp))
+        .collect();
+    let geometry = Geometry::new(coarse, fine, &phases);
     let stats = geometry.stats(data.ncols(), |i, d| {
         data[(start + 1 + i, d)] - data[(start, d)]
     });
@@ -106,9 +153,18 @@ enum Model {
     FineMean,
     /// [`Model::FineMean`] with the amplitude factor `z`.
     Amplitude,
+    /// [`Model::Amplitude`] with a time warp per segment, one of [`WARPS`] under a uniform
+    /// prior, chosen as the labels are (the classification likelihood, `− ln |WARPS|` per
+    /// segment).
+    Warped,
 }
 
-const MODELS: [Model; 3] = [Model::WeightSpace, Model::FineMean, Model::Amplitude];
+const MODELS: [Model; 4] = [
+    Model::WeightSpace,
+    Model::FineMean,
+    Model::Amplitude,
+    Model::Warped,
+];
 
 /// The maximum-likelihood fine part of one primitive from its segments `members` (without
 /// `amplitude`, `β = 0`): its log-likelihood.
@@ -212,46 +268,80 @@ fn semi_markov(
 fn score(
     segmentation: &[Seg],
     cache: &HashMap<(usize, usize, usize), Stats>,
+    warped: &HashMap<(usize, usize, usize), Vec<Stats>>,
     model: Model,
 ) -> Option<Scored> {
-    let get = |s: &Seg| &cache[&(s.traj, s.start, s.end)];
     if segmentation.iter().any(|s| {
-        let st = get(s);
+        let st = &cache[&(s.traj, s.start, s.end)];
         st.geometry.coarse_rank() * st.stats.rss.len() < st.w().len()
     }) {
         return None;
     }
+    if model == Model::Warped {
+        return score_warped(segmentation, cache, warped);
+    }
+    let get = |s: &Seg| &cache[&(s.traj, s.start, s.end)];
+    score_with(segmentation, cache, model, &get)
+}
+
+/// The remainder's rows of a segment (with what `V` carries unless `with_fine`) and its
+/// energy in dimension `d`.
+fn free_rows(st: &Stats, with_fine: bool) -> f64 {
+    let g = &st.geometry;
+    (g.rows() - g.coarse_rank() - if with_fine { g.fine_rank() } else { 0 }) as f64
+}
+
+fn remainder_energy(st: &Stats, d: usize, with_fine: bool) -> f64 {
+    st.stats.rss[d]
+        + if with_fine {
+            0.0
+        } else {
+            st.stats.fine_energy[d]
+        }
+}
+
+/// `σ²` of the remainder at maximum likelihood: its energy per row in each dimension.
+fn remainder_noise<'a>(
+    segmentation: &[Seg],
+    get: &dyn Fn(&Seg) -> &'a Stats,
+    with_fine: bool,
+) -> Vec<f64> {
+    let dims = get(&segmentation[0]).stats.rss.len();
+    let white_dims: f64 = segmentation
+        .iter()
+        .map(|s| free_rows(get(s), with_fine))
+        .sum();
+    (0..dims)
+        .map(|d| {
+            let total: f64 = segmentation
+                .iter()
+                .map(|s| remainder_energy(get(s), d, with_fine))
+                .sum();
+            (total / white_dims.max(1.0)).max(1e-14)
+        })
+        .collect()
+}
+
+/// [`score`] with each segment's statistics from `get` (its warp chosen).
+fn score_with<'a>(
+    segmentation: &[Seg],
+    cache: &HashMap<(usize, usize, usize), Stats>,
+    model: Model,
+    get: &dyn Fn(&Seg) -> &'a Stats,
+) -> Option<Scored> {
     let mut labels: Vec<usize> = segmentation.iter().map(|s| s.label).collect();
     labels.sort_unstable();
     labels.dedup();
     let dims = get(&segmentation[0]).stats.rss.len();
     let with_fine = model != Model::WeightSpace;
-    // The remainder (with what `V` carries when it is not modelled): σ² and its density.
-    let free = |st: &Stats| {
-        let g = &st.geometry;
-        (g.rows() - g.coarse_rank() - if with_fine { g.fine_rank() } else { 0 }) as f64
-    };
-    let rss = |st: &Stats, d: usize| {
-        st.stats.rss[d]
-            + if with_fine {
-                0.0
-            } else {
-                st.stats.fine_energy[d]
-            }
-    };
-    let white_dims: f64 = segmentation.iter().map(|s| free(get(s))).sum();
-    let sigma2: Vec<f64> = (0..dims)
-        .map(|d| {
-            let total: f64 = segmentation.iter().map(|s| rss(get(s), d)).sum();
-            (total / white_dims.max(1.0)).max(1e-14)
-        })
-        .collect();
+    let sigma2 = remainder_noise(segmentation, get, with_fine);
     let mut shape = 0.0;
     for s in segmentation {
         let st = get(s);
         shape -= 0.5 * dims as f64 * st.geometry.log_det_g();
         for (d, &s2) in sigma2.iter().enumerate() {
-            shape += -0.5 * free(st) * (2.0 * PI * s2).ln() - 0.5 * rss(st, d) / s2;
+            shape += -0.5 * free_rows(st, with_fine) * (2.0 * PI * s2).ln()
+                - 0.5 * remainder_energy(st, d, with_fine) / s2;
         }
     }
     let classes: Vec<Vec<&Stats>> = labels
@@ -274,7 +364,7 @@ fn score(
                 .map(|st| st.geometry.fine_rank())
                 .max()
                 .unwrap_or(0) as f64;
-            let amplitude = model == Model::Amplitude;
+            let amplitude = matches!(model, Model::Amplitude | Model::Warped);
             parameters += dims as f64 * (1.0 + rank + if amplitude { 1.0 } else { 0.0 });
             shape += fit_fine(members, &sigma2, amplitude);
         }
@@ -292,6 +382,104 @@ fn score(
         cost,
         prior_factor,
     })
+}
+
+/// [`Model::Warped`]: from the identity, three rounds of choosing every segment's warp by its
+/// density under its class (the coarse weights by the class's evidence with the segment's
+/// warped `ŵ` in place of its current one, under the current shared prior; the fine part and
+/// remainder under the class's current fit and `σ²`), then the segmentation scored as
+/// [`Model::Amplitude`] at the chosen warps, minus `N ln |WARPS|`.
+fn score_warped(
+    segmentation: &[Seg],
+    cache: &HashMap<(usize, usize, usize), Stats>,
+    warped: &HashMap<(usize, usize, usize), Vec<Stats>>,
+) -> Option<Scored> {
+    let key = |s: &Seg| (s.traj, s.start, s.end);
+    let mut choice = vec![0_usize; segmentation.len()];
+    let index: HashMap<(usize, usize, usize), usize> = segmentation
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (key(s), i))
+        .collect();
+    let mut labels: Vec<usize> = segmentation.iter().map(|s| s.label).collect();
+    labels.sort_unstable();
+    labels.dedup();
+    let classes: Vec<Vec<usize>> = labels
+        .iter()
+        .map(|&l| {
+            (0..segmentation.len())
+                .filter(|&i| segmentation[i].label == l)
+                .collect()
+        })
+        .collect();
+    for _ in 0..3 {
+        let at = |i: usize| &warped[&key(&segmentation[i])][choice[i]];
+        let get = |s: &Seg| at(index[&key(s)]);
+        let sigma2 = remainder_noise(segmentation, &get, true);
+        let members: Vec<Vec<PooledMember<'_>>> = classes
+            .iter()
+            .map(|class| {
+                class
+                    .iter()
+                    .map(|&i| PooledMember {
+                        point: at(i).w(),
+                        g_inv: at(i).geometry.g_inv(),
+                        weight: 1.0,
+                    })
+                    .collect()
+            })
+            .collect();
+        let prior = pooled_prior(&members, &sigma2).ok()?.prior;
+        let mut next = choice.clone();
+        for class in &classes {
+            let fine_members: Vec<Member<'_>> = class
+                .iter()
+                .map(|&i| Member {
+                    stats: &at(i).stats,
+                    geometry: &at(i).geometry,
+                    weight: 1.0,
+                })
+                .collect();
+            let settings = FineFit {
+                amplitude: true,
+                ..FineFit::default()
+            };
+            let fine = FinePart::fit(&fine_members, &sigma2, None, settings).1;
+            for &i in class {
+                let mut best = (f64::NEG_INFINITY, choice[i]);
+                for (a, st) in warped[&key(&segmentation[i])].iter().enumerate() {
+                    if !st.geometry.determines_weights() {
+                        continue;
+                    }
+                    let points = class.iter().map(|&j| {
+                        let w = if j == i { st.w() } else { at(j).w() };
+                        (w, 1.0)
+                    });
+                    let Ok(coarse) = prior.log_evidence(points) else {
+                        continue;
+                    };
+                    let value = coarse
+                        + fine.log_density(&st.stats, &st.geometry, &sigma2).0
+                        + st.stats.remainder_log_density(&st.geometry, &sigma2);
+                    if value > best.0 + 1e-9 * value.abs() {
+                        best = (value, a);
+                    }
+                }
+                next[i] = best.1;
+            }
+        }
+        if next == choice {
+            break;
+        }
+        choice = next;
+    }
+    let at = |i: usize| &warped[&key(&segmentation[i])][choice[i]];
+    let get = |s: &Seg| at(index[&key(s)]);
+    let mut scored = score_with(segmentation, cache, Model::Warped, &get)?;
+    let penalty = segmentation.len() as f64 * (WARPS.len() as f64).ln();
+    scored.total -= penalty;
+    scored.shape -= penalty;
+    Some(scored)
 }
 
 /// Relabels `segmentation` with consecutive labels from 0 in order of first appearance, so
@@ -524,9 +712,24 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
         ("per-step answer".to_string(), compact(answer)),
     ];
     rows.extend(perturbations(&truth, &mut cache, &make));
+    let warped: HashMap<(usize, usize, usize), Vec<Stats>> = cache
+        .keys()
+        .map(|&(t, start, end)| {
+            let all = WARPS
+                .iter()
+                .map(|&a| warped_stats(&trajectories[t], start, end, &coarse, &fine, a))
+                .collect();
+            ((t, start, end), all)
+        })
+        .collect();
     let scores: Vec<Vec<Option<Scored>>> = rows
         .iter()
-        .map(|(_, seg)| MODELS.iter().map(|&m| score(seg, &cache, m)).collect())
+        .map(|(_, seg)| {
+            MODELS
+                .iter()
+                .map(|&m| score(seg, &cache, &warped, m))
+                .collect()
+        })
         .collect();
     let truth_scores: Vec<&Scored> = scores[0]
         .iter()
@@ -544,10 +747,10 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
     );
     println!(
         "| segmentation | K | cuts per demonstration | weight space | fine mean | fine mean and \
-         amplitude (shape, semi-Markov, cost) |"
+         amplitude (shape, semi-Markov, cost) | warped |"
     );
-    println!("|---|---|---|---|---|---|");
-    let last = MODELS.len() - 1;
+    println!("|---|---|---|---|---|---|---|");
+    let last = 2;
     for ((name, seg), row) in rows.iter().zip(&scores) {
         let k = seg.iter().map(|s| s.label).max().map_or(0, |m| m + 1);
         let cuts = (seg.len() as f64 - demos) / demos;
@@ -560,10 +763,11 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
             format!(" ({:.0}, {:.0}, {:.0})", s.shape, s.semi_markov, s.cost)
         });
         println!(
-            "| {name} | {k} | {cuts:.1} | {} | {} | {}{parts} |",
+            "| {name} | {k} | {cuts:.1} | {} | {} | {}{parts} | {} |",
             cell(0),
             cell(1),
-            cell(last)
+            cell(last),
+            cell(3)
         );
     }
     let unscored: Vec<&str> = rows
@@ -641,9 +845,61 @@ pub(crate) fn run(seeds: u64, only: Option<&str>, data_dir: Option<PathBuf>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use promp::Basis;
     use faer::Mat;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
+
+    /// Every warp keeps the ends of a segment and runs forwards, and a segment drawn on the
+    /// coarse basis at warped phases is represented exactly under that warp only.
+    #[test]
+    fn warps_are_monotone_and_read_the_bases_at_the_warped_phases() {
+        for &warp in &WARPS {
+            assert!(
+                warp_phase(0.0, warp).abs() < 1e-15 && (warp_phase(1.0, warp) - 1.0).abs() < 1e-15
+            );
+            for i in 0..1000 {
+                let (z0, z1) = (i as f64 / 1000.0, (i + 1) as f64 / 1000.0);
+                let slope = (warp_phase(z1, warp) - warp_phase(z0, warp)) / (z1 - z0);
+                assert!(slope > 0.09, "{warp:?} at {z0}: {slope}");
+            }
+        }
+        let coarse = RbfBasis::new(8, 0.5).unwrap();
+        let fine = RbfBasis::new(24, 1.0).unwrap();
+        let phi = |z: f64| {
+            let mut out = vec![0.0; 8];
+            coarse.eval(z, &mut out);
+            out
+        };
+        // Scores are of the shape relative to the first row: the first weight makes the
+        // drawn shape start at 0, so that it lies in the basis' span.
+        let mut weights = [0.0, -1.0, 0.5, 2.0, -0.7, 0.1, 1.2, -0.4];
+        let at_zero = phi(0.0);
+        weights[0] = -(1..8).map(|b| weights[b] * at_zero[b]).sum::<f64>() / at_zero[0];
+        let n = 151;
+        let drawn = WARPS[7];
+        let data = faer::Mat::from_fn(n, 1, |t, _| {
+            let z = warp_phase(promp::phase(t, n), drawn);
+            weights.iter().zip(phi(z)).map(|(w, f)| w * f).sum::<f64>()
+        });
+        let trajectory = probs::Trajectory::new("drawn", data);
+        let residual = |warp| {
+            let st = warped_stats(&trajectory, 0, n - 1, &coarse, &fine, warp);
+            st.stats.rss[0] + st.stats.fine_energy[0]
+        };
+        let exact = residual(drawn);
+        assert!(exact < 1e-16, "{exact}");
+        for &warp in WARPS.iter().filter(|&&w| w != drawn) {
+            assert!(residual(warp) > 1e6 * exact.max(1e-22), "{warp:?}");
+        }
+        let identity = stats(&trajectory, 0, n - 1, &coarse, &fine);
+        assert_eq!(
+            identity.stats.rss,
+            warped_stats(&trajectory, 0, n - 1, &coarse, &fine, (0.0, 0.0))
+                .stats
+                .rss
+        );
+    }
 
     /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
     /// last rows, each segment starting where the previous ended), with the `K` it should have.
