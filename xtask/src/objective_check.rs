@@ -845,8 +845,8 @@ pub(crate) fn run(seeds: u64, only: Option<&str>, data_dir: Option<PathBuf>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use promp::Basis;
     use faer::Mat;
+    use promp::Basis;
     use rand::rngs::StdRng;
     use rand::{RngExt, SeedableRng};
 

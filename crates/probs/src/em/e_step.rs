@@ -274,19 +274,27 @@ impl Em<'_> {
 
 /// Scores of every segment under the primitives an EM has scored most recently, so that a
 /// primitive met again (unchanged by a search move, or by a screening M-step from the same
-/// posterior) is not scored again. Looked up by equality of the whole primitive, so a hit is
-/// exactly what scoring would give. Holds at most [`ShapeCache::BUDGET`] scores in all.
-#[derive(Default)]
-pub(crate) struct ShapeCache {
-    entries: Mutex<VecDeque<(Promp, Arc<Vec<f64>>)>>,
+/// posterior) is not scored again. Looked up by equality of everything the scores depend on
+/// (`K`: the primitive; for the fine-shape likelihood also its fine part and the noise), so a
+/// hit is exactly what scoring would give. Holds at most [`ShapeCache::BUDGET`] scores in all.
+pub(crate) struct ShapeCache<K = Promp> {
+    entries: Mutex<VecDeque<(K, Arc<Vec<f64>>)>>,
 }
 
-impl ShapeCache {
+impl<K> Default for ShapeCache<K> {
+    fn default() -> Self {
+        Self {
+            entries: Mutex::new(VecDeque::new()),
+        }
+    }
+}
+
+impl<K: PartialEq + Clone> ShapeCache<K> {
     /// Scores the cache may hold (8 bytes each): 64 MB.
     const BUDGET: usize = 8 << 20;
 
     /// The scores of `promp`, if it is cached.
-    fn get(&self, promp: &Promp) -> Option<Arc<Vec<f64>>> {
+    pub(crate) fn get(&self, promp: &K) -> Option<Arc<Vec<f64>>> {
         let entries = self
             .entries
             .lock()
@@ -298,7 +306,7 @@ impl ShapeCache {
     }
 
     /// Caches the scores of `promp`, dropping the oldest entries past the budget.
-    fn insert(&self, promp: &Promp, column: Arc<Vec<f64>>) {
+    pub(crate) fn insert(&self, promp: &K, column: Arc<Vec<f64>>) {
         let capacity = Self::BUDGET / column.len().max(1);
         if capacity == 0 {
             return;

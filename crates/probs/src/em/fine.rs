@@ -21,12 +21,13 @@ use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
 use crate::scorer::FineShapeModel;
 use mixture::{NormalInverseWishart, PooledMember};
-use promp::RbfBasis;
 use promp::fine::{
     DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
 };
+use promp::{Promp, RbfBasis};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// EM iterations of a fine part per M-step from a warm start, and from none.
 const WARM_ITERATIONS: usize = 20;
@@ -131,6 +132,15 @@ impl FineContext {
     }
 }
 
+/// Everything a primitive's fine-shape scores depend on: the key of [`Em::fine_scores`]'
+/// cache.
+#[derive(Clone, PartialEq)]
+pub(crate) struct ScoreKey {
+    promp: Promp,
+    part: FinePart,
+    noise: Vec<f64>,
+}
+
 /// What [`Em::fine_m_step`] gives every kept primitive: the mean and covariance of its
 /// coarse weights, and the fine library.
 pub(crate) struct FineStep {
@@ -150,30 +160,66 @@ impl Em<'_> {
     /// `log p(s | θ_k)` of every global segment and primitive under the fine-shape
     /// likelihood ([`FineShapeModel::log_densities`], as a library applied to new data scores
     /// them), `[g · K + k]`.
+    ///
+    /// A primitive's scores depend on nothing else of the library but the noise, so those of a
+    /// (primitive, fine part, noise) this EM has scored before come from its cache (the
+    /// search's moves share every primitive they do not touch).
     pub(crate) fn fine_scores(&self, mixture: &Mixture, fine: &FineShapeModel) -> Result<Vec<f64>> {
         let context = self.fine_context();
         let k_count = mixture.promps.len();
         let total = self.context.lengths.len();
-        // What depends only on (geometry, primitive), once.
-        let energies: Vec<Vec<Vec<f64>>> = context
-            .geometries
-            .par_iter()
-            .map(|geometry| fine.mean_energies(geometry))
+        let keys: Vec<ScoreKey> = (0..k_count)
+            .map(|k| ScoreKey {
+                promp: mixture.promps[k].clone(),
+                part: fine.parts[k].clone(),
+                noise: fine.noise.clone(),
+            })
             .collect();
+        let mut columns: Vec<Option<Arc<Vec<f64>>>> =
+            keys.iter().map(|key| self.fine_shapes.get(key)).collect();
+        let missing: Vec<usize> = (0..k_count).filter(|&k| columns[k].is_none()).collect();
+        if !missing.is_empty() {
+            let model = FineShapeModel {
+                basis: fine.basis.clone(),
+                parts: missing.iter().map(|&k| fine.parts[k].clone()).collect(),
+                noise: fine.noise.clone(),
+            };
+            let promps: Vec<&Promp> = missing.iter().map(|&k| &mixture.promps[k]).collect();
+            let m = missing.len();
+            // What depends only on (geometry, primitive), once.
+            let energies: Vec<Vec<Vec<f64>>> = context
+                .geometries
+                .par_iter()
+                .map(|geometry| model.mean_energies(geometry))
+                .collect();
+            let mut scored = vec![0.0; total * m];
+            scored
+                .par_chunks_mut(m)
+                .enumerate()
+                .try_for_each(|(g, out)| {
+                    let member = context.member(g, 1.0);
+                    model.log_densities_given(
+                        promps.iter().copied(),
+                        member.stats,
+                        member.geometry,
+                        &energies[context.geometry_of[g]],
+                        out,
+                    )
+                })?;
+            for (i, &k) in missing.iter().enumerate() {
+                let column: Vec<f64> = (0..total).map(|g| scored[g * m + i]).collect();
+                let column = Arc::new(column);
+                self.fine_shapes.insert(&keys[k], Arc::clone(&column));
+                columns[k] = Some(column);
+            }
+        }
         let mut shape = vec![0.0; total * k_count];
-        shape
-            .par_chunks_mut(k_count)
-            .enumerate()
-            .try_for_each(|(g, out)| {
-                let member = context.member(g, 1.0);
-                fine.log_densities_given(
-                    &mixture.promps,
-                    member.stats,
-                    member.geometry,
-                    &energies[context.geometry_of[g]],
-                    out,
-                )
-            })?;
+        for (k, column) in columns.iter().enumerate() {
+            let column = column.as_ref().expect("every primitive is scored");
+            for (g, &value) in column.iter().enumerate() {
+                shape[g * k_count + k] = value;
+            }
+        }
         Ok(shape)
     }
 

@@ -154,3 +154,46 @@ fn a_fine_shape_library_scores_every_segment_as_training_did() {
         assert!(crate::Library::from_bincode(&broken.to_bincode(), path).is_err());
     }
 }
+
+/// The scores cached by (primitive, fine part, noise) are bit for bit those a fresh EM
+/// computes: after one primitive's fine part changes, its column is scored anew and the
+/// others are reused.
+#[test]
+fn cached_fine_scores_are_those_of_a_fresh_scoring() {
+    let params = Params::default().likelihood(Likelihood::FineShape);
+    let em = small_problem(&params);
+    let paper = all_cuts_mixture(&em);
+    let e = em.e_step(&paper).unwrap();
+    let mut semi = em.semi_markov_start(&paper, &e, 1).unwrap();
+    // The scores read only the primitives and their fine parts: a second primitive, a copy
+    // of the first with its misfit halved.
+    semi.promps.push(semi.promps[0].clone());
+    let fine = semi.fine.as_mut().unwrap();
+    let mut second = fine.parts[0].clone();
+    second.a2.iter_mut().for_each(|v| *v *= 0.5);
+    fine.parts.push(second);
+    let k_count = semi.promps.len();
+    let first = em.fine_scores(&semi, semi.fine.as_ref().unwrap()).unwrap();
+    let mut changed = semi.clone();
+    changed.fine.as_mut().unwrap().parts[0]
+        .a2
+        .iter_mut()
+        .for_each(|v| *v *= 2.0);
+    let cached = em
+        .fine_scores(&changed, changed.fine.as_ref().unwrap())
+        .unwrap();
+    let fresh = small_problem(&params)
+        .fine_scores(&changed, changed.fine.as_ref().unwrap())
+        .unwrap();
+    assert_eq!(cached, fresh);
+    for (g, (now, before)) in cached
+        .chunks(k_count)
+        .zip(first.chunks(k_count))
+        .enumerate()
+    {
+        assert_eq!(now[1..], before[1..], "segment {g}: an unchanged primitive");
+        if now[0].is_finite() {
+            assert_ne!(now[0], before[0], "segment {g}: the changed primitive");
+        }
+    }
+}

@@ -48,6 +48,8 @@ pub(crate) struct Em<'a> {
     context: Context<'a>,
     /// Segment scores of the primitives met most recently.
     shapes: e_step::ShapeCache,
+    /// The same for the fine-shape likelihood: by primitive, fine part and noise.
+    fine_shapes: e_step::ShapeCache<fine::ScoreKey>,
     /// Time spent in E- and M-steps.
     timers: Timers,
     /// When [`EmSettings::time_limit`](crate::params::EmSettings::time_limit) runs out.
@@ -410,6 +412,7 @@ fn run(
         params,
         context: Context::prepare(params, trajectories, cuts)?,
         shapes: Default::default(),
+        fine_shapes: Default::default(),
         timers: Timers::default(),
         deadline: params
             .em

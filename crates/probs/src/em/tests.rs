@@ -48,6 +48,7 @@ pub(super) fn small_problem(params: &Params) -> Em<'_> {
         params,
         context: Context::prepare(params, trajectories, &cuts).unwrap(),
         shapes: Default::default(),
+        fine_shapes: Default::default(),
         timers: Default::default(),
         deadline: None,
     }
@@ -118,6 +119,7 @@ fn projections_computed_on_demand_equal_the_kept_ones() {
             params: &params,
             context: computed,
             shapes: Default::default(),
+            fine_shapes: Default::default(),
             timers: Default::default(),
             deadline: None,
         };
