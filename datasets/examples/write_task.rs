@@ -1,5 +1,8 @@
 //! Writes a task's demonstrations as CSV files (`t` then one column per dimension), the input
-//! the `probs` tool reads, with the true cuts as `truth.csv` (`file,index`).
+//! the `probs` tool reads, with the true cuts as `truth/cuts.csv` (`file,index`, for `--cuts`
+//! or `--initial-cuts`) and, where the task has labels, the labelled truth as
+//! `truth/segmentation.csv` (for `--initial-segmentation`). Files are named as `probs segment
+//! OUT_DIR/*.csv` names them.
 //!
 //! `cargo run -p probseg-datasets --example write_task -- OUT_DIR [writing|chair|tennis|letters DATA_DIR]`
 //!
@@ -26,11 +29,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         other => return Err(format!("unknown task `{other}`").into()),
     };
-    std::fs::create_dir_all(&out)?;
+    let truth_dir = out.join("truth");
+    std::fs::create_dir_all(&truth_dir)?;
     let mut truth = String::from("file,index\n");
+    let mut labelled = String::from("file,segment,start,end,primitive\n");
     for demo in &task.demonstrations {
         let t = &demo.trajectory;
         let file = format!("{}.csv", t.name);
+        // Named as `probs segment OUT_DIR/*.csv` (or `probs segment OUT_DIR`) names it.
+        let name = out.join(&file).display().to_string();
         let mut text = format!("t,{}\n", t.columns.join(","));
         for row in 0..t.len() {
             let _ = write!(text, "{}", row as f64 * t.dt);
@@ -40,16 +47,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             text.push('\n');
         }
         std::fs::write(out.join(&file), text)?;
-        for cut in demo.true_cuts.iter().flatten() {
-            let _ = writeln!(truth, "{file},{cut}");
+        let cuts = demo.true_cuts.clone().unwrap_or_default();
+        for cut in &cuts {
+            let _ = writeln!(truth, "{name},{cut}");
+        }
+        if let Some(labels) = &demo.segment_labels {
+            let mut bounds = vec![0];
+            bounds.extend(&cuts);
+            bounds.push(t.len() - 1);
+            for (i, (pair, label)) in bounds.windows(2).zip(labels).enumerate() {
+                let _ = writeln!(labelled, "{name},{i},{},{},{label}", pair[0], pair[1]);
+            }
         }
     }
-    std::fs::write(out.join("truth.csv"), truth)?;
+    std::fs::write(truth_dir.join("cuts.csv"), truth)?;
+    let labels = task
+        .demonstrations
+        .iter()
+        .all(|d| d.segment_labels.is_some());
+    if labels {
+        std::fs::write(truth_dir.join("segmentation.csv"), labelled)?;
+    }
     println!(
-        "{}: {} demonstrations written to {}",
+        "{}: {} demonstrations written to {}, the true cuts to {}{}",
         task.name,
         task.demonstrations.len(),
-        out.display()
+        out.display(),
+        truth_dir.join("cuts.csv").display(),
+        if labels {
+            format!(
+                " and the labelled truth to {}",
+                truth_dir.join("segmentation.csv").display()
+            )
+        } else {
+            String::new()
+        }
     );
     Ok(())
 }

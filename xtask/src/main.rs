@@ -52,7 +52,7 @@ struct Cli {
 enum Task {
     /// Run the paper's evaluation on the built-in tasks and the real data; write REPORT.md.
     ReproducePaper {
-        /// A smoke run for CI (small tasks, few iterations; under a minute).
+        /// A smoke run for CI (small tasks, few iterations; about a minute on 2 cores).
         #[arg(long)]
         quick: bool,
         /// Real motion data (default: ../shared/datasets when it exists).

@@ -135,6 +135,57 @@ fn recognize_writes_one_row_per_sample_and_a_figure() {
     assert!(out.join("recognition.csv").exists());
     let svg = std::fs::read_to_string(out.join("recognition.svg")).unwrap();
     assert!(svg.contains("<svg"), "{svg}");
+    // Neither predict nor recognize writes into a folder of other files: it is refused
+    // whole, and the files stay.
+    let notes = dir.path().join("notes");
+    std::fs::create_dir(&notes).unwrap();
+    std::fs::write(notes.join("notes.txt"), "mine").unwrap();
+    for (command, inputs) in [("predict", &files[..]), ("recognize", &files[1..2])] {
+        let error = one_line_error(
+            probs()
+                .arg(command)
+                .arg("--library")
+                .arg(&library)
+                .args(inputs)
+                .arg("--cuts")
+                .arg(&cuts)
+                .arg("--out")
+                .arg(&notes),
+        );
+        assert!(error.contains("notes"), "{command}: {error}");
+        let kept: Vec<_> = std::fs::read_dir(&notes).unwrap().collect();
+        assert_eq!(kept.len(), 1, "{command}");
+        assert_eq!(
+            std::fs::read_to_string(notes.join("notes.txt")).unwrap(),
+            "mine"
+        );
+    }
+    // The training result holds `report.json`, so it passes for a result folder: writing a
+    // prediction there would delete the library it reads, and is refused.
+    for command in ["predict", "recognize"] {
+        let error = one_line_error(
+            probs()
+                .arg(command)
+                .arg("--library")
+                .arg(&library)
+                .arg(&files[1])
+                .arg("--out")
+                .arg(&trained),
+        );
+        assert!(error.contains("contains the input"), "{command}: {error}");
+        assert!(library.exists(), "{command}");
+    }
+    // An earlier recognition folder is replaced whole.
+    run(probs()
+        .arg("recognize")
+        .arg("--library")
+        .arg(&library)
+        .arg(&files[2])
+        .arg("--cuts")
+        .arg(&cuts)
+        .arg("--out")
+        .arg(&out));
+    assert!(out.join("recognition.svg").exists());
     // A library of another format version is refused with both versions named.
     let text = std::fs::read_to_string(&library).unwrap();
     let old = dir.path().join("old.json");

@@ -23,6 +23,18 @@ pub struct CutOptions {
     pub cuts: Option<PathBuf>,
 }
 
+impl CutOptions {
+    /// The files read besides the demonstrations: the library and `--cuts`.
+    pub fn read_with<'a>(&'a self, library: &'a Path, inputs: &'a [PathBuf]) -> Vec<&'a Path> {
+        inputs
+            .iter()
+            .map(PathBuf::as_path)
+            .chain([library])
+            .chain(self.cuts.as_deref())
+            .collect()
+    }
+}
+
 /// Reads the inputs (files or directories, as `probs segment` does) and prepares each one as
 /// the library's training data were ([`Library::prepare`]).
 pub fn load(library: &Library, inputs: &[PathBuf]) -> Result<Vec<Trajectory>, String> {

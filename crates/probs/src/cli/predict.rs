@@ -16,7 +16,8 @@ pub struct PredictArgs {
     /// CSV or .npy files, or directories of them (sorted by name).
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Output directory (created if missing).
+    /// Output directory, replaced whole when the run succeeds: it must be new, empty, or an
+    /// earlier result folder (holding `report.json`).
     #[arg(long)]
     pub out: PathBuf,
     /// Where the candidate cuts come from.
@@ -29,6 +30,14 @@ pub struct PredictArgs {
 
 /// Runs `probs predict`: writes `segmentation.csv`, `report.json` and `plots/` to `--out`.
 pub fn run(args: &PredictArgs) -> Result<(), String> {
+    // Written whole or not at all, and never over a folder of other files (refused before any
+    // work).
+    crate::cli_values::check_out_spares_inputs(
+        &args.out,
+        &args.cuts.read_with(&args.library, &args.inputs),
+    )?;
+    let folder =
+        probseg::io::ResultFolder::new(&args.out, &["report.json"]).map_err(|e| e.to_string())?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     let trajectories = super::load(&library, &args.inputs)?;
     let cuts = super::candidates(&library, &args.cuts, &trajectories, true)?;
@@ -63,10 +72,11 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
         library,
         segmentations,
     };
-    let plots = args.out.join("plots");
+    let staging = folder.path().to_path_buf();
+    let plots = staging.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;
     super::write(
-        &args.out.join("segmentation.csv"),
+        &staging.join("segmentation.csv"),
         probseg::segmentation_csv(&names, &model).as_bytes(),
     )?;
     let report = json!({
@@ -76,7 +86,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
         "demonstrations": demonstrations,
     });
     super::write(
-        &args.out.join("report.json"),
+        &staging.join("report.json"),
         serde_json::to_string_pretty(&report)
             .map_err(|e| e.to_string())?
             .as_bytes(),
@@ -92,6 +102,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
         &plots.join("primitives.svg"),
         probseg::plots::primitives_svg(&trajectories, &model).as_bytes(),
     )?;
+    folder.commit().map_err(|e| e.to_string())?;
     if !args.quiet {
         let segments: usize = model.segmentations.iter().map(|s| s.segments.len()).sum();
         eprintln!(

@@ -16,8 +16,9 @@ pub struct RecognizeArgs {
     pub library: PathBuf,
     /// One CSV or .npy file.
     pub input: PathBuf,
-    /// Output directory for `recognition.csv` and `recognition.svg` (created if missing);
-    /// without it the CSV goes to standard output.
+    /// Output directory for `recognition.csv` and `recognition.svg`, replaced whole when the
+    /// run succeeds (it must be new, empty, or an earlier recognition folder); without it the
+    /// CSV goes to standard output.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Where the candidate cuts come from.
@@ -27,6 +28,21 @@ pub struct RecognizeArgs {
 
 /// Runs `probs recognize`.
 pub fn run(args: &RecognizeArgs) -> Result<(), String> {
+    // Written whole or not at all, and never over a folder of other files (refused before any
+    // work).
+    if let Some(out) = &args.out {
+        let inputs = std::slice::from_ref(&args.input);
+        crate::cli_values::check_out_spares_inputs(
+            out,
+            &args.cuts.read_with(&args.library, inputs),
+        )?;
+    }
+    let folder = args
+        .out
+        .as_ref()
+        .map(|out| probseg::io::ResultFolder::new(out, &["recognition.csv"]))
+        .transpose()
+        .map_err(|e| e.to_string())?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     if args.input.is_dir() {
         return Err(format!(
@@ -53,17 +69,18 @@ pub fn run(args: &RecognizeArgs) -> Result<(), String> {
         }
         let _ = writeln!(csv, ",{label}");
     }
-    match &args.out {
+    match folder {
         None => print!("{csv}"),
-        Some(out) => {
-            std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-            super::write(&out.join("recognition.csv"), csv.as_bytes())?;
+        Some(folder) => {
+            let staging = folder.path();
+            super::write(&staging.join("recognition.csv"), csv.as_bytes())?;
             let svg = probseg::recognition_plot::recognition_svg(
                 trajectory,
                 cuts[0].interior(),
                 &recognition,
             );
-            super::write(&out.join("recognition.svg"), svg.as_bytes())?;
+            super::write(&staging.join("recognition.svg"), svg.as_bytes())?;
+            folder.commit().map_err(|e| e.to_string())?;
         }
     }
     Ok(())
