@@ -22,7 +22,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let task = match args.next().as_deref().unwrap_or("writing") {
         "writing" => probseg_datasets::writing(1),
         "chair" => probseg_datasets::chair_assembly(1),
-        "tennis" => probseg_datasets::table_tennis_swings(1),
+        "tennis" => probseg_datasets::table_tennis(1),
         "letters" => {
             let dir = PathBuf::from(args.next().ok_or("letters needs DATA_DIR")?);
             probseg_datasets::real_letter_words(&dir.join("character_trajectories"), 1)?

@@ -186,6 +186,22 @@ pub fn read_trajectory(path: &Path) -> Result<Trajectory> {
 /// [`Error::Parse`] naming the line and column when it is malformed (see [`parse_csv`],
 /// [`parse_npy`]).
 pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> {
+    read_trajectory_columns(path, dt, None)
+}
+
+/// [`read_trajectory_with`] keeping only the CSV columns named in `keep` (and the time
+/// column): the others are not parsed, so a text column (a label, a frame id) beside the
+/// motion does no harm. The columns kept stay in the file's order, and a name of `keep` the
+/// file lacks is left to [`Trajectory::select_columns`] to report. `.npy` files are read
+/// whole.
+///
+/// # Errors
+/// As [`read_trajectory_with`].
+pub fn read_trajectory_columns(
+    path: &Path,
+    dt: Option<f64>,
+    keep: Option<&[String]>,
+) -> Result<Trajectory> {
     let kind = extension(path);
     if !matches!(kind.as_deref(), Some("npy") | Some("csv")) {
         return Err(Error::parse(
@@ -197,7 +213,7 @@ pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> 
     let bytes = crate::io::read_regular_file(path, crate::io::MAX_INPUT_BYTES)?;
     match kind.as_deref() {
         Some("npy") => parse_npy(&bytes, path, dt),
-        _ => parse_csv(&bytes, path, dt),
+        _ => parse_csv_columns(&bytes, path, dt, keep),
     }
 }
 
@@ -211,6 +227,17 @@ pub fn read_trajectory_with(path: &Path, dt: Option<f64>) -> Result<Trajectory> 
 /// # Errors
 /// [`Error::Parse`] naming the line (1-based, header = 1) and the column.
 pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajectory> {
+    parse_csv_columns(bytes, path, dt, None)
+}
+
+/// [`parse_csv`] of the columns `keep` (all when `None`) and the time column only
+/// ([`read_trajectory_columns`]).
+fn parse_csv_columns(
+    bytes: &[u8],
+    path: &Path,
+    dt: Option<f64>,
+    keep: Option<&[String]>,
+) -> Result<Trajectory> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = bytes[..e.valid_up_to()]
             .iter()
@@ -276,18 +303,23 @@ pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajector
         ));
     }
     let time_column = time_columns.first().copied();
+    let kept = |i: usize| keep.is_none_or(|names| names.contains(&header[i]));
     let columns: Vec<String> = header
         .iter()
         .enumerate()
-        .filter(|(i, _)| Some(*i) != time_column)
+        .filter(|&(i, _)| Some(i) != time_column && kept(i))
         .map(|(_, h)| h.clone())
         .collect();
     if columns.is_empty() {
-        return Err(Error::parse(
-            path,
-            Some(1),
-            "no data column besides the time column",
-        ));
+        let message = match keep {
+            Some(names) => format!(
+                "none of the columns selected ({}) is in the file (columns: {})",
+                names.join(", "),
+                header.join(", ")
+            ),
+            None => "no data column besides the time column".to_string(),
+        };
+        return Err(Error::parse(path, Some(1), message));
     }
     let mut values = Vec::new();
     let mut times = Vec::new();
@@ -310,12 +342,16 @@ pub fn parse_csv(bytes: &[u8], path: &Path, dt: Option<f64>) -> Result<Trajector
             ));
         }
         for (i, field) in record.iter().enumerate() {
+            if Some(i) != time_column && !kept(i) {
+                continue;
+            }
             let value: f64 = field.parse().map_err(|_| {
                 Error::parse(
                     path,
                     Some(line),
                     format!(
-                        "column `{}`: `{}` is not a number",
+                        "column `{}`: `{}` is not a number (every column read must be \
+                         numeric: --columns reads only those it names)",
                         header[i],
                         abbreviate(field, 40)
                     ),
@@ -715,6 +751,40 @@ mod tests {
         assert_eq!(traj.len(), 3);
         assert!((traj.dt - 0.5).abs() < 1e-12);
         assert_eq!(traj.data[(2, 1)], 6.0);
+    }
+
+    /// Columns left out are not parsed: a text column beside the motion is read past when the
+    /// motion's columns are named, and still refused (by line and column) when it is read.
+    #[test]
+    fn only_the_selected_columns_are_parsed() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("labelled.csv");
+        std::fs::write(
+            &path,
+            "time,label,x,y\n0,pen,1,2\n0.1,up,3,4\n0.2,pen,5,6\n",
+        )
+        .unwrap();
+        let message = read_trajectory(&path).unwrap_err().to_string();
+        assert!(
+            message.contains("line 2") && message.contains("`label`") && message.contains("pen"),
+            "{message}"
+        );
+        let names = ["y".to_string(), "x".to_string()];
+        let read = read_trajectory_columns(&path, None, Some(&names)).unwrap();
+        assert_eq!(read.columns, vec!["x", "y"], "the file's order");
+        assert!((read.dt - 0.1).abs() < 1e-12);
+        assert_eq!(read.data[(2, 0)], 5.0);
+        assert_eq!(read.data[(1, 1)], 4.0);
+        let ordered = read.select_columns(&names).unwrap();
+        assert_eq!(ordered.data[(2, 0)], 6.0);
+        let missing = ["z".to_string()];
+        let message = read_trajectory_columns(&path, None, Some(&missing))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            message.contains("none of the columns selected (z)") && message.contains("label"),
+            "{message}"
+        );
     }
 
     #[test]

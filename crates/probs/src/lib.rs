@@ -61,7 +61,9 @@ pub mod segmentation;
 pub mod sequencing;
 pub mod transitions;
 
-pub use data::{Trajectory, expand_inputs, read_trajectory, read_trajectory_with};
+pub use data::{
+    Trajectory, expand_inputs, read_trajectory, read_trajectory_columns, read_trajectory_with,
+};
 pub use duration::Duration;
 pub use error::{Error, Result};
 pub use library::{

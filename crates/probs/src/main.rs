@@ -60,7 +60,8 @@ struct SegmentArgs {
     /// with a --max-span that fits [default: half the machine's memory].
     #[arg(long, allow_hyphen_values = true, value_parser = probseg::limits::parse_size)]
     memory_limit: Option<u64>,
-    /// Use only these columns (comma-separated names).
+    /// Use only these columns (comma-separated names); the others are not read, so they may
+    /// hold text.
     #[arg(long, value_delimiter = ',')]
     columns: Option<Vec<String>>,
     /// Quaternion columns `w,x,y,z` to make sign-continuous (q ≡ −q) before segmenting.
@@ -381,13 +382,14 @@ fn option_message(error: &Error) -> String {
 fn load(args: &SegmentArgs) -> Result<Vec<Trajectory>, String> {
     let files = probseg::expand_inputs(&args.inputs).map_err(|e| e.to_string())?;
     let mut trajectories = Vec::with_capacity(files.len());
+    let selected: Option<Vec<String>> = (args.columns.as_ref())
+        .map(|columns| columns.iter().map(|c| c.trim().to_string()).collect());
     for file in &files {
-        let mut trajectory =
-            probseg::read_trajectory_with(file, args.dt).map_err(|e| e.to_string())?;
-        if let Some(columns) = &args.columns {
-            let columns: Vec<String> = columns.iter().map(|c| c.trim().to_string()).collect();
+        let mut trajectory = probseg::read_trajectory_columns(file, args.dt, selected.as_deref())
+            .map_err(|e| e.to_string())?;
+        if let Some(columns) = &selected {
             trajectory = trajectory
-                .select_columns(&columns)
+                .select_columns(columns)
                 .map_err(|e| e.to_string())?;
         }
         fix_quaternions(args, &mut trajectory)?;

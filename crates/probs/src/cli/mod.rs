@@ -43,7 +43,9 @@ pub fn load(library: &Library, inputs: &[PathBuf]) -> Result<Vec<Trajectory>, St
         .iter()
         .enumerate()
         .map(|(index, file)| {
-            let trajectory = probseg::read_trajectory(file).map_err(|e| e.to_string())?;
+            // Only the library's columns are read: others may be anything.
+            let trajectory = probseg::read_trajectory_columns(file, None, Some(&library.columns))
+                .map_err(|e| e.to_string())?;
             library
                 .prepare(&trajectory, index)
                 .map_err(|e| e.to_string())
