@@ -163,14 +163,7 @@ impl Em<'_> {
                 columns[k] = Some(column);
             }
         }
-        let mut shape = vec![0.0; total * k_count];
-        for (k, column) in columns.iter().enumerate() {
-            let column = column.as_ref().expect("every primitive is scored");
-            for (g, &value) in column.iter().enumerate() {
-                shape[g * k_count + k] = value;
-            }
-        }
-        Ok(shape)
+        Ok(interleave(&columns, total))
     }
 
     /// `c · log p(s | θ)` of every global segment under each of `promps`, `[g · P + p]`.
@@ -320,6 +313,20 @@ impl<K: PartialEq + Clone> ShapeCache<K> {
         }
         entries.push_back((promp.clone(), column));
     }
+}
+
+/// The scores `[g · K + k]` of every one of `total` segments from one column per primitive,
+/// every column filled.
+pub(crate) fn interleave(columns: &[Option<Arc<Vec<f64>>>], total: usize) -> Vec<f64> {
+    let k_count = columns.len();
+    let mut shape = vec![0.0; total * k_count];
+    for (k, column) in columns.iter().enumerate() {
+        let column = column.as_ref().expect("every primitive is scored");
+        for (g, &value) in column.iter().enumerate() {
+            shape[g * k_count + k] = value;
+        }
+    }
+    shape
 }
 
 /// The index of the largest value (the first of equal ones).

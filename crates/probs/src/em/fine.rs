@@ -213,14 +213,7 @@ impl Em<'_> {
                 columns[k] = Some(column);
             }
         }
-        let mut shape = vec![0.0; total * k_count];
-        for (k, column) in columns.iter().enumerate() {
-            let column = column.as_ref().expect("every primitive is scored");
-            for (g, &value) in column.iter().enumerate() {
-                shape[g * k_count + k] = value;
-            }
-        }
-        Ok(shape)
+        Ok(super::e_step::interleave(&columns, total))
     }
 
     /// The white noise `σ_d²`: the remainders' energy over their rows, each segment weighted
