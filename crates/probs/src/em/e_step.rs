@@ -145,25 +145,11 @@ impl Em<'_> {
     /// share every primitive they do not touch); the others are scored in groups of one
     /// length, so the per-step marginals of each (length, primitive) are computed once.
     pub(crate) fn shape_scores(&self, mixture: &Mixture) -> Result<Vec<f64>> {
-        let k_count = mixture.promps.len();
         let total = self.context.lengths.len();
-        let mut columns: Vec<Option<Arc<Vec<f64>>>> = mixture
-            .promps
-            .iter()
-            .map(|promp| self.shapes.get(promp))
-            .collect();
-        let missing: Vec<usize> = (0..k_count).filter(|&k| columns[k].is_none()).collect();
-        if !missing.is_empty() {
+        self.shapes.scores(&mixture.promps, total, |missing| {
             let promps: Vec<&Promp> = missing.iter().map(|&k| &mixture.promps[k]).collect();
-            let scored = self.score_shapes(&promps)?;
-            for (i, &k) in missing.iter().enumerate() {
-                let column: Vec<f64> = (0..total).map(|g| scored[g * missing.len() + i]).collect();
-                let column = Arc::new(column);
-                self.shapes.insert(&mixture.promps[k], Arc::clone(&column));
-                columns[k] = Some(column);
-            }
-        }
-        Ok(interleave(&columns, total))
+            self.score_shapes(&promps)
+        })
     }
 
     /// `c · log p(s | θ)` of every global segment under each of `promps`, `[g · P + p]`.
@@ -286,8 +272,32 @@ impl<K: PartialEq + Clone> ShapeCache<K> {
     /// Scores the cache may hold (8 bytes each): 64 MB.
     const BUDGET: usize = 8 << 20;
 
+    /// The scores `[g · K + k]` of every one of `total` segments under the primitives `keys`:
+    /// the cached columns, and the others from `score(missing)`, which gives `[g · m + i]` for
+    /// the `m` primitives `missing` (indices into `keys`, in order); those are cached.
+    pub(crate) fn scores(
+        &self,
+        keys: &[K],
+        total: usize,
+        score: impl FnOnce(&[usize]) -> Result<Vec<f64>>,
+    ) -> Result<Vec<f64>> {
+        let mut columns: Vec<Option<Arc<Vec<f64>>>> =
+            keys.iter().map(|key| self.get(key)).collect();
+        let missing: Vec<usize> = (0..keys.len()).filter(|&k| columns[k].is_none()).collect();
+        if !missing.is_empty() {
+            let scored = score(&missing)?;
+            let m = missing.len();
+            for (i, &k) in missing.iter().enumerate() {
+                let column = Arc::new((0..total).map(|g| scored[g * m + i]).collect::<Vec<_>>());
+                self.insert(&keys[k], Arc::clone(&column));
+                columns[k] = Some(column);
+            }
+        }
+        Ok(interleave(&columns, total))
+    }
+
     /// The scores of `promp`, if it is cached.
-    pub(crate) fn get(&self, promp: &K) -> Option<Arc<Vec<f64>>> {
+    fn get(&self, promp: &K) -> Option<Arc<Vec<f64>>> {
         let entries = self
             .entries
             .lock()
@@ -299,7 +309,7 @@ impl<K: PartialEq + Clone> ShapeCache<K> {
     }
 
     /// Caches the scores of `promp`, dropping the oldest entries past the budget.
-    pub(crate) fn insert(&self, promp: &K, column: Arc<Vec<f64>>) {
+    fn insert(&self, promp: &K, column: Arc<Vec<f64>>) {
         let capacity = Self::BUDGET / column.len().max(1);
         if capacity == 0 {
             return;
@@ -317,7 +327,7 @@ impl<K: PartialEq + Clone> ShapeCache<K> {
 
 /// The scores `[g · K + k]` of every one of `total` segments from one column per primitive,
 /// every column filled.
-pub(crate) fn interleave(columns: &[Option<Arc<Vec<f64>>>], total: usize) -> Vec<f64> {
+fn interleave(columns: &[Option<Arc<Vec<f64>>>], total: usize) -> Vec<f64> {
     let k_count = columns.len();
     let mut shape = vec![0.0; total * k_count];
     for (k, column) in columns.iter().enumerate() {

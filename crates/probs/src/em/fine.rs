@@ -27,7 +27,6 @@ use promp::fine::{
 use promp::{Promp, RbfBasis};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
 /// EM iterations of a fine part per M-step from a warm start, and from none.
 const WARM_ITERATIONS: usize = 20;
@@ -175,26 +174,22 @@ impl Em<'_> {
                 noise: fine.noise.clone(),
             })
             .collect();
-        let mut columns: Vec<Option<Arc<Vec<f64>>>> =
-            keys.iter().map(|key| self.fine_shapes.get(key)).collect();
-        let missing: Vec<usize> = (0..k_count).filter(|&k| columns[k].is_none()).collect();
-        if !missing.is_empty() {
+        self.fine_shapes.scores(&keys, total, |missing| {
             let model = FineShapeModel {
                 basis: fine.basis.clone(),
                 parts: missing.iter().map(|&k| fine.parts[k].clone()).collect(),
                 noise: fine.noise.clone(),
             };
             let promps: Vec<&Promp> = missing.iter().map(|&k| &mixture.promps[k]).collect();
-            let m = missing.len();
             // What depends only on (geometry, primitive), once.
             let energies: Vec<Vec<Vec<f64>>> = context
                 .geometries
                 .par_iter()
                 .map(|geometry| model.mean_energies(geometry))
                 .collect();
-            let mut scored = vec![0.0; total * m];
+            let mut scored = vec![0.0; total * missing.len()];
             scored
-                .par_chunks_mut(m)
+                .par_chunks_mut(missing.len())
                 .enumerate()
                 .try_for_each(|(g, out)| {
                     let member = context.member(g, 1.0);
@@ -206,14 +201,8 @@ impl Em<'_> {
                         out,
                     )
                 })?;
-            for (i, &k) in missing.iter().enumerate() {
-                let column: Vec<f64> = (0..total).map(|g| scored[g * m + i]).collect();
-                let column = Arc::new(column);
-                self.fine_shapes.insert(&keys[k], Arc::clone(&column));
-                columns[k] = Some(column);
-            }
-        }
-        Ok(super::e_step::interleave(&columns, total))
+            Ok(scored)
+        })
     }
 
     /// The white noise `σ_d²`: the remainders' energy over their rows, each segment weighted
