@@ -112,9 +112,10 @@ pub(crate) fn parse_max_span(text: &str) -> Result<MaxSpan, String> {
         .map_err(|e| format!("{e}, or `auto`"))
 }
 
-/// Refuses an output folder that is, or contains, one of the files the run reads: the result
-/// folder is replaced whole.
-pub(crate) fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<(), String> {
+/// Refuses, before any work, an output folder that the result folder may not replace
+/// whole: one that is, or contains, one of the files the run reads, or a folder of other
+/// files than a result's `markers` ([`probseg::io::ResultFolder::check`]).
+pub(crate) fn check_out(out: &Path, inputs: &[&Path], markers: &[&str]) -> Result<(), String> {
     for input in inputs {
         if probseg::io::is_within(input, out) {
             return Err(format!(
@@ -124,7 +125,7 @@ pub(crate) fn check_out_spares_inputs(out: &Path, inputs: &[&Path]) -> Result<()
             ));
         }
     }
-    Ok(())
+    probseg::io::ResultFolder::check(out, markers).map_err(|e| e.to_string())
 }
 
 /// Checks the EM's memory estimate against [`Params::memory_limit`] (`--memory-limit`) and

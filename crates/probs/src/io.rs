@@ -149,14 +149,38 @@ pub struct ResultFolder {
 
 impl ResultFolder {
     /// Creates the temporary folder beside `destination` (whose parent folders are created
-    /// when missing). An existing `destination` is replaced only when it is empty or holds
-    /// one of the `markers` (files an earlier result folder holds): a folder of other files
-    /// is never deleted by mistake.
+    /// when missing), once [`ResultFolder::check`] allows replacing `destination`.
+    ///
+    /// # Errors
+    /// Those of [`ResultFolder::check`]; [`Error::Io`] naming the folder.
+    pub fn new(destination: &Path, markers: &[&str]) -> Result<Self> {
+        Self::check(destination, markers)?;
+        let parent = parent_of(destination);
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        let name = destination
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        let temporary = tempfile::Builder::new()
+            .prefix(&format!(".{name}."))
+            .suffix(".tmp")
+            .tempdir_in(parent)
+            .map_err(|e| Error::io(parent, e))?;
+        Ok(Self {
+            destination: destination.to_path_buf(),
+            temporary: Some(temporary),
+        })
+    }
+
+    /// Whether a result folder may replace `destination`, without writing anything (so that a
+    /// command can refuse before its work): an existing `destination` is replaced only when it
+    /// is empty or holds one of the `markers` (files an earlier result folder holds), so a
+    /// folder of other files is never deleted by mistake.
     ///
     /// # Errors
     /// [`Error::Io`] naming the folder; [`Error::OutputFolder`] when `destination` exists and
     /// is not a folder, or is a folder of something else.
-    pub fn new(destination: &Path, markers: &[&str]) -> Result<Self> {
+    pub fn check(destination: &Path, markers: &[&str]) -> Result<()> {
         let refuse = |reason: String| Error::OutputFolder {
             path: destination.to_path_buf(),
             reason,
@@ -179,21 +203,7 @@ impl ResultFolder {
                 )));
             }
         }
-        let parent = parent_of(destination);
-        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-        let name = destination
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let temporary = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".tmp")
-            .tempdir_in(parent)
-            .map_err(|e| Error::io(parent, e))?;
-        Ok(Self {
-            destination: destination.to_path_buf(),
-            temporary: Some(temporary),
-        })
+        Ok(())
     }
 
     /// The folder to write into.

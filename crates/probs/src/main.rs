@@ -513,7 +513,7 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
         .chain(files.into_iter().flatten())
         .map(PathBuf::as_path)
         .collect();
-    check_out_spares_inputs(&args.out, &read)?;
+    check_out(&args.out, &read, RESULT_MARKERS)?;
     let trajectories = load(args)?;
     let initial = cli::initial_start(
         args.initial_segmentation.as_deref(),
@@ -653,6 +653,9 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
     Ok(())
 }
 
+/// Files of which one marks a folder as an earlier `probs segment` result.
+const RESULT_MARKERS: &[&str] = &["report.json", "library.json"];
+
 fn write_outputs(
     out: &Path,
     trajectories: &[Trajectory],
@@ -661,8 +664,7 @@ fn write_outputs(
     baseline_only: bool,
 ) -> Result<(), String> {
     // Everything is written into a fresh folder beside `out`, then moved into place at once.
-    let folder = probseg::io::ResultFolder::new(out, &["report.json", "library.json"])
-        .map_err(|e| e.to_string())?;
+    let folder = probseg::io::ResultFolder::new(out, RESULT_MARKERS).map_err(|e| e.to_string())?;
     let staging = folder.path().to_path_buf();
     let out = staging.as_path();
     let plots = out.join("plots");
@@ -715,6 +717,7 @@ fn write_outputs(
 fn sample(args: &SampleArgs) -> Result<(), String> {
     use probseg::sequencing::{Execution, SequenceVia, execute_at};
     use rand::SeedableRng;
+    check_out(&args.out, &[args.library.as_path()], &["samples.svg"])?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     if !(args.scale_cov.is_finite() && args.scale_cov > 0.0) {
         return Err(format!("--scale-cov {}: must be positive", args.scale_cov));
@@ -758,7 +761,6 @@ fn sample(args: &SampleArgs) -> Result<(), String> {
         samples.push(executed);
         sequences.push(sequence);
     }
-    check_out_spares_inputs(&args.out, &[args.library.as_path()])?;
     let folder =
         probseg::io::ResultFolder::new(&args.out, &["samples.svg"]).map_err(|e| e.to_string())?;
     for (i, (executed, sequence)) in samples.iter().zip(&sequences).enumerate() {

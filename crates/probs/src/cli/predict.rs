@@ -28,16 +28,18 @@ pub struct PredictArgs {
     pub quiet: bool,
 }
 
+/// The file that marks a folder as an earlier `probs predict` result.
+const MARKERS: &[&str] = &["report.json"];
+
 /// Runs `probs predict`: writes `segmentation.csv`, `report.json` and `plots/` to `--out`.
 pub fn run(args: &PredictArgs) -> Result<(), String> {
     // Written whole or not at all, and never over a folder of other files (refused before any
     // work).
-    crate::cli_values::check_out_spares_inputs(
+    crate::cli_values::check_out(
         &args.out,
         &args.cuts.read_with(&args.library, &args.inputs),
+        MARKERS,
     )?;
-    let folder =
-        probseg::io::ResultFolder::new(&args.out, &["report.json"]).map_err(|e| e.to_string())?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     let trajectories = super::load(&library, &args.inputs)?;
     let cuts = super::candidates(&library, &args.cuts, &trajectories, true)?;
@@ -72,6 +74,7 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
         library,
         segmentations,
     };
+    let folder = probseg::io::ResultFolder::new(&args.out, MARKERS).map_err(|e| e.to_string())?;
     let staging = folder.path().to_path_buf();
     let plots = staging.join("plots");
     std::fs::create_dir_all(&plots).map_err(|e| format!("{}: {e}", plots.display()))?;

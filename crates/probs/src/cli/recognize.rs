@@ -26,23 +26,17 @@ pub struct RecognizeArgs {
     pub cuts: CutOptions,
 }
 
+/// The file that marks a folder as an earlier `probs recognize --out` result.
+const MARKERS: &[&str] = &["recognition.csv"];
+
 /// Runs `probs recognize`.
 pub fn run(args: &RecognizeArgs) -> Result<(), String> {
     // Written whole or not at all, and never over a folder of other files (refused before any
     // work).
     if let Some(out) = &args.out {
         let inputs = std::slice::from_ref(&args.input);
-        crate::cli_values::check_out_spares_inputs(
-            out,
-            &args.cuts.read_with(&args.library, inputs),
-        )?;
+        crate::cli_values::check_out(out, &args.cuts.read_with(&args.library, inputs), MARKERS)?;
     }
-    let folder = args
-        .out
-        .as_ref()
-        .map(|out| probseg::io::ResultFolder::new(out, &["recognition.csv"]))
-        .transpose()
-        .map_err(|e| e.to_string())?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     if args.input.is_dir() {
         return Err(format!(
@@ -69,9 +63,10 @@ pub fn run(args: &RecognizeArgs) -> Result<(), String> {
         }
         let _ = writeln!(csv, ",{label}");
     }
-    match folder {
+    match &args.out {
         None => print!("{csv}"),
-        Some(folder) => {
+        Some(out) => {
+            let folder = probseg::io::ResultFolder::new(out, MARKERS).map_err(|e| e.to_string())?;
             let staging = folder.path();
             super::write(&staging.join("recognition.csv"), csv.as_bytes())?;
             let svg = probseg::recognition_plot::recognition_svg(
