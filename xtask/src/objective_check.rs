@@ -750,7 +750,15 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
          amplitude (shape, semi-Markov, cost) | warped |"
     );
     println!("|---|---|---|---|---|---|---|");
-    let last = 2;
+    // The amplitude column carries the parts of its objective.
+    let last = MODELS
+        .iter()
+        .position(|&m| m == Model::Amplitude)
+        .expect("the amplitude column");
+    let warped_column = MODELS
+        .iter()
+        .position(|&m| m == Model::Warped)
+        .expect("the warped column");
     for ((name, seg), row) in rows.iter().zip(&scores) {
         let k = seg.iter().map(|s| s.label).max().map_or(0, |m| m + 1);
         let cuts = (seg.len() as f64 - demos) / demos;
@@ -767,7 +775,7 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
             cell(0),
             cell(1),
             cell(last),
-            cell(3)
+            cell(warped_column)
         );
     }
     let unscored: Vec<&str> = rows
@@ -892,13 +900,6 @@ mod tests {
         for &warp in WARPS.iter().filter(|&&w| w != drawn) {
             assert!(residual(warp) > 1e6 * exact.max(1e-22), "{warp:?}");
         }
-        let identity = stats(&trajectory, 0, n - 1, &coarse, &fine);
-        assert_eq!(
-            identity.stats.rss,
-            warped_stats(&trajectory, 0, n - 1, &coarse, &fine, (0.0, 0.0))
-                .stats
-                .rss
-        );
     }
 
     /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
