@@ -11,8 +11,8 @@
 //!   over seeds 1..=N (default 5) instead.
 //!
 //! - `objective-check [--seeds N] [--only NAME] [--data-dir DIR]`: does a candidate objective
-//!   beyond the paper rank the true segmentation above the per-step answer and the truth's
-//!   perturbations (issue 18; `docs/experiments.md`, "An objective check of a weight-space
+//!   beyond the paper rank the true segmentation above the per-step and fine-shape answers
+//!   and the truth's perturbations (issue 18; `docs/experiments.md`, "An objective check of a weight-space
 //!   model")? The generators and built-in tasks for seeds 1..=N, then the real data.
 //!
 //! - `scale [--demonstrations 100,1000,10000] [--model paper|semi-markov]`: ProbS at fleet
@@ -114,8 +114,8 @@ enum Task {
         export: Option<PathBuf>,
     },
     /// A candidate objective (a weight-space likelihood with each primitive's own fine mean,
-    /// amplitude and misfit) on the true segmentation, the per-step answer and the truth's
-    /// perturbations, one table per task.
+    /// amplitude and misfit) on the true segmentation, the per-step and fine-shape answers and
+    /// the truth's perturbations, one table per task.
     ObjectiveCheck {
         /// Generator seeds 1..=N.
         #[arg(long, default_value = "1")]

@@ -1,7 +1,7 @@
 //! `cargo xtask objective-check` (issue 18): does a candidate objective rank a task's true
-//! segmentation above the per-step model's answer and above the truth's own perturbations (a
-//! class split in two or merged with another, two consecutive classes joined, a class divided
-//! in time)? Each labelled segmentation is scored with its own parameters (fitted, or for the
+//! segmentation above the answers of the per-step and the fine-shape defaults and above the
+//! truth's own perturbations (a class split in two or merged with another, two consecutive
+//! classes joined, a class divided in time)? Each labelled segmentation is scored with its own parameters (fitted, or for the
 //! coarse weights integrated out), so the table compares models of the data, not searches.
 //! Findings: `docs/experiments.md`, "An objective check of a weight-space model".
 //!
@@ -672,9 +672,55 @@ fn truth_of(task: &Task, trajectories: &[probs::Trajectory]) -> Result<Vec<Seg>,
     Ok(out)
 }
 
+/// `truth` with every cut moved to the nearest of its trajectory's candidate cuts (the
+/// segmentation closest to it that the search can reach); a segment whose cuts meet is left
+/// out, its rows going to the next segment.
+fn snapped(truth: &[Seg], cuts: &[segment_graph::Cuts]) -> Vec<Seg> {
+    let mut out: Vec<Seg> = Vec::with_capacity(truth.len());
+    for (i, s) in truth.iter().enumerate() {
+        let last = truth.get(i + 1).is_none_or(|next| next.traj != s.traj);
+        let start = match out.last() {
+            Some(prev) if prev.traj == s.traj => prev.end,
+            _ => s.start,
+        };
+        let end = if last {
+            s.end
+        } else {
+            cuts[s.traj]
+                .interior()
+                .iter()
+                .copied()
+                .min_by_key(|&c| c.abs_diff(s.end))
+                .unwrap_or(s.end)
+        };
+        if end > start {
+            out.push(Seg { start, end, ..*s });
+        }
+    }
+    out
+}
+
+/// The labelled segments of a fit's most probable segmentations.
+fn labelled_segments(fit: &probs::Fit) -> Vec<Seg> {
+    fit.probs
+        .segmentations
+        .iter()
+        .enumerate()
+        .flat_map(|(t, s)| {
+            s.segments.iter().map(move |a| Seg {
+                traj: t,
+                start: a.start,
+                end: a.end,
+                label: a.primitive,
+            })
+        })
+        .collect()
+}
+
 /// Scores `task` (candidates from `heuristic`, plus the true cuts when `add_truth`) and prints
 /// its table: the truth's objective under every model, and every other segmentation's
-/// difference from it.
+/// difference from it: the per-step and the fine-shape defaults' answers (what
+/// the search finds under each likelihood) and the truth's perturbations.
 fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
     let (trajectories, cuts) = tasks::prepare(task, heuristic, add_truth)?;
     let params = probs::Params::default();
@@ -687,29 +733,33 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
     let fit = params
         .fit(&trajectories, &cuts)
         .map_err(|e| format!("{}: {e}", task.name))?;
-    let answer: Vec<Seg> = fit
-        .probs
-        .segmentations
-        .iter()
-        .enumerate()
-        .flat_map(|(t, s)| {
-            s.segments.iter().map(move |a| Seg {
-                traj: t,
-                start: a.start,
-                end: a.end,
-                label: a.primitive,
-            })
-        })
-        .collect();
+    let answer = labelled_segments(&fit);
+    let mut fine_params = probs::Params::default();
+    fine_params.likelihood.kind = probs::Likelihood::FineShape;
+    let fine_fit = fine_params
+        .fit(&trajectories, &cuts)
+        .map_err(|e| format!("{}: {e}", task.name))?;
+    let fine_answer = labelled_segments(&fine_fit);
     let mut cache = HashMap::new();
-    for s in truth.iter().chain(&answer) {
+    let on_candidates = snapped(&truth, &cuts);
+    for s in truth
+        .iter()
+        .chain(&on_candidates)
+        .chain(&answer)
+        .chain(&fine_answer)
+    {
         cache
             .entry((s.traj, s.start, s.end))
             .or_insert_with(|| make(s.traj, s.start, s.end));
     }
     let mut rows = vec![
         ("truth".to_string(), compact(truth.clone())),
+        (
+            "truth on the candidates".to_string(),
+            compact(on_candidates),
+        ),
         ("per-step answer".to_string(), compact(answer)),
+        ("fine-shape answer".to_string(), compact(fine_answer)),
     ];
     rows.extend(perturbations(&truth, &mut cache, &make));
     let warped: HashMap<(usize, usize, usize), Vec<Stats>> = cache
@@ -790,26 +840,39 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
             unscored.join(", ")
         );
     }
-    for (i, model) in MODELS.iter().enumerate() {
-        let truth = truth_scores[i];
-        let above: Vec<&str> = rows
-            .iter()
+    // The rows above the exact truth (row 0), and above the truth on the candidates (row 1,
+    // the best the search can reach of it).
+    let above = |i: usize, reference: usize| -> Vec<&str> {
+        let Some(bar) = scores[reference][i].as_ref().map(|s| s.total) else {
+            return Vec::new();
+        };
+        rows.iter()
             .zip(&scores)
-            .skip(1)
-            .filter(|(_, row)| {
-                row[i]
-                    .as_ref()
-                    .is_some_and(|s| s.total > truth.total + 1e-9 * s.total.abs())
+            .enumerate()
+            .filter(|&(r, (_, row))| {
+                r > reference
+                    && row[i]
+                        .as_ref()
+                        .is_some_and(|s| s.total > bar + 1e-9 * s.total.abs())
             })
-            .map(|((name, _), _)| name.as_str())
-            .collect();
+            .map(|(_, ((name, _), _))| name.as_str())
+            .collect()
+    };
+    for (i, model) in MODELS.iter().enumerate() {
+        let exact = above(i, 0);
+        let reachable = above(i, 1);
         println!(
-            "{model:?} (the truth's prior factor f = {}): {}",
-            truth.prior_factor,
-            if above.is_empty() {
+            "{model:?} (the truth's prior factor f = {}): {}; the truth on the candidates: {}",
+            truth_scores[i].prior_factor,
+            if exact.is_empty() {
                 "the truth scores at least every other segmentation".to_string()
             } else {
-                format!("above the truth: {}", above.join(", "))
+                format!("above the truth: {}", exact.join(", "))
+            },
+            if reachable.is_empty() {
+                "at least every other row below it".to_string()
+            } else {
+                format!("below {}", reachable.join(", "))
             }
         );
     }
@@ -904,6 +967,40 @@ mod tests {
 
     /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
     /// last rows, each segment starting where the previous ended), with the `K` it should have.
+    #[test]
+    fn the_truth_on_the_candidates_moves_every_cut_to_the_nearest_candidate() {
+        let seg = |traj, start, end, label| Seg {
+            traj,
+            start,
+            end,
+            label,
+        };
+        let truth = vec![
+            seg(0, 0, 10, 0),
+            seg(0, 10, 21, 1),
+            seg(0, 21, 40, 0),
+            seg(1, 0, 15, 1),
+            seg(1, 15, 16, 2),
+            seg(1, 16, 30, 0),
+        ];
+        let cuts = vec![
+            segment_graph::Cuts::new(41, vec![4, 12, 19, 33]).unwrap(),
+            segment_graph::Cuts::new(31, vec![14, 25]).unwrap(),
+        ];
+        // 10 → 12, 21 → 19 (2 away, 33 is 12 away); in trajectory 1 both 15 and 16 go to 14,
+        // so the one-row segment between them is left out and its rows go to the next.
+        assert_eq!(
+            snapped(&truth, &cuts),
+            vec![
+                seg(0, 0, 12, 0),
+                seg(0, 12, 19, 1),
+                seg(0, 19, 40, 0),
+                seg(1, 0, 14, 1),
+                seg(1, 14, 30, 0),
+            ]
+        );
+    }
+
     #[test]
     fn perturbations_tile_the_trajectories() {
         let coarse = RbfBasis::new(3, 0.5).unwrap();
