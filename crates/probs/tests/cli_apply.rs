@@ -208,3 +208,77 @@ fn recognize_writes_one_row_per_sample_and_a_figure() {
         "{error}"
     );
 }
+
+/// The segments (`start,end,primitive`) of every file of a `segmentation.csv`, in order.
+fn segments_of(csv: &str) -> Vec<String> {
+    csv.lines()
+        .skip(1)
+        .map(|line| line.splitn(3, ',').nth(2).unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn columns_select_the_motion_beside_text_and_predict_reads_the_library_s() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _) = write_task(dir.path(), 6);
+    // The same motion, with a text column first and the two columns swapped.
+    let noted = dir.path().join("noted");
+    std::fs::create_dir(&noted).unwrap();
+    let noted_files: Vec<PathBuf> = files
+        .iter()
+        .map(|file| {
+            let text = std::fs::read_to_string(file).unwrap();
+            let mut out = String::from("t,note,y,x\n");
+            for line in text.lines().skip(1) {
+                let v: Vec<&str> = line.split(',').collect();
+                out.push_str(&format!("{},gripper open,{},{}\n", v[0], v[2], v[1]));
+            }
+            let path = noted.join(file.file_name().unwrap());
+            std::fs::write(&path, out).unwrap();
+            path
+        })
+        .collect();
+    let plain = dir.path().join("plain");
+    run(probs()
+        .arg("segment")
+        .args(&files)
+        .args(["--heuristic", "curvature", "--quiet", "--out"])
+        .arg(&plain));
+    let selected = dir.path().join("selected");
+    run(probs()
+        .arg("segment")
+        .args(&noted_files)
+        .args(["--columns", "x,y", "--heuristic", "curvature", "--quiet"])
+        .arg("--out")
+        .arg(&selected));
+    let plain_csv = std::fs::read_to_string(plain.join("segmentation.csv")).unwrap();
+    let selected_csv = std::fs::read_to_string(selected.join("segmentation.csv")).unwrap();
+    assert!(!segments_of(&plain_csv).is_empty());
+    assert_eq!(segments_of(&selected_csv), segments_of(&plain_csv));
+    let library = selected.join("library.json");
+    assert_eq!(
+        probseg::Library::load(&library).unwrap().columns,
+        vec!["x", "y"]
+    );
+    // Without `--columns` the text column is read as motion, and refused by name.
+    let error = one_line_error(
+        probs()
+            .arg("segment")
+            .args(&noted_files)
+            .args(["--quiet", "--out"])
+            .arg(dir.path().join("refused")),
+    );
+    assert!(error.contains("note"), "{error}");
+    // `predict` takes the library's columns from the noted files, by name.
+    let predicted = dir.path().join("predicted");
+    run(probs()
+        .arg("predict")
+        .arg("--library")
+        .arg(&library)
+        .args(&noted_files)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(&predicted));
+    let predicted_csv = std::fs::read_to_string(predicted.join("segmentation.csv")).unwrap();
+    assert_eq!(segments_of(&predicted_csv), segments_of(&selected_csv));
+}
