@@ -1,8 +1,9 @@
 //! `cargo xtask objective-check` (issue 18): does a candidate objective rank a task's true
 //! segmentation above the answers of the per-step and the fine-shape defaults and above the
 //! truth's own perturbations (a class split in two or merged with another, two consecutive
-//! classes joined, a class divided in time)? Each labelled segmentation is scored with its own parameters (fitted, or for the
-//! coarse weights integrated out), so the table compares models of the data, not searches.
+//! classes joined, a class divided in time)? Each labelled segmentation is scored with its own
+//! parameters (fitted, or for the coarse weights integrated out), so the table compares models
+//! of the data, not searches.
 //! Findings: `docs/experiments.md`, "An objective check of a weight-space model".
 //!
 //! The candidate model (beyond the paper), per segment of `m` scored rows and output dimension
@@ -657,47 +658,53 @@ fn truth_of(task: &Task, trajectories: &[probs::Trajectory]) -> Result<Vec<Seg>,
                 labels.len()
             ));
         }
-        let mut bounds = vec![0];
-        bounds.extend(cuts);
-        bounds.push(trajectory.len() - 1);
-        for (pair, &label) in bounds.windows(2).zip(labels) {
-            out.push(Seg {
-                traj: t,
-                start: pair[0],
-                end: pair[1],
-                label,
-            });
-        }
+        out.extend(segments_between(t, cuts, labels, trajectory.len()));
     }
     Ok(out)
 }
 
-/// `truth` with every cut moved to the nearest of its trajectory's candidate cuts (the
-/// segmentation closest to it that the search can reach); a segment whose cuts meet is left
-/// out, its rows going to the next segment.
-fn snapped(truth: &[Seg], cuts: &[segment_graph::Cuts]) -> Vec<Seg> {
-    let mut out: Vec<Seg> = Vec::with_capacity(truth.len());
-    for (i, s) in truth.iter().enumerate() {
-        let last = truth.get(i + 1).is_none_or(|next| next.traj != s.traj);
-        let start = match out.last() {
-            Some(prev) if prev.traj == s.traj => prev.end,
-            _ => s.start,
-        };
-        let end = if last {
-            s.end
-        } else {
-            cuts[s.traj]
-                .interior()
-                .iter()
-                .copied()
-                .min_by_key(|&c| c.abs_diff(s.end))
-                .unwrap_or(s.end)
-        };
-        if end > start {
-            out.push(Seg { start, end, ..*s });
-        }
-    }
-    out
+/// The segments of trajectory `traj` (`len` rows) between its interior `cuts`, labelled
+/// `labels` (one more than the cuts).
+fn segments_between<'a>(
+    traj: usize,
+    cuts: &'a [usize],
+    labels: &'a [usize],
+    len: usize,
+) -> impl Iterator<Item = Seg> + 'a {
+    let bounds = std::iter::once(0)
+        .chain(cuts.iter().copied())
+        .chain(std::iter::once(len - 1));
+    bounds
+        .clone()
+        .zip(bounds.skip(1))
+        .zip(labels)
+        .map(move |((start, end), &label)| Seg {
+            traj,
+            start,
+            end,
+            label,
+        })
+}
+
+/// The truth the search can reach: [`tasks::snapped_truth`], the segmentation `score
+/// --oracle` starts from (every true cut moved to the nearest candidate within the tolerance
+/// of its window).
+fn truth_on_candidates(
+    task: &Task,
+    trajectories: &[probs::Trajectory],
+    cuts: &[segment_graph::Cuts],
+) -> Result<Vec<Seg>, String> {
+    let (kept, labels) = tasks::snapped_truth(task, cuts);
+    let labels = labels.ok_or(format!("{}: no labelled ground truth", task.name))?;
+    Ok(kept
+        .iter()
+        .zip(&labels)
+        .zip(trajectories)
+        .enumerate()
+        .flat_map(|(t, ((cuts, labels), trajectory))| {
+            segments_between(t, cuts, labels, trajectory.len())
+        })
+        .collect())
 }
 
 /// The labelled segments of a fit's most probable segmentations.
@@ -719,8 +726,8 @@ fn labelled_segments(fit: &probs::Fit) -> Vec<Seg> {
 
 /// Scores `task` (candidates from `heuristic`, plus the true cuts when `add_truth`) and prints
 /// its table: the truth's objective under every model, and every other segmentation's
-/// difference from it: the per-step and the fine-shape defaults' answers (what
-/// the search finds under each likelihood) and the truth's perturbations.
+/// difference from it: the truth on the candidates, the per-step and the fine-shape defaults'
+/// answers (what the search finds under each likelihood) and the truth's perturbations.
 fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
     let (trajectories, cuts) = tasks::prepare(task, heuristic, add_truth)?;
     let params = probs::Params::default();
@@ -741,7 +748,7 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
         .map_err(|e| format!("{}: {e}", task.name))?;
     let fine_answer = labelled_segments(&fine_fit);
     let mut cache = HashMap::new();
-    let on_candidates = snapped(&truth, &cuts);
+    let on_candidates = truth_on_candidates(task, &trajectories, &cuts)?;
     for s in truth
         .iter()
         .chain(&on_candidates)
@@ -965,42 +972,23 @@ mod tests {
         }
     }
 
-    /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
-    /// last rows, each segment starting where the previous ended), with the `K` it should have.
+    /// The segments between a trajectory's cuts run from its first row to its last, each
+    /// starting where the previous ended, with their labels in order.
     #[test]
-    fn the_truth_on_the_candidates_moves_every_cut_to_the_nearest_candidate() {
-        let seg = |traj, start, end, label| Seg {
-            traj,
+    fn segments_between_the_cuts_tile_the_trajectory() {
+        let segs: Vec<Seg> = segments_between(1, &[3, 7], &[2, 0, 1], 11).collect();
+        let expected = [(0, 3, 2), (3, 7, 0), (7, 10, 1)].map(|(start, end, label)| Seg {
+            traj: 1,
             start,
             end,
             label,
-        };
-        let truth = vec![
-            seg(0, 0, 10, 0),
-            seg(0, 10, 21, 1),
-            seg(0, 21, 40, 0),
-            seg(1, 0, 15, 1),
-            seg(1, 15, 16, 2),
-            seg(1, 16, 30, 0),
-        ];
-        let cuts = vec![
-            segment_graph::Cuts::new(41, vec![4, 12, 19, 33]).unwrap(),
-            segment_graph::Cuts::new(31, vec![14, 25]).unwrap(),
-        ];
-        // 10 → 12, 21 → 19 (2 away, 33 is 12 away); in trajectory 1 both 15 and 16 go to 14,
-        // so the one-row segment between them is left out and its rows go to the next.
-        assert_eq!(
-            snapped(&truth, &cuts),
-            vec![
-                seg(0, 0, 12, 0),
-                seg(0, 12, 19, 1),
-                seg(0, 19, 40, 0),
-                seg(1, 0, 14, 1),
-                seg(1, 14, 30, 0),
-            ]
-        );
+        });
+        assert_eq!(segs, expected);
+        assert_eq!(segments_between(0, &[], &[4], 5).count(), 1);
     }
 
+    /// Every perturbation of a truth tiles each trajectory as the truth does (same first and
+    /// last rows, each segment starting where the previous ended), with the `K` it should have.
     #[test]
     fn perturbations_tile_the_trajectories() {
         let coarse = RbfBasis::new(3, 0.5).unwrap();

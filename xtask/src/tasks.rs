@@ -88,7 +88,7 @@ pub(crate) fn tasks(
 /// (or snapping to the previous one's candidate) dropped; and, where every demonstration has
 /// them, its segments' true labels, renamed `0..K` in the order they first appear (a dropped
 /// true cut joins its two segments under the first one's label).
-fn snapped_truth(
+pub(crate) fn snapped_truth(
     task: &Task,
     cuts: &[segment_graph::Cuts],
 ) -> (Vec<Vec<usize>>, Option<Vec<Vec<usize>>>) {
