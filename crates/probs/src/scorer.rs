@@ -109,10 +109,8 @@ impl FineShapeModel {
     /// [`FinePart::mean_energies`] of every primitive in `geometry`: what
     /// [`FineShapeModel::log_densities_given`] needs once per geometry.
     pub fn mean_energies(&self, geometry: &Geometry) -> Vec<Vec<f64>> {
-        self.parts
-            .iter()
-            .map(|part| part.mean_energies(geometry))
-            .collect()
+        let parts: Vec<&FinePart> = self.parts.iter().collect();
+        FinePart::mean_energies_of(&parts, geometry)
     }
 
     /// [`FineShapeModel::log_densities`] with the geometry's
@@ -133,24 +131,47 @@ impl FineShapeModel {
             out.fill(f64::NEG_INFINITY);
             return Ok(());
         }
-        let remainder = stats.remainder_log_density(geometry, &self.noise);
-        for (((value, promp), part), energies) in out
-            .iter_mut()
-            .zip(promps)
-            .zip(&self.parts)
-            .zip(mean_energies)
-        {
-            let coarse =
+        let coarse = promps
+            .into_iter()
+            .map(|promp| {
                 promp
                     .weight_log_density(&stats.weights)
                     .map_err(|source| Error::Promp {
                         context: "a segment's weights".into(),
                         source: Box::new(source),
-                    })?;
+                    })
+            })
+            .collect::<Result<Vec<f64>>>()?;
+        self.log_densities_with_coarse(&coarse, stats, geometry, mean_energies, out);
+        Ok(())
+    }
+
+    /// [`FineShapeModel::log_densities_given`] with each primitive's coarse term `log N(ŵ |
+    /// μ_k, Σ_k)` given (`coarse[k]`, e.g. from [`Promp::weight_log_densities`] for many
+    /// segments at once): adds the fine part and the remainder; `−∞` where the scored rows
+    /// do not determine the weights.
+    pub fn log_densities_with_coarse(
+        &self,
+        coarse: &[f64],
+        stats: &SegmentStats,
+        geometry: &Geometry,
+        mean_energies: &[Vec<f64>],
+        out: &mut [f64],
+    ) {
+        if !geometry.determines_weights() {
+            out.fill(f64::NEG_INFINITY);
+            return;
+        }
+        let remainder = stats.remainder_log_density(geometry, &self.noise);
+        for (((value, &coarse), part), energies) in out
+            .iter_mut()
+            .zip(coarse)
+            .zip(&self.parts)
+            .zip(mean_energies)
+        {
             let (fine, _, _) = part.log_density_given(stats, geometry, &self.noise, energies);
             *value = coarse + fine + remainder;
         }
-        Ok(())
     }
 
     /// Checks the model against a library of `primitives` over `dims` dimensions.

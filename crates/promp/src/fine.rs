@@ -326,26 +326,58 @@ pub fn misfit_value(items: &[(f64, f64, f64, f64)], sigma2: f64, a2: f64) -> f64
 pub fn best_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
     // Items of the same `(m, r)` share `v`: summed first (weights, and weighted energies as
     // their weighted mean), the value needs one logarithm per group, not per item.
-    let mut groups: Vec<((u64, u64), (f64, f64))> = Vec::new();
-    {
-        let mut index: std::collections::HashMap<(u64, u64), usize> =
-            std::collections::HashMap::new();
-        for &(w, m, r, e) in items {
-            let key = (m.to_bits(), r.to_bits());
-            let at = *index.entry(key).or_insert_with(|| {
-                groups.push((key, (0.0, 0.0)));
-                groups.len() - 1
-            });
-            groups[at].1.0 += w;
-            groups[at].1.1 += w * e;
-        }
+    let mut groups = MisfitGroups::default();
+    let group_of: Vec<usize> = items.iter().map(|&(_, m, r, _)| groups.of(m, r)).collect();
+    groups.search(
+        items
+            .iter()
+            .zip(&group_of)
+            .map(|(&(w, _, _, e), &g)| (g, w, e)),
+        sigma2,
+    )
+}
+
+/// The `(m, r)` groups of [`best_misfit`]'s items, in order of first appearance: what
+/// [`FinePart::fit`] computes once for all its iterations rather than in every search.
+#[derive(Debug, Default)]
+struct MisfitGroups {
+    keys: Vec<(f64, f64)>,
+    index: std::collections::HashMap<(u64, u64), usize>,
+}
+
+impl MisfitGroups {
+    /// The group of an item with `(m, r)`, a new one at the end for a new pair.
+    fn of(&mut self, m: f64, r: f64) -> usize {
+        let keys = &mut self.keys;
+        *self
+            .index
+            .entry((m.to_bits(), r.to_bits()))
+            .or_insert_with(|| {
+                keys.push((m, r));
+                keys.len() - 1
+            })
     }
-    let grouped: Vec<(f64, f64, f64, f64)> = groups
-        .iter()
-        .filter(|(_, (w, _))| *w != 0.0)
-        .map(|&((m, r), (w, we))| (w, f64::from_bits(m), f64::from_bits(r), we / w))
-        .collect();
-    let items = grouped.as_slice();
+
+    /// [`best_misfit`] of the items `(group, w, E)`, summed per group in their order.
+    fn search(&self, items: impl Iterator<Item = (usize, f64, f64)>, sigma2: f64) -> (f64, f64) {
+        let mut sums = vec![(0.0, 0.0); self.keys.len()];
+        for (g, w, e) in items {
+            sums[g].0 += w;
+            sums[g].1 += w * e;
+        }
+        let grouped: Vec<(f64, f64, f64, f64)> = self
+            .keys
+            .iter()
+            .zip(&sums)
+            .filter(|(_, (w, _))| *w != 0.0)
+            .map(|(&(m, r), &(w, we))| (w, m, r, we / w))
+            .collect();
+        golden_misfit(&grouped, sigma2)
+    }
+}
+
+/// The search of [`best_misfit`] over items already grouped by `(m, r)`.
+fn golden_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
     let value = |a2: f64| misfit_value(items, sigma2, a2);
     let at = |x: f64| value(sigma2 * x.exp());
     let ratio = 0.5 * (5f64.sqrt() - 1.0);
@@ -414,6 +446,46 @@ impl FinePart {
             .map(|d| {
                 let eta = &self.eta[d * bf..(d + 1) * bf];
                 quad(eta, &geometry.fine_gram, eta)
+            })
+            .collect()
+    }
+
+    /// [`FinePart::mean_energies`] of every part of `parts` in one geometry, `[part][d]`: the
+    /// columns `η_{k,d}` side by side as `H` (`B_f × K·D`), one matrix product `G H` with the
+    /// geometry's `G = MᵀM`, then `η_{k,d}ᵀ (G H)_{k,d}` per column. The same values to
+    /// rounding, at the speed of a matrix product rather than `K·D` scalar quadratic forms.
+    pub fn mean_energies_of(parts: &[&FinePart], geometry: &Geometry) -> Vec<Vec<f64>> {
+        use faer::linalg::matmul::matmul;
+        use faer::{Accum, Mat, MatRef, Par};
+        let bf = geometry.fine_count();
+        let dims = parts.first().map_or(0, |part| part.beta.len());
+        if bf == 0 || parts.is_empty() || dims == 0 {
+            return parts
+                .iter()
+                .map(|part| vec![0.0; part.beta.len()])
+                .collect();
+        }
+        let columns = Mat::from_fn(bf, parts.len() * dims, |i, j| {
+            parts[j / dims].eta[(j % dims) * bf + i]
+        });
+        let gram = MatRef::from_row_major_slice(&geometry.fine_gram, bf, bf);
+        let mut product = Mat::zeros(bf, parts.len() * dims);
+        matmul(
+            product.as_mut(),
+            Accum::Replace,
+            gram,
+            columns.as_ref(),
+            1.0,
+            Par::Seq,
+        );
+        (0..parts.len())
+            .map(|k| {
+                (0..dims)
+                    .map(|d| {
+                        let j = k * dims + d;
+                        (0..bf).map(|i| columns[(i, j)] * product[(i, j)]).sum()
+                    })
+                    .collect()
             })
             .collect()
     }
@@ -504,9 +576,16 @@ impl FinePart {
                 group_of.push(group);
             }
         }
-        let weighted = |fine: &FinePart| -> Vec<(f64, f64, f64)> {
-            let energies: Vec<Vec<f64>> =
-                geometries.iter().map(|g| fine.mean_energies(g)).collect();
+        // The misfit search's groups of members, once for every iteration.
+        let mut misfit_groups = MisfitGroups::default();
+        let misfit_group_of: Vec<usize> = members
+            .iter()
+            .map(|x| misfit_groups.of(x.geometry.rows as f64, x.geometry.fine_rank as f64))
+            .collect();
+        // `‖M η_d‖²` per geometry and dimension, kept up to date as each `η_d` changes.
+        let mut energies: Vec<Vec<f64>> =
+            geometries.iter().map(|g| fine.mean_energies(g)).collect();
+        let weighted = |fine: &FinePart, energies: &[Vec<f64>]| -> Vec<(f64, f64, f64)> {
             members
                 .iter()
                 .zip(&group_of)
@@ -522,7 +601,7 @@ impl FinePart {
         };
         let mut last = f64::NEG_INFINITY;
         for iteration in 0..settings.max_iterations {
-            let scored = weighted(&fine);
+            let scored = weighted(&fine, &energies);
             let log_lik = total(&scored);
             if iteration > 1
                 && (log_lik - last).abs() <= settings.tolerance * log_lik.abs().max(1.0)
@@ -566,6 +645,9 @@ impl FinePart {
                     .iter()
                     .map(|g| quad(eta, &g.fine_gram, eta))
                     .collect();
+                for (energy, &norm) in energies.iter_mut().zip(&norms) {
+                    energy[d] = norm;
+                }
                 let moments: Vec<(f64, f64)> = members
                     .iter()
                     .zip(&group_of)
@@ -584,28 +666,23 @@ impl FinePart {
                 }
                 // a² given η, β: the expected residual energies.
                 let beta = fine.beta[d];
-                let energies: Vec<(f64, f64, f64, f64)> = members
+                let residuals = members
                     .iter()
                     .zip(&scored)
                     .zip(&moments)
-                    .map(|((x, &(_, z, z2)), &(mm, ms))| {
+                    .zip(&misfit_group_of)
+                    .map(|(((x, &(_, z, z2)), &(mm, ms)), &group)| {
                         let first = 1.0 + beta * z;
                         let second = 1.0 + 2.0 * beta * z + beta * beta * z2;
                         let e2 = x.stats.fine_energy[d] - 2.0 * first * ms + second * mm;
-                        (
-                            x.weight,
-                            x.geometry.rows as f64,
-                            x.geometry.fine_rank as f64,
-                            e2.max(0.0),
-                        )
-                    })
-                    .collect();
-                fine.a2[d] = best_misfit(&energies, sigma2[d]).0;
+                        (group, x.weight, e2.max(0.0))
+                    });
+                fine.a2[d] = misfit_groups.search(residuals, sigma2[d]).0;
             }
             fresh_beta = false;
         }
         // Not converged within the cap: the log-likelihood of the parameters returned.
-        let log_lik = total(&weighted(&fine));
+        let log_lik = total(&weighted(&fine, &energies));
         (log_lik, fine)
     }
 }
@@ -637,6 +714,45 @@ mod tests {
 
     /// The factorised density of one segment equals the dense Gaussian of all its `m·D`
     /// values with the same parameters.
+    #[test]
+    fn mean_energies_of_several_parts_are_the_norms_of_m_eta() {
+        let mut rng = StdRng::seed_from_u64(8);
+        let dims = 3;
+        let coarse = RbfBasis::new(5, 0.5).unwrap();
+        let fine = RbfBasis::new(11, 1.0).unwrap();
+        let bf = fine.count();
+        let phases: Vec<f64> = (1..=40).map(|t| t as f64 / 40.0).collect();
+        let geometry = Geometry::new(&coarse, &fine, &phases);
+        let parts: Vec<FinePart> = (0..4)
+            .map(|_| FinePart {
+                eta: (0..dims * bf)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect(),
+                beta: vec![0.0; dims],
+                a2: vec![0.0; dims],
+            })
+            .collect();
+        let refs: Vec<&FinePart> = parts.iter().collect();
+        let many = FinePart::mean_energies_of(&refs, &geometry);
+        for (part, energies) in parts.iter().zip(&many) {
+            for d in 0..dims {
+                // ‖M η_d‖² from the rows of M directly, not through MᵀM.
+                let eta = &part.eta[d * bf..(d + 1) * bf];
+                let expected: f64 = geometry.map.iter().map(|row| dot(row, eta).powi(2)).sum();
+                assert!(
+                    (energies[d] - expected).abs() < 1e-10 * (1.0 + expected),
+                    "{} vs {expected}",
+                    energies[d]
+                );
+                assert!(
+                    (energies[d] - part.mean_energies(&geometry)[d]).abs()
+                        < 1e-10 * (1.0 + expected)
+                );
+            }
+        }
+        assert!(FinePart::mean_energies_of(&[], &geometry).is_empty());
+    }
+
     #[test]
     fn the_factorised_density_equals_the_dense_gaussian() {
         let mut rng = StdRng::seed_from_u64(3);

@@ -519,6 +519,43 @@ impl Promp {
         )
     }
 
+    /// [`Promp::weight_log_density`] of every column of `weights` (`D·B` rows, one weight
+    /// vector per column): `ln N(w_j | μ, Σ)` by one triangular solve `L⁻¹ (W − μ 1ᵀ)` for
+    /// all columns, a matrix operation rather than one vector solve per column; the same
+    /// values to rounding.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] unless `weights` has `D·B` rows, [`Error::NonFinite`]
+    /// naming the column (as its `row`) of a value that is not finite.
+    pub fn weight_log_densities(&self, weights: MatRef<'_, f64>) -> Result<Vec<f64>> {
+        use faer::linalg::triangular_solve::solve_lower_triangular_in_place;
+        let size = self.mean.len();
+        if weights.nrows() != size {
+            return Err(Error::DimensionMismatch {
+                what: "weight vectors",
+                expected: size,
+                found: weights.nrows(),
+            });
+        }
+        for j in 0..weights.ncols() {
+            if let Some(i) = (0..size).find(|&i| !weights[(i, j)].is_finite()) {
+                return Err(Error::NonFinite {
+                    what: "weights",
+                    row: j,
+                    column: i,
+                    value: weights[(i, j)],
+                });
+            }
+        }
+        let constant = -0.5 * size as f64 * (2.0 * std::f64::consts::PI).ln()
+            - self.weight_factor.half_log_det;
+        let mut z = Mat::from_fn(size, weights.ncols(), |i, j| weights[(i, j)] - self.mean[i]);
+        solve_lower_triangular_in_place(self.cholesky.as_ref(), z.as_mut(), Par::Seq);
+        Ok((0..z.ncols())
+            .map(|j| constant - 0.5 * z.col(j).iter().map(|v| v * v).sum::<f64>())
+            .collect())
+    }
+
     /// The same primitive with `Σ` replaced by `factor · Σ` (`Σ_y` unchanged), e.g. to widen or
     /// narrow a primitive before execution.
     ///

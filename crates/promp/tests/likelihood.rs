@@ -213,6 +213,43 @@ fn weight_log_density_equals_gaussian_elimination() {
 }
 
 #[test]
+fn weight_log_densities_of_many_columns_equal_gaussian_elimination() {
+    use common::mat_to_rows;
+    for (seed, dims, count, columns) in [(21, 1, 3, 1), (22, 2, 5, 7), (23, 7, 8, 300)] {
+        let promp = random_promp(seed, dims, count);
+        let cov = mat_to_rows(promp.covariance());
+        let size = promp.mean().len();
+        let mut rng = StdRng::seed_from_u64(seed + 7);
+        let weights = Mat::from_fn(size, columns, |i, _| {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            promp.mean()[i] + 0.3 * z
+        });
+        let values = promp.weight_log_densities(weights.as_ref()).unwrap();
+        assert_eq!(values.len(), columns);
+        for (j, value) in values.iter().enumerate() {
+            let w: Vec<f64> = (0..size).map(|i| weights[(i, j)]).collect();
+            let expected = naive_log_density(&w, promp.mean(), &cov);
+            assert!(
+                (value - expected).abs() < 1e-9 * (1.0 + expected.abs()),
+                "column {j}: {value} vs {expected}"
+            );
+        }
+        let short = Mat::<f64>::zeros(size - 1, 2);
+        assert!(matches!(
+            promp.weight_log_densities(short.as_ref()),
+            Err(Error::DimensionMismatch { .. })
+        ));
+        let mut bad = weights.clone();
+        bad[(0, columns - 1)] = f64::NAN;
+        let failed = promp.weight_log_densities(bad.as_ref());
+        assert!(
+            matches!(failed, Err(Error::NonFinite { row, .. }) if row == columns - 1),
+            "{failed:?}"
+        );
+    }
+}
+
+#[test]
 fn batch_equals_one_segment_at_a_time_bit_for_bit() {
     use probseg_promp::{BATCH_LANES, SegmentBatch};
     for (seed, dims, count, n) in [(11, 1, 4, 9), (12, 3, 5, 23), (13, 7, 8, 60)] {

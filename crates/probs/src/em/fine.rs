@@ -20,6 +20,7 @@ use super::e_step::EStep;
 use super::m_step::{ALPHA_FLOOR, Mixture};
 use crate::error::{Error, Result};
 use crate::scorer::FineShapeModel;
+use faer::Mat;
 use mixture::{NormalInverseWishart, PooledMember};
 use promp::fine::{
     DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
@@ -31,6 +32,10 @@ use std::collections::BTreeMap;
 /// EM iterations of a fine part per M-step from a warm start, and from none.
 const WARM_ITERATIONS: usize = 20;
 const COLD_ITERATIONS: usize = 200;
+
+/// Segments per triangular solve of the coarse terms (`Em::coarse_scores`): a fixed size, so
+/// that the blocks, and with them the result, do not depend on the number of threads.
+const COARSE_BLOCK: usize = 256;
 
 /// What the fine-shape likelihood needs of every candidate segment, fixed for the run.
 pub(crate) struct FineContext {
@@ -187,22 +192,68 @@ impl Em<'_> {
                 .par_iter()
                 .map(|geometry| model.mean_energies(geometry))
                 .collect();
+            // The coarse terms `log N(ŵ | μ_k, Σ_k)`, one triangular solve per primitive and
+            // block of segments (of a fixed size: the same result for any number of threads).
+            let coarse = self.coarse_scores(&promps)?;
             let mut scored = vec![0.0; total * missing.len()];
             scored
                 .par_chunks_mut(missing.len())
                 .enumerate()
-                .try_for_each(|(g, out)| {
+                .for_each(|(g, out)| {
                     let member = context.member(g, 1.0);
-                    model.log_densities_given(
-                        promps.iter().copied(),
+                    model.log_densities_with_coarse(
+                        &coarse[g * missing.len()..(g + 1) * missing.len()],
                         member.stats,
                         member.geometry,
                         &energies[context.geometry_of[g]],
                         out,
                     )
-                })?;
+                });
             Ok(scored)
         })
+    }
+
+    /// `log N(ŵ_g | μ_k, Σ_k)` of every global segment `g` under every primitive of `promps`,
+    /// `[g · K + k]` ([`Promp::weight_log_densities`] on blocks of [`COARSE_BLOCK`]
+    /// segments); 0 for a segment whose scored rows do not determine its weights (scored
+    /// `−∞` whatever its coarse term).
+    fn coarse_scores(&self, promps: &[&Promp]) -> Result<Vec<f64>> {
+        let context = self.fine_context();
+        let total = self.context.lengths.len();
+        let k_count = promps.len();
+        let starts: Vec<usize> = (0..total).step_by(COARSE_BLOCK).collect();
+        let blocks = starts
+            .par_iter()
+            .map(|&start| {
+                let end = (start + COARSE_BLOCK).min(total);
+                let size = context.stats[start].weights.len();
+                let determined =
+                    |g: usize| context.geometries[context.geometry_of[g]].determines_weights();
+                let weights = Mat::from_fn(size, end - start, |i, j| {
+                    let g = start + j;
+                    if determined(g) {
+                        context.stats[g].weights[i]
+                    } else {
+                        0.0
+                    }
+                });
+                let mut block = vec![0.0; (end - start) * k_count];
+                for (k, promp) in promps.iter().enumerate() {
+                    let values =
+                        promp
+                            .weight_log_densities(weights.as_ref())
+                            .map_err(|source| Error::Promp {
+                                context: format!("the weights of segments {start}..{end}"),
+                                source: Box::new(source),
+                            })?;
+                    for (j, value) in values.into_iter().enumerate() {
+                        block[j * k_count + k] = if determined(start + j) { value } else { 0.0 };
+                    }
+                }
+                Ok(block)
+            })
+            .collect::<Result<Vec<Vec<f64>>>>()?;
+        Ok(blocks.into_iter().flatten().collect())
     }
 
     /// The white noise `σ_d²`: the remainders' energy over their rows, each segment weighted
