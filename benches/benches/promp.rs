@@ -245,5 +245,92 @@ fn fine_shape(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, projection, likelihood, marginals, fine_shape);
+/// What the fine-shape E-step computes per primitive for every segment and per geometry, the
+/// two ways: the coarse terms `log N(ŵ | μ_k, Σ_k)` of 512 segments' weights under one of the
+/// 10 primitives, one vector solve per segment (`Promp::weight_log_density`) against one
+/// triangular solve with 512 right-hand sides (`Promp::weight_log_densities`); and `‖M η‖²` of
+/// the 10 primitives' fine parts in one geometry, one quadratic form per primitive and
+/// dimension (`FinePart::mean_energies`) against one matrix product
+/// (`FinePart::mean_energies_of`).
+fn fine_shape_batched(c: &mut Criterion) {
+    const SEGMENTS: usize = 512;
+    let mut rng = StdRng::seed_from_u64(4);
+    let basis = RbfBasis::new(BASIS, 0.5).unwrap();
+    let projector = Projector::new(basis.clone(), 1e-6).unwrap();
+    let primitives = library(&mut rng, &projector);
+    let size = primitives[0].mean().len();
+    let weights = Mat::from_fn(size, SEGMENTS, |i, _| {
+        let x: f64 = StandardNormal.sample(&mut rng);
+        primitives[0].mean()[i] + 0.1 * x
+    });
+    let columns: Vec<Vec<f64>> = (0..SEGMENTS)
+        .map(|j| (0..size).map(|i| weights[(i, j)]).collect())
+        .collect();
+    let mut group = c.benchmark_group("fine_shape_coarse_terms_7dof_512_segments");
+    group.bench_function("one_solve_per_segment", |b| {
+        b.iter(|| {
+            let values: Vec<f64> = columns
+                .iter()
+                .map(|w| primitives[0].weight_log_density(black_box(w)).unwrap())
+                .collect();
+            black_box(values);
+        })
+    });
+    group.bench_function("one_solve_for_all", |b| {
+        b.iter(|| {
+            black_box(
+                primitives[0]
+                    .weight_log_densities(black_box(weights.as_ref()))
+                    .unwrap(),
+            );
+        })
+    });
+    group.finish();
+
+    let fine_basis = RbfBasis::new(
+        promp::fine::DEFAULT_FINE_COUNT,
+        promp::fine::DEFAULT_FINE_WIDTH,
+    )
+    .unwrap();
+    let bf = fine_basis.count();
+    let parts: Vec<promp::fine::FinePart> = (0..PRIMITIVES)
+        .map(|_| promp::fine::FinePart {
+            eta: (0..DIMS * bf)
+                .map(|_| StandardNormal.sample(&mut rng))
+                .collect(),
+            beta: vec![0.1; DIMS],
+            a2: vec![1e-4; DIMS],
+        })
+        .collect();
+    let geometry = promp::fine::Geometry::of_rows(&basis, &fine_basis, STEPS, 1..STEPS);
+    let refs: Vec<&promp::fine::FinePart> = parts.iter().collect();
+    let mut group = c.benchmark_group("fine_shape_mean_energies_7dof_10_primitives");
+    group.bench_function("quadratic_forms", |b| {
+        b.iter(|| {
+            let energies: Vec<Vec<f64>> = parts
+                .iter()
+                .map(|part| part.mean_energies(black_box(&geometry)))
+                .collect();
+            black_box(energies);
+        })
+    });
+    group.bench_function("one_matrix_product", |b| {
+        b.iter(|| {
+            black_box(promp::fine::FinePart::mean_energies_of(
+                &refs,
+                black_box(&geometry),
+            ));
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    projection,
+    likelihood,
+    marginals,
+    fine_shape,
+    fine_shape_batched
+);
 criterion_main!(benches);
