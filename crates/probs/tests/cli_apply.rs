@@ -26,6 +26,29 @@ fn run(command: &mut Command) -> std::process::Output {
     output
 }
 
+/// `probs segment FILES --heuristic curvature [EXTRA] --quiet --out OUT`, which must succeed.
+fn segment_with_curvature(files: &[PathBuf], extra: &[&str], out: &Path) {
+    run(probs()
+        .arg("segment")
+        .args(files)
+        .args(["--heuristic", "curvature"])
+        .args(extra)
+        .args(["--quiet", "--out"])
+        .arg(out));
+}
+
+/// `probs predict --library LIBRARY FILES --quiet --out OUT`, which must succeed.
+fn predict_with(library: &Path, files: &[PathBuf], out: &Path) {
+    run(probs()
+        .arg("predict")
+        .arg("--library")
+        .arg(library)
+        .args(files)
+        .arg("--quiet")
+        .arg("--out")
+        .arg(out));
+}
+
 fn one_line_error(command: &mut Command) -> String {
     let output = command.output().unwrap();
     assert!(!output.status.success(), "unexpected success");
@@ -39,23 +62,12 @@ fn predict_on_the_training_files_reproduces_segment() {
     let dir = tempfile::tempdir().unwrap();
     let (files, _) = write_task(dir.path(), 6);
     let trained = dir.path().join("trained");
-    run(probs()
-        .arg("segment")
-        .args(&files)
-        .args(["--heuristic", "curvature", "--quiet", "--out"])
-        .arg(&trained));
+    segment_with_curvature(&files, &[], &trained);
     let library = trained.join("library.json");
     let stored = probseg::Library::load(&library).unwrap();
     assert_eq!(stored.application.heuristics, vec!["curvature".to_string()]);
     let predicted = dir.path().join("predicted");
-    run(probs()
-        .arg("predict")
-        .arg("--library")
-        .arg(&library)
-        .args(&files)
-        .arg("--quiet")
-        .arg("--out")
-        .arg(&predicted));
+    predict_with(&library, &files, &predicted);
     let expected = std::fs::read_to_string(trained.join("segmentation.csv")).unwrap();
     let found = std::fs::read_to_string(predicted.join("segmentation.csv")).unwrap();
     assert_eq!(found, expected);
@@ -239,18 +251,9 @@ fn columns_select_the_motion_beside_text_and_predict_reads_the_library_s() {
         })
         .collect();
     let plain = dir.path().join("plain");
-    run(probs()
-        .arg("segment")
-        .args(&files)
-        .args(["--heuristic", "curvature", "--quiet", "--out"])
-        .arg(&plain));
+    segment_with_curvature(&files, &[], &plain);
     let selected = dir.path().join("selected");
-    run(probs()
-        .arg("segment")
-        .args(&noted_files)
-        .args(["--columns", "x,y", "--heuristic", "curvature", "--quiet"])
-        .arg("--out")
-        .arg(&selected));
+    segment_with_curvature(&noted_files, &["--columns", "x,y"], &selected);
     let plain_csv = std::fs::read_to_string(plain.join("segmentation.csv")).unwrap();
     let selected_csv = std::fs::read_to_string(selected.join("segmentation.csv")).unwrap();
     assert!(!segments_of(&plain_csv).is_empty());
@@ -271,14 +274,7 @@ fn columns_select_the_motion_beside_text_and_predict_reads_the_library_s() {
     assert!(error.contains("note"), "{error}");
     // `predict` takes the library's columns from the noted files, by name.
     let predicted = dir.path().join("predicted");
-    run(probs()
-        .arg("predict")
-        .arg("--library")
-        .arg(&library)
-        .args(&noted_files)
-        .arg("--quiet")
-        .arg("--out")
-        .arg(&predicted));
+    predict_with(&library, &noted_files, &predicted);
     let predicted_csv = std::fs::read_to_string(predicted.join("segmentation.csv")).unwrap();
     assert_eq!(segments_of(&predicted_csv), segments_of(&selected_csv));
 }
