@@ -576,11 +576,12 @@ impl FinePart {
                 group_of.push(group);
             }
         }
-        // The misfit search's groups of members, once for every iteration.
+        // The misfit search's `(m, r)` group of each geometry, once for every iteration (the
+        // geometries are in the members' order of first appearance, so are the groups).
         let mut misfit_groups = MisfitGroups::default();
-        let misfit_group_of: Vec<usize> = members
+        let misfit_group_of_geometry: Vec<usize> = geometries
             .iter()
-            .map(|x| misfit_groups.of(x.geometry.rows as f64, x.geometry.fine_rank as f64))
+            .map(|g| misfit_groups.of(g.rows as f64, g.fine_rank as f64))
             .collect();
         // `‖M η_d‖²` per geometry and dimension, kept up to date as each `η_d` changes.
         let mut energies: Vec<Vec<f64>> =
@@ -670,12 +671,12 @@ impl FinePart {
                     .iter()
                     .zip(&scored)
                     .zip(&moments)
-                    .zip(&misfit_group_of)
-                    .map(|(((x, &(_, z, z2)), &(mm, ms)), &group)| {
+                    .zip(&group_of)
+                    .map(|(((x, &(_, z, z2)), &(mm, ms)), &g)| {
                         let first = 1.0 + beta * z;
                         let second = 1.0 + 2.0 * beta * z + beta * beta * z2;
                         let e2 = x.stats.fine_energy[d] - 2.0 * first * ms + second * mm;
-                        (group, x.weight, e2.max(0.0))
+                        (misfit_group_of_geometry[g], x.weight, e2.max(0.0))
                     });
                 fine.a2[d] = misfit_groups.search(residuals, sigma2[d]).0;
             }
