@@ -40,6 +40,12 @@
 //! of [`WARPS`] under a uniform prior, chosen per segment as a label is (the classification
 //! likelihood: `− ln |WARPS|` per segment). Each warp gives a density of the segment's
 //! values, so no Jacobian enters. Findings: `docs/experiments.md`, "Time warps per segment".
+//!
+//! The column after it is the amplitude column with every `η_{k,d}` integrated out too, under
+//! `N(0, τ_d² I)` with one `τ_d²` per dimension chosen by the evidence
+//! ([`promp::fine::eta_occam`], what the fine-shape EM's objective charges since session 23),
+//! in place of `½ ln N` per value of `η`. Findings: `docs/experiments.md`, "The fine means
+//! by their evidence".
 
 use crate::tasks;
 use datasets::Task;
@@ -158,13 +164,19 @@ enum Model {
     /// prior, chosen as the labels are (the classification likelihood, `− ln |WARPS|` per
     /// segment).
     Warped,
+    /// [`Model::Amplitude`] with every `η_{k,d}` integrated out under `N(0, τ_d² I)`, one
+    /// `τ_d²` per dimension shared by the primitives and chosen by the evidence (empirical
+    /// Bayes, as the coarse weights' prior is): [`promp::fine::eta_occam`] in place of `½ ln N` per
+    /// value of `η`.
+    Evidence,
 }
 
-const MODELS: [Model; 4] = [
+const MODELS: [Model; 5] = [
     Model::WeightSpace,
     Model::FineMean,
     Model::Amplitude,
     Model::Warped,
+    Model::Evidence,
 ];
 
 /// The maximum-likelihood fine part of one primitive from its segments `members` (without
@@ -183,6 +195,21 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
         ..FineFit::default()
     };
     FinePart::fit(&members, sigma2, None, settings).0
+}
+
+/// The maximum-likelihood fine part of one primitive with the amplitude: its log-likelihood
+/// and its [`FinePart::information_spectra`].
+fn fit_fine_spectrum(members: &[&Stats], sigma2: &[f64]) -> (f64, Vec<Vec<(f64, f64)>>) {
+    let members: Vec<Member<'_>> = members
+        .iter()
+        .map(|st| Member {
+            stats: &st.stats,
+            geometry: &st.geometry,
+            weight: 1.0,
+        })
+        .collect();
+    let (log_lik, part) = FinePart::fit(&members, sigma2, None, FineFit::default());
+    (log_lik, part.information_spectra(&members, sigma2))
 }
 
 /// `Σ_k log p(Ŵ_k)`: every class's coarse weights by their evidence under the shared
@@ -358,7 +385,19 @@ fn score_with<'a>(
     let (coarse, prior_factor) = coarse_evidence(&classes, &sigma2);
     shape += coarse;
     let mut parameters = 0.0;
-    if with_fine {
+    if model == Model::Evidence {
+        let fits: Vec<_> = classes
+            .iter()
+            .map(|members| fit_fine_spectrum(members, &sigma2))
+            .collect();
+        shape += fits.iter().map(|f| f.0).sum::<f64>();
+        for d in 0..dims {
+            let spectra: Vec<&[(f64, f64)]> = fits.iter().map(|f| f.1[d].as_slice()).collect();
+            shape -= promp::fine::eta_occam(&spectra).0;
+        }
+        // β and a² per primitive and dimension; τ² per dimension.
+        parameters += 2.0 * dims as f64 * classes.len() as f64 + dims as f64;
+    } else if with_fine {
         for members in &classes {
             let rank = members
                 .iter()
@@ -804,9 +843,9 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
     );
     println!(
         "| segmentation | K | cuts per demonstration | weight space | fine mean | fine mean and \
-         amplitude (shape, semi-Markov, cost) | warped |"
+         amplitude (shape, semi-Markov, cost) | warped | η by its evidence (shape, cost) |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|");
     // The amplitude column carries the parts of its objective.
     let last = MODELS
         .iter()
@@ -816,6 +855,10 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
         .iter()
         .position(|&m| m == Model::Warped)
         .expect("the warped column");
+    let evidence_column = MODELS
+        .iter()
+        .position(|&m| m == Model::Evidence)
+        .expect("the evidence column");
     for ((name, seg), row) in rows.iter().zip(&scores) {
         let k = seg.iter().map(|s| s.label).max().map_or(0, |m| m + 1);
         let cuts = (seg.len() as f64 - demos) / demos;
@@ -827,12 +870,16 @@ fn check(task: &Task, heuristic: &str, add_truth: bool) -> Result<(), String> {
         let parts = row[last].as_ref().map_or(String::new(), |s| {
             format!(" ({:.0}, {:.0}, {:.0})", s.shape, s.semi_markov, s.cost)
         });
+        let evidence_parts = row[evidence_column].as_ref().map_or(String::new(), |s| {
+            format!(" ({:.0}, {:.0})", s.shape, s.cost)
+        });
         println!(
-            "| {name} | {k} | {cuts:.1} | {} | {} | {}{parts} | {} |",
+            "| {name} | {k} | {cuts:.1} | {} | {} | {}{parts} | {} | {}{evidence_parts} |",
             cell(0),
             cell(1),
             cell(last),
-            cell(warped_column)
+            cell(warped_column),
+            cell(evidence_column)
         );
     }
     let unscored: Vec<&str> = rows

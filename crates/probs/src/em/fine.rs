@@ -9,8 +9,9 @@
 //! within-class covariance (whose strength is chosen by the weighted evidence), the fine parts
 //! by [`FinePart::fit`] warm-started from the previous library, `σ²` from the remainders.
 //! The objective that compares libraries integrates the coarse weights out of the most
-//! probable labelled segmentations (their normal–inverse-Wishart evidence) and charges
-//! `½ ln N` per other parameter.
+//! probable labelled segmentations (their normal–inverse-Wishart evidence), and the fine
+//! means `η_k` too (their Gaussian evidence, [`promp::fine::eta_occam`]), and charges `½ ln N`
+//! per other parameter.
 //!
 //! [`Likelihood::FineShape`]: crate::Likelihood::FineShape
 
@@ -388,9 +389,13 @@ impl Em<'_> {
     /// The fine-shape objective of `(mixture, e)`: the most probable labelled segmentations'
     /// `Σ log f` with each segment's coarse term `log N(ŵ | μ_k, Σ_k)` replaced by its class's
     /// normal–inverse-Wishart evidence (the coarse weights integrated out, so that a primitive
-    /// pays for its `μ_k, Σ_k` through the evidence), minus `½ ln N` per other parameter:
-    /// per primitive `D (1 + r + 1)` for the fine part, 2 for its duration, `K` for its
-    /// transitions, `K − 1` starts and `D` noises (`N` the segments).
+    /// pays for its `μ_k, Σ_k` through the evidence), minus the fine means' Occam factors
+    /// ([`promp::fine::eta_occam`]: `η_k` integrated out under `N(0, τ_d² I)`, at the
+    /// least-cost `τ_d²` of each dimension, so that a primitive pays for its fine mean by
+    /// what its segments determine of it rather than `½ ln N` per value), minus `½ ln N`
+    /// per other parameter: per primitive `2D` for `β` and `a²`, 2 for its duration, `K`
+    /// for its transitions, `K − 1` starts, `D` noises and `D` prior variances (`N` the
+    /// segments).
     pub(crate) fn fine_penalised(&self, mixture: &Mixture, e: &EStep) -> Result<f64> {
         let context = self.fine_context();
         let step = e
@@ -416,25 +421,33 @@ impl Em<'_> {
                     })?;
             }
         }
+        // The fine means' Occam factors: each class's information spectra at its part, one
+        // prior variance per dimension shared by the classes.
+        let spectra: Vec<Vec<Vec<(f64, f64)>>> = classes
+            .iter()
+            .enumerate()
+            .filter(|(_, class)| !class.is_empty())
+            .map(|(label, class)| {
+                let members: Vec<Member<'_>> =
+                    class.iter().map(|&(g, w)| context.member(g, w)).collect();
+                fine.parts[label].information_spectra(&members, &fine.noise)
+            })
+            .collect();
+        let occam: f64 = (0..self.context.dims())
+            .map(|d| {
+                let of_d: Vec<&[(f64, f64)]> = spectra.iter().map(|s| s[d].as_slice()).collect();
+                promp::fine::eta_occam(&of_d).0
+            })
+            .sum();
         classes.retain(|c| !c.is_empty());
         let (_, evidence) = self.pooled_prior(&classes, &fine.noise)?;
         let dims = self.context.dims() as f64;
-        // Per class the rank of `V` its segments reach.
-        let fine_parameters: f64 = classes
-            .iter()
-            .map(|class| {
-                let rank = class
-                    .iter()
-                    .map(|&(g, _)| context.geometries[context.geometry_of[g]].fine_rank())
-                    .max()
-                    .unwrap_or(0);
-                dims * (2.0 + rank as f64)
-            })
-            .sum();
         let k = classes.len() as f64;
-        let parameters = fine_parameters + 2.0 * k + k * k + (k - 1.0) + dims;
+        // Per primitive `β_d` and `a_d²`, its duration (2), transitions with the end (`K`);
+        // `K − 1` starts; per dimension `σ_d²` and the fine means' prior variance `τ_d²`.
+        let parameters = 2.0 * dims * k + 2.0 * k + k * k + (k - 1.0) + 2.0 * dims;
         let segments: usize = e.map.iter().map(Vec::len).sum();
         let fit: f64 = step.map_log_score.iter().sum();
-        Ok(fit - plug_in + evidence - 0.5 * parameters * (segments.max(1) as f64).ln())
+        Ok(fit - plug_in + evidence - occam - 0.5 * parameters * (segments.max(1) as f64).ln())
     }
 }
