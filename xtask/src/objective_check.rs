@@ -179,17 +179,22 @@ const MODELS: [Model; 5] = [
     Model::Evidence,
 ];
 
-/// The maximum-likelihood fine part of one primitive from its segments `members` (without
-/// `amplitude`, `β = 0`): its log-likelihood.
-fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
-    let members: Vec<Member<'_>> = members
+/// The segments of one class as members of weight 1 for [`FinePart::fit`].
+fn fine_members<'a>(members: &[&'a Stats]) -> Vec<Member<'a>> {
+    members
         .iter()
         .map(|st| Member {
             stats: &st.stats,
             geometry: &st.geometry,
             weight: 1.0,
         })
-        .collect();
+        .collect()
+}
+
+/// The maximum-likelihood fine part of one primitive from its segments `members` (without
+/// `amplitude`, `β = 0`): its log-likelihood.
+fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
+    let members = fine_members(members);
     let settings = FineFit {
         amplitude,
         ..FineFit::default()
@@ -200,14 +205,7 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
 /// The maximum-likelihood fine part of one primitive with the amplitude: its log-likelihood
 /// and its [`FinePart::information_spectra`].
 fn fit_fine_spectrum(members: &[&Stats], sigma2: &[f64]) -> (f64, Vec<Vec<(f64, f64)>>) {
-    let members: Vec<Member<'_>> = members
-        .iter()
-        .map(|st| Member {
-            stats: &st.stats,
-            geometry: &st.geometry,
-            weight: 1.0,
-        })
-        .collect();
+    let members = fine_members(members);
     let (log_lik, part) = FinePart::fit(&members, sigma2, None, FineFit::default());
     (log_lik, part.information_spectra(&members, sigma2))
 }

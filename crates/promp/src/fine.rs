@@ -376,28 +376,34 @@ impl MisfitGroups {
     }
 }
 
+/// The middle of the bracket that golden-section search for a maximum of `f` on `[lo, hi]`
+/// narrows to a width of `width` (one maximum inside, or a local one).
+fn golden_section(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, width: f64) -> f64 {
+    let ratio = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    while hi - lo > width {
+        if f1 < f2 {
+            (lo, x1, f1) = (x1, x2, f2);
+            x2 = lo + ratio * (hi - lo);
+            f2 = f(x2);
+        } else {
+            (hi, x2, f2) = (x2, x1, f1);
+            x1 = hi - ratio * (hi - lo);
+            f1 = f(x1);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 /// The search of [`best_misfit`] over items already grouped by `(m, r)`.
 fn golden_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
     let value = |a2: f64| misfit_value(items, sigma2, a2);
     let at = |x: f64| value(sigma2 * x.exp());
-    let ratio = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = ((1e-10f64).ln(), (1e10f64).ln());
-    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut f1, mut f2) = (at(x1), at(x2));
     // Down to a width of 1e-10 in `ln a²` (56 steps from 46): `a²` to a relative 1e-10,
     // beyond which the value, flat at its maximum, no longer changes.
-    while hi - lo > 1e-10 {
-        if f1 < f2 {
-            (lo, x1, f1) = (x1, x2, f2);
-            x2 = lo + ratio * (hi - lo);
-            f2 = at(x2);
-        } else {
-            (hi, x2, f2) = (x2, x1, f1);
-            x1 = hi - ratio * (hi - lo);
-            f1 = at(x1);
-        }
-    }
-    let a2 = sigma2 * (0.5 * (lo + hi)).exp();
+    let x = golden_section(at, (1e-10f64).ln(), (1e10f64).ln(), 1e-10);
+    let a2 = sigma2 * x.exp();
     let (inside, zero) = (value(a2), value(0.0));
     if zero >= inside {
         (0.0, zero)
@@ -447,25 +453,11 @@ pub fn eta_occam(spectra: &[&[(f64, f64)]]) -> (f64, f64) {
     let best = (0..grid.len())
         .min_by(|&a, &b| values[a].total_cmp(&values[b]))
         .expect("a grid");
-    let (mut lo, mut hi) = (
+    let (lo, hi) = (
         grid[best.saturating_sub(1)],
         grid[(best + 1).min(grid.len() - 1)],
     );
-    let ratio = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut x1, mut x2) = (hi - ratio * (hi - lo), lo + ratio * (hi - lo));
-    let (mut f1, mut f2) = (total(x1), total(x2));
-    while hi - lo > 1e-8 {
-        if f1 > f2 {
-            (lo, x1, f1) = (x1, x2, f2);
-            x2 = lo + ratio * (hi - lo);
-            f2 = total(x2);
-        } else {
-            (hi, x2, f2) = (x2, x1, f1);
-            x1 = hi - ratio * (hi - lo);
-            f1 = total(x1);
-        }
-    }
-    let x = 0.5 * (lo + hi);
+    let x = golden_section(|x| -total(x), lo, hi, 1e-8);
     let refined = total(x);
     if refined <= values[best] {
         (refined, x.exp())
