@@ -51,7 +51,7 @@ use crate::tasks;
 use datasets::Task;
 use mixture::{PooledMember, pooled_prior};
 use promp::RbfBasis;
-use promp::fine::{FineFit, FinePart, Geometry, Member, SegmentStats};
+use promp::fine::{Direction, FineFit, FinePart, Geometry, Member, SegmentStats};
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -204,10 +204,13 @@ fn fit_fine(members: &[&Stats], sigma2: &[f64], amplitude: bool) -> f64 {
 
 /// The maximum-likelihood fine part of one primitive with the amplitude: its log-likelihood
 /// and its [`FinePart::information_spectra`].
-fn fit_fine_spectrum(members: &[&Stats], sigma2: &[f64]) -> (f64, Vec<Vec<(f64, f64)>>) {
+fn fit_fine_spectrum(members: &[&Stats], sigma2: &[f64]) -> (f64, Vec<Vec<Direction>>) {
     let members = fine_members(members);
     let (log_lik, part) = FinePart::fit(&members, sigma2, None, FineFit::default());
-    (log_lik, part.information_spectra(&members, sigma2))
+    let spectra = part
+        .information_spectra(&members, sigma2)
+        .expect("the fine fit of finite segments is finite");
+    (log_lik, spectra)
 }
 
 /// `Σ_k log p(Ŵ_k)`: every class's coarse weights by their evidence under the shared
@@ -390,7 +393,7 @@ fn score_with<'a>(
             .collect();
         shape += fits.iter().map(|f| f.0).sum::<f64>();
         for d in 0..dims {
-            let spectra: Vec<&[(f64, f64)]> = fits.iter().map(|f| f.1[d].as_slice()).collect();
+            let spectra: Vec<&[Direction]> = fits.iter().map(|f| f.1[d].as_slice()).collect();
             shape -= promp::fine::eta_occam(&spectra).0;
         }
         // β and a² per primitive and dimension; τ² per dimension.

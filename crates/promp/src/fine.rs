@@ -26,6 +26,9 @@ use crate::linalg::{cholesky_in_place, half_log_det, solve_lower, solve_lower_tr
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+mod evidence;
+pub use evidence::{Direction, eta_occam, occam};
+
 /// Functions of the finer basis `F` by default.
 pub const DEFAULT_FINE_COUNT: usize = 24;
 /// Width of `F`'s functions relative to their spacing by default (0.5 leaves a smooth
@@ -412,60 +415,6 @@ fn golden_misfit(items: &[(f64, f64, f64, f64)], sigma2: f64) -> (f64, f64) {
     }
 }
 
-/// What integrating one dimension's `η` out of a primitive's maximum-likelihood fit costs,
-/// under the prior `η ~ N(0, τ² I)` (beyond the paper; the fine part's Occam factor in place
-/// of `½ ln N` per value of `η`): with the spectrum `(λ_j, p_j)` of
-/// [`FinePart::information_spectra`],
-///
-/// `ℓ(η̂) − ln p(Y) = Σ_j [½ ln(1 + τ² λ_j) + ½ λ_j p_j / (1 + τ² λ_j)]`,
-///
-/// exact when the log-likelihood is quadratic in `η` (without the amplitude) and its Laplace
-/// approximation with the expected information otherwise. A direction the segments say
-/// little about (`τ² λ_j ≪ 1`) costs nearly nothing; a well-determined one about
-/// `½ ln(τ² λ_j) + p_j / 2τ²`.
-pub fn occam(spectrum: &[(f64, f64)], tau2: f64) -> f64 {
-    spectrum
-        .iter()
-        .map(|&(l, p)| 0.5 * (tau2 * l).ln_1p() + 0.5 * l * p / (1.0 + tau2 * l))
-        .sum()
-}
-
-/// The least total [`occam`] of several primitives' spectra in one dimension over a prior
-/// variance `τ²` they share (empirical Bayes), and that `τ²`: a grid over `ln τ²` in steps of
-/// 0.25 across 24 decades around the mean `p_j`, refined by golden section between the best
-/// point's neighbours to a width of 1e-8.
-pub fn eta_occam(spectra: &[&[(f64, f64)]]) -> (f64, f64) {
-    let total = |ln_tau2: f64| -> f64 { spectra.iter().map(|s| occam(s, ln_tau2.exp())).sum() };
-    let (sum, count) = spectra
-        .iter()
-        .flat_map(|s| s.iter())
-        .fold((0.0_f64, 0.0_f64), |(a, n), &(_, p)| (a + p, n + 1.0));
-    if count == 0.0 {
-        return (0.0, 1.0);
-    }
-    let centre = (sum / count).max(f64::MIN_POSITIVE).ln();
-    let span = 12.0 * std::f64::consts::LN_10;
-    let steps = (2.0 * span / 0.25) as usize;
-    let grid: Vec<f64> = (0..=steps)
-        .map(|i| centre - span + i as f64 * 0.25)
-        .collect();
-    let values: Vec<f64> = grid.iter().map(|&x| total(x)).collect();
-    let best = (0..grid.len())
-        .min_by(|&a, &b| values[a].total_cmp(&values[b]))
-        .expect("a grid");
-    let (lo, hi) = (
-        grid[best.saturating_sub(1)],
-        grid[(best + 1).min(grid.len() - 1)],
-    );
-    let x = golden_section(|x| -total(x), lo, hi, 1e-8);
-    let refined = total(x);
-    if refined <= values[best] {
-        (refined, x.exp())
-    } else {
-        (values[best], grid[best].exp())
-    }
-}
-
 /// The settings of [`FinePart::fit`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FineFit {
@@ -588,67 +537,6 @@ impl FinePart {
         let z = numerator / precision;
         value += -0.5 * precision.ln() + 0.5 * precision * z * z;
         (value, z, z * z + 1.0 / precision)
-    }
-
-    /// The information the weighted `members` carry about each `η_d` at these parameters:
-    /// `H_d = Σ_i w_i E[(1 + β_d z_i)²] M_iᵀM_i / (m_i a_d² + σ_d²)` (`B_f × B_f`, row-major,
-    /// one per dimension), with each `z_i`'s posterior under this part. With `β = 0` it is
-    /// minus the Hessian of the weighted log-likelihood in `η_d` (which is then quadratic in
-    /// `η_d`); with an amplitude it is the expected complete-data information of the EM of
-    /// [`FinePart::fit`]. What the evidence of `η_d` under a Gaussian prior `N(0, τ² I)`
-    /// needs: `ln p(Y) = ℓ(η̂) − ½ ln |I + τ² H| − ½ η̂ᵀ H (I + τ² H)⁻¹ η̂` at the
-    /// maximum-likelihood `η̂` (exact when the log-likelihood is quadratic).
-    pub fn information(&self, members: &[Member<'_>], sigma2: &[f64]) -> Vec<Vec<f64>> {
-        let Some(first) = members.first() else {
-            return vec![Vec::new(); sigma2.len()];
-        };
-        let bf = first.geometry.fine_count();
-        let mut out = vec![vec![0.0; bf * bf]; sigma2.len()];
-        for x in members {
-            let (_, z, z2) = self.log_density(x.stats, x.geometry, sigma2);
-            for (d, h) in out.iter_mut().enumerate() {
-                let beta = self.beta[d];
-                let v = x.geometry.rows as f64 * self.a2[d] + sigma2[d];
-                let second = x.weight * (1.0 + 2.0 * beta * z + beta * beta * z2) / v;
-                h.iter_mut()
-                    .zip(&x.geometry.fine_gram)
-                    .for_each(|(a, g)| *a += second * g);
-            }
-        }
-        out
-    }
-
-    /// Per dimension `d`, the eigenvalues `λ_j ≥ 0` of [`FinePart::information`]'s `H_d`
-    /// with the squared projections `p_j = (u_jᵀ η_d)²` of this part's `η_d` on their
-    /// eigenvectors `u_j`: what [`occam`] needs, for any prior variance.
-    pub fn information_spectra(
-        &self,
-        members: &[Member<'_>],
-        sigma2: &[f64],
-    ) -> Vec<Vec<(f64, f64)>> {
-        let info = self.information(members, sigma2);
-        info.iter()
-            .enumerate()
-            .map(|(d, h)| {
-                let bf = (h.len() as f64).sqrt() as usize;
-                if bf == 0 {
-                    return Vec::new();
-                }
-                let matrix =
-                    faer::Mat::from_fn(bf, bf, |i, j| 0.5 * (h[i * bf + j] + h[j * bf + i]));
-                let Ok(eigen) = matrix.self_adjoint_eigen(faer::Side::Lower) else {
-                    return Vec::new();
-                };
-                let eta = &self.eta[d * bf..(d + 1) * bf];
-                (0..bf)
-                    .map(|j| {
-                        let u = eigen.U().col(j);
-                        let projection: f64 = (0..bf).map(|i| u[i] * eta[i]).sum();
-                        (eigen.S()[j].max(0.0), projection * projection)
-                    })
-                    .collect()
-            })
-            .collect()
     }
 
     /// The fine part of highest weighted log-likelihood `Σ_i w_i log N(Vᵀs_i | …)` over
@@ -1093,164 +981,6 @@ mod tests {
             .map(|x| params.log_density(x.stats, x.geometry, &sigma2).0)
             .sum();
         assert!((direct - with).abs() < 1e-9 * with.abs());
-    }
-
-    /// Without an amplitude the information is minus the Hessian of the weighted
-    /// log-likelihood in `η_d` (central differences, exact for a quadratic up to rounding).
-    #[test]
-    fn the_information_is_the_hessian_without_an_amplitude() {
-        let mut rng = StdRng::seed_from_u64(13);
-        let items = amplitude_members(&mut rng, 6);
-        let all = members(&items, |i| 0.5 + i as f64 * 0.25);
-        let sigma2 = [1e-6 / 3.0];
-        let flat = FineFit {
-            amplitude: false,
-            ..FineFit::default()
-        };
-        let (_, part) = FinePart::fit(&all, &sigma2, None, flat);
-        let info = part.information(&all, &sigma2);
-        let bf = all[0].geometry.fine_count();
-        let value = |p: &FinePart| -> f64 {
-            all.iter()
-                .map(|x| x.weight * p.log_density(x.stats, x.geometry, &sigma2).0)
-                .sum()
-        };
-        let scale = info[0].iter().fold(0.0_f64, |m, &v| m.max(v.abs()));
-        let h = 1e-2 / scale.sqrt();
-        for i in 0..bf {
-            for j in 0..bf {
-                let shifted = |si: f64, sj: f64| {
-                    let mut p = part.clone();
-                    p.eta[i] += si;
-                    p.eta[j] += sj;
-                    value(&p)
-                };
-                let second = (shifted(h, h) - shifted(h, -h) - shifted(-h, h) + shifted(-h, -h))
-                    / (4.0 * h * h);
-                assert!(
-                    (-second - info[0][i * bf + j]).abs() < 1e-5 * scale,
-                    "({i}, {j}): {} against {}",
-                    -second,
-                    info[0][i * bf + j]
-                );
-            }
-        }
-    }
-
-    /// Without an amplitude, the maximum-likelihood fit minus [`occam`] is the exact log
-    /// evidence with `η ~ N(0, τ² I)` integrated out: the dense Gaussian of every segment's
-    /// fine coordinates `cᵢ = Vᵢᵀsᵢ` stacked, covariance `τ² M Mᵀ + diag(mᵢ a² + σ²)`. And
-    /// [`eta_occam`] finds the least total cost over `τ²`.
-    #[test]
-    fn occam_is_the_exact_evidence_of_eta_without_an_amplitude() {
-        let mut rng = StdRng::seed_from_u64(14);
-        let coarse = RbfBasis::new(4, 0.5).unwrap();
-        let fine = RbfBasis::new(8, 1.0).unwrap();
-        let bf = fine.count();
-        let eta_true: Vec<f64> = (0..bf).map(|j| (j as f64 * 0.7).cos()).collect();
-        let mut values = Vec::new();
-        let items: Vec<(Geometry, SegmentStats)> = (0..5)
-            .map(|_| {
-                let m = rng.random_range(25..45);
-                let phases: Vec<f64> = (1..=m).map(|t| t as f64 / m as f64).collect();
-                let geometry = Geometry::new(&coarse, &fine, &phases);
-                let f = basis_columns(&fine, &phases);
-                let s: Vec<f64> = (0..m)
-                    .map(|i| {
-                        (0..bf).map(|j| f[j][i] * eta_true[j]).sum::<f64>()
-                            + 0.05 * rng.random_range(-1.0..1.0)
-                    })
-                    .collect();
-                let stats = geometry.stats(1, |i, _| s[i]);
-                values.push(s);
-                (geometry, stats)
-            })
-            .collect();
-        let all = members(&items, |_| 1.0);
-        let sigma2 = [2e-4];
-        let a2 = 3e-5;
-        let v: Vec<f64> = all
-            .iter()
-            .map(|x| x.geometry.rows as f64 * a2 + sigma2[0])
-            .collect();
-        let mut part = FinePart {
-            eta: vec![0.0; bf],
-            beta: vec![0.0],
-            a2: vec![a2],
-        };
-        // η̂ from the normal equations H η = Σᵢ Mᵢᵀcᵢ / vᵢ, by the pseudo-inverse (the
-        // directions of F within Φ's span are in H's null space).
-        let h = part.information(&all, &sigma2).remove(0);
-        let rhs: Vec<f64> = (0..bf)
-            .map(|j| {
-                all.iter()
-                    .zip(&v)
-                    .map(|(x, vi)| x.stats.fine_rhs[j] / vi)
-                    .sum()
-            })
-            .collect();
-        let eigen = Mat::from_fn(bf, bf, |i, j| h[i * bf + j])
-            .self_adjoint_eigen(faer::Side::Lower)
-            .unwrap();
-        let largest = eigen.S()[bf - 1];
-        part.eta = (0..bf)
-            .map(|i| {
-                (0..bf)
-                    .filter(|&j| eigen.S()[j] > 1e-10 * largest)
-                    .map(|j| {
-                        let u = eigen.U().col(j);
-                        let along: f64 = (0..bf).map(|l| u[l] * rhs[l]).sum();
-                        u[i] * along / eigen.S()[j]
-                    })
-                    .sum()
-            })
-            .collect();
-        let fit: f64 = all
-            .iter()
-            .map(|x| part.log_density(x.stats, x.geometry, &sigma2).0)
-            .sum();
-        let spectrum = part.information_spectra(&all, &sigma2).remove(0);
-        // Every segment's fine coordinates from its values, with the rows of its M.
-        let (mut c, mut rows_of_m, mut variances) = (Vec::new(), Vec::new(), Vec::new());
-        for (((geometry, _), s), &vi) in items.iter().zip(&values).zip(&v) {
-            for (q, row) in geometry.ortho[geometry.coarse_rank..]
-                .iter()
-                .zip(&geometry.map)
-            {
-                c.push(dot(q, s));
-                rows_of_m.push(row.clone());
-                variances.push(vi);
-            }
-        }
-        let n = c.len();
-        for tau2 in [0.01, 1.0, 30.0] {
-            let mut cov = vec![0.0; n * n];
-            for i in 0..n {
-                for j in 0..n {
-                    cov[i * n + j] = tau2 * dot(&rows_of_m[i], &rows_of_m[j]);
-                }
-                cov[i * n + i] += variances[i];
-            }
-            assert!(cholesky_in_place(&mut cov, n));
-            let mut x = c.clone();
-            solve_lower(&cov, n, &mut x, 1);
-            let dense = -0.5 * (n as f64 * (2.0 * PI).ln() + dot(&x, &x)) - half_log_det(&cov, n);
-            let factored = fit - occam(&spectrum, tau2);
-            assert!(
-                (dense - factored).abs() < 1e-8 * dense.abs().max(1.0),
-                "τ² {tau2}: dense {dense}, fit − occam {factored}"
-            );
-        }
-        // The shared τ² is the grid's best, refined.
-        let other = part.information_spectra(&all[..2], &sigma2).remove(0);
-        let spectra = [spectrum.as_slice(), other.as_slice()];
-        let (least, tau2) = eta_occam(&spectra);
-        let at = |t: f64| occam(&spectrum, t) + occam(&other, t);
-        assert!((at(tau2) - least).abs() < 1e-9 * least.abs().max(1.0));
-        for i in 0..400 {
-            let t = 1e-6 * 1.05f64.powi(i);
-            assert!(least <= at(t) + 1e-9 * least.abs().max(1.0), "τ² {t}");
-        }
     }
 
     /// A weight of 2 is the member counted twice, a weight of 0 leaves it out; a warm start

@@ -24,7 +24,8 @@ use crate::scorer::FineShapeModel;
 use faer::Mat;
 use mixture::{NormalInverseWishart, PooledMember};
 use promp::fine::{
-    DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, FineFit, FinePart, Geometry, Member, SegmentStats,
+    DEFAULT_FINE_COUNT, DEFAULT_FINE_WIDTH, Direction, FineFit, FinePart, Geometry, Member,
+    SegmentStats,
 };
 use promp::{Promp, RbfBasis};
 use rayon::prelude::*;
@@ -423,19 +424,24 @@ impl Em<'_> {
         }
         // The fine means' Occam factors: each class's information spectra at its part, one
         // prior variance per dimension shared by the classes.
-        let spectra: Vec<Vec<Vec<(f64, f64)>>> = classes
+        let spectra: Vec<Vec<Vec<Direction>>> = classes
             .iter()
             .enumerate()
             .filter(|(_, class)| !class.is_empty())
             .map(|(label, class)| {
                 let members: Vec<Member<'_>> =
                     class.iter().map(|&(g, w)| context.member(g, w)).collect();
-                fine.parts[label].information_spectra(&members, &fine.noise)
+                fine.parts[label]
+                    .information_spectra(&members, &fine.noise)
+                    .map_err(|source| Error::Promp {
+                        context: format!("primitive {label}'s fine mean"),
+                        source: Box::new(source),
+                    })
             })
-            .collect();
+            .collect::<Result<_>>()?;
         let occam: f64 = (0..self.context.dims())
             .map(|d| {
-                let of_d: Vec<&[(f64, f64)]> = spectra.iter().map(|s| s[d].as_slice()).collect();
+                let of_d: Vec<&[Direction]> = spectra.iter().map(|s| s[d].as_slice()).collect();
                 promp::fine::eta_occam(&of_d).0
             })
             .sum();
