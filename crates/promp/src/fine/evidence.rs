@@ -172,6 +172,14 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use std::f64::consts::PI;
 
+    /// The tests' coarse basis (4 functions) and finer basis (8).
+    fn bases() -> (RbfBasis, RbfBasis) {
+        (
+            RbfBasis::new(4, 0.5).unwrap(),
+            RbfBasis::new(8, 1.0).unwrap(),
+        )
+    }
+
     /// Segments of two dimensions drawn with a gain on a fine shape, their values per
     /// dimension, geometries and statistics.
     fn segments(
@@ -230,10 +238,7 @@ mod tests {
     #[test]
     fn the_information_is_the_expected_precision_with_an_amplitude() {
         let mut rng = StdRng::seed_from_u64(21);
-        let (coarse, fine) = (
-            RbfBasis::new(4, 0.5).unwrap(),
-            RbfBasis::new(8, 1.0).unwrap(),
-        );
+        let (coarse, fine) = bases();
         let items = segments(&mut rng, 6, &coarse, &fine);
         let all = members(&items, |i| 0.5 + 0.25 * i as f64);
         let sigma2 = [2e-4, 5e-4];
@@ -303,10 +308,7 @@ mod tests {
     #[test]
     fn occam_is_the_exact_evidence_of_eta_without_an_amplitude() {
         let mut rng = StdRng::seed_from_u64(14);
-        let (coarse, fine) = (
-            RbfBasis::new(4, 0.5).unwrap(),
-            RbfBasis::new(8, 1.0).unwrap(),
-        );
+        let (coarse, fine) = bases();
         let items = segments(&mut rng, 5, &coarse, &fine);
         let all = members(&items, |_| 1.0);
         let sigma2 = [2e-4, 6e-4];
@@ -402,10 +404,7 @@ mod tests {
     #[test]
     fn a_non_finite_information_is_an_error() {
         let mut rng = StdRng::seed_from_u64(5);
-        let (coarse, fine) = (
-            RbfBasis::new(4, 0.5).unwrap(),
-            RbfBasis::new(8, 1.0).unwrap(),
-        );
+        let (coarse, fine) = bases();
         let mut items = segments(&mut rng, 3, &coarse, &fine);
         items[1].2.fine_rhs[fine.count() + 2] = f64::NAN;
         let all = members(&items, |_| 1.0);
