@@ -292,8 +292,9 @@ fn semi_markov(
 
 /// The objective of `segmentation` under `model`: the shapes' log-likelihood (coarse evidence,
 /// fine part, remainder) plus [`semi_markov`], minus `½ ln N` per parameter fitted by maximum
-/// likelihood (`N` segments); `None` when a segment has fewer scored rows than the basis has
-/// functions.
+/// likelihood (`N` segments) — under [`Model::Evidence`] the fine means by their Occam factors
+/// instead ([`promp::fine::eta_occam`]); `None` when a segment has fewer scored rows than the
+/// basis has functions.
 fn score(
     segmentation: &[Seg],
     cache: &HashMap<(usize, usize, usize), Stats>,
