@@ -12,7 +12,7 @@
 //! `ℓ(η₀) − ln p(Y) = Σ_j [½ ln(1 + τ² λ_j) + ½ λ_j e_j² / (1 + τ² λ_j)]` ([`occam`]),
 //!
 //! exact without the amplitude at the maximum-likelihood `η₀` (the log-likelihood is then
-//! quadratic in `η_d`). Two alternatives charge less and split true classes
+//! quadratic in `η_d`). Two alternatives split true classes where this does not
 //! (`docs/experiments.md`, "The fine means by their evidence"): the observed information
 //! (smaller by the variance of the amplitude's contribution; the Laplace approximation), and
 //! the slope of the log-likelihood at `η₀` (which credits each class with `η` refitted to its
