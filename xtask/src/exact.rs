@@ -113,28 +113,46 @@ pub(crate) fn true_primitives(task: &datasets::Task) -> usize {
 }
 
 /// Per generator: the draws meeting the goal, and those whose answer reaches EM from the
-/// truth, out of all draws.
+/// truth, out of all draws; `option` names the setting the draws were fitted with when it is
+/// not the run's (`None`: the run's settings).
 pub(crate) struct ExactSummary {
+    pub(crate) option: Option<&'static str>,
     pub(crate) rows: Vec<(&'static str, usize, usize, usize)>,
 }
 
 /// The REPORT's section on the generators with exact answers: every generator drawn with
-/// seeds `1..=seeds`, fitted with `params`, with the truth under the objective.
-pub(crate) fn section(params: &Params, seeds: u64) -> Result<(String, ExactSummary), String> {
+/// seeds `1..=seeds`, fitted with `params`, with the truth under the objective. `option`
+/// names what `params` changes from the run's settings (a section of its own, after the
+/// defaults' one).
+pub(crate) fn section(
+    params: &Params,
+    seeds: u64,
+    option: Option<&'static str>,
+) -> Result<(String, ExactSummary), String> {
     let drawn = if seeds == 1 {
         "generator seed 1".to_string()
     } else {
         format!("generator seeds 1–{seeds}")
     };
-    let mut text = format!(
-        "## Generators with exact answers\n\nSynthetic tasks whose true segmentation and labels are known exactly, each with its own candidate cuts (the true cuts plus 1–2 random false cuts inside every true segment, so boundary F1 1 is reachable), drawn with {drawn} and fitted with the run's settings. Goal (issue 18): boundary F1 ≥ 0.99, the true number of primitives and consistent labels (label NMI ≥ {CONSISTENT_NMI}) on every draw, and under the objective the truth (EM started from it) scores at least as high as the answer, which reaches it.\n\n| generator | seed | boundary F1 | cuts (truth) | K (truth) | label NMI | truth | EM from the truth | answer | answer reaches EM from the truth | truth highest |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
-    );
-    let mut summary = ExactSummary { rows: Vec::new() };
+    let mut text = match option {
+        None => format!(
+            "## Generators with exact answers\n\nSynthetic tasks whose true segmentation and labels are known exactly, each with its own candidate cuts (the true cuts plus 1–2 random false cuts inside every true segment, so boundary F1 1 is reachable), drawn with {drawn} and fitted with the run's settings. Goal (issue 18): boundary F1 ≥ 0.99, the true number of primitives and consistent labels (label NMI ≥ {CONSISTENT_NMI}) on every draw, and under the objective the truth (EM started from it) scores at least as high as the answer, which reaches it.\n\n"
+        ),
+        Some(option) => format!(
+            "## Generators with exact answers, with `{option}`\n\nThe same draws fitted with the run's settings and `{option}` (an option, not the defaults), under that option's objective; the same goal.\n\n"
+        ),
+    };
+    text.push_str("| generator | seed | boundary F1 | cuts (truth) | K (truth) | label NMI | truth | EM from the truth | answer | answer reaches EM from the truth | truth highest |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut summary = ExactSummary {
+        option,
+        rows: Vec::new(),
+    };
     for (generate, name) in EXACT {
         let (mut exact, mut reached) = (0, 0);
         for seed in 1..=seeds {
             say(format!(
-                "generators with exact answers: {name}, seed {seed}"
+                "generators with exact answers{}: {name}, seed {seed}",
+                option.map_or(String::new(), |o| format!(", {o}"))
             ));
             let draw = ExactDraw::new(generate, name, seed, params, true)?;
             let (truth, em) = draw.truth.expect("drawn with the oracle");

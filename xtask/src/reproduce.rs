@@ -20,6 +20,10 @@ use std::time::Instant;
 /// BP-AR-HMM segmentations with more segments per observation than this get no LOOCV.
 const MAX_LOOCV_SEGMENTS: f64 = 100.0;
 
+/// The option whose answers on the generators with exact answers the REPORT shows beside the
+/// defaults' (`docs/experiments.md`, "The fine-shape likelihood in EM").
+const FINE_SHAPE_OPTION: &str = "likelihood: fine-shape";
+
 /// One method on one task.
 struct Row {
     method: &'static str,
@@ -459,7 +463,7 @@ fn goals(
     sections: &[Section],
     full: bool,
     seeds: Option<&crate::seeds::SeedSummary>,
-    exact: Option<&crate::exact::ExactSummary>,
+    exact: &[crate::exact::ExactSummary],
 ) -> String {
     let by_title = |title: &str| sections.iter().find(|s| s.title == title);
     let mut text = format!(
@@ -535,25 +539,27 @@ fn goals(
     }
     let goal = "boundary F1 ≥ 0.99, the true K and consistent labels on every draw";
     let reach = "the answer reaches EM from the truth";
-    match exact {
-        Some(summary) => {
-            for &(name, exact, reached, draws) in &summary.rows {
-                let _ = writeln!(
-                    text,
-                    "| {goal} | {name} | {exact} of {draws} draws | {draws} of {draws} | {} |",
-                    mark(exact == draws)
-                );
-                let _ = writeln!(
-                    text,
-                    "| {reach} | {name} | {reached} of {draws} draws | {draws} of {draws} | {} |",
-                    mark(reached == draws)
-                );
-            }
+    if exact.is_empty() {
+        for (_, name) in crate::tasks::EXACT {
+            let _ = writeln!(text, "| {goal} | {name} | | | {not_run} |");
         }
-        None => {
-            for (_, name) in crate::tasks::EXACT {
-                let _ = writeln!(text, "| {goal} | {name} | | | {not_run} |");
-            }
+    }
+    for summary in exact {
+        // An option's rows say so: the goal is the defaults', the option shows what it reaches.
+        let with = summary
+            .option
+            .map_or(String::new(), |o| format!(" (option `{o}`)"));
+        for &(name, exact, reached, draws) in &summary.rows {
+            let _ = writeln!(
+                text,
+                "| {goal}{with} | {name} | {exact} of {draws} draws | {draws} of {draws} | {} |",
+                mark(exact == draws)
+            );
+            let _ = writeln!(
+                text,
+                "| {reach}{with} | {name} | {reached} of {draws} draws | {draws} of {draws} | {} |",
+                mark(reached == draws)
+            );
         }
     }
     text.push('\n');
@@ -1017,16 +1023,27 @@ pub fn run(
         let (text, summary) = seed_table(&params, &mut seed_one)?;
         (text, Some(summary))
     };
-    // The generators with exact answers: 5 draws each (one in a smoke run).
-    let (exact, exact_summary) =
+    // The generators with exact answers: 5 draws each (one in a smoke run), with the run's
+    // settings and with the fine-shape likelihood (the option that finds the phases the
+    // per-step likelihood misses: `docs/experiments.md`), each under its own objective.
+    let (exact, exact_summaries) =
         if only.is_none_or(|o| crate::tasks::EXACT.iter().any(|(_, name)| name.contains(o))) {
             say("generators with exact answers ...");
-            let (text, summary) = crate::exact::section(&params, if quick { 1 } else { 5 })?;
-            (text, Some(summary))
+            let draws = if quick { 1 } else { 5 };
+            let (mut text, summary) = crate::exact::section(&params, draws, None)?;
+            let mut summaries = vec![summary];
+            if params.likelihood.kind != probs::Likelihood::FineShape {
+                let mut fine = params.clone();
+                fine.likelihood.kind = probs::Likelihood::FineShape;
+                let (more, summary) = crate::exact::section(&fine, draws, Some(FINE_SHAPE_OPTION))?;
+                text.push_str(&more);
+                summaries.push(summary);
+            }
+            (text, summaries)
         } else {
             (
                 "## Generators with exact answers\n\nNot run by `--only`.\n\n".to_string(),
-                None,
+                Vec::new(),
             )
         };
 
@@ -1051,7 +1068,7 @@ pub fn run(
         &sections,
         !quick && only.is_none(),
         seed_summary.as_ref(),
-        exact_summary.as_ref(),
+        &exact_summaries,
     ));
     for section in &sections {
         let _ = writeln!(
@@ -1169,7 +1186,7 @@ mod tests {
                 ],
             ),
         ];
-        let text = goals(&sections, true, None, None);
+        let text = goals(&sections, true, None, &[]);
         let line = |start: &str| {
             text.lines()
                 .find(|l| l.starts_with(start))
@@ -1229,10 +1246,17 @@ mod tests {
             "table_tennis".into(),
             vec![cell(1.0, 4, 0.9), cell(1.0, 3, 0.9), cell(1.0, 4, 0.9)],
         );
-        let exact = crate::exact::ExactSummary {
-            rows: vec![("ordered_phases", 5, 5, 5), ("swings_with_waits", 4, 5, 5)],
-        };
-        let text = goals(&sections, true, Some(&drawn), Some(&exact));
+        let exact = [
+            crate::exact::ExactSummary {
+                option: None,
+                rows: vec![("ordered_phases", 5, 5, 5), ("swings_with_waits", 4, 5, 5)],
+            },
+            crate::exact::ExactSummary {
+                option: Some(FINE_SHAPE_OPTION),
+                rows: vec![("swings_with_waits", 5, 5, 5)],
+            },
+        ];
+        let text = goals(&sections, true, Some(&drawn), &exact);
         let line = |start: &str| {
             text.lines()
                 .find(|l| l.starts_with(start))
@@ -1258,12 +1282,18 @@ mod tests {
             line("| the answer reaches EM from the truth | swings_with_waits | 5 of 5")
                 .ends_with("| met |")
         );
+        // The option's rows are its own, named, and judged alike.
+        assert!(
+            line("| boundary F1 ≥ 0.99, the true K and consistent labels on every draw (option `likelihood: fine-shape`) | swings_with_waits | 5 of 5")
+                .ends_with("| met |")
+        );
+        assert_eq!(text.matches("(option `likelihood: fine-shape`)").count(), 2);
         // A library of one primitive needs no bits: fewer than EM-GMM's, and said why.
         let one = [section(
             "writing",
             vec![row("ProbS", 0.0, Some(0.5)), row("EM-GMM", 20.0, Some(0.4))],
         )];
-        let text = goals(&one, false, None, None);
+        let text = goals(&one, false, None, &[]);
         assert!(text.contains("| fewer bits than EM-GMM | writing | 0.0 | 20.0 | met: ProbS's library has one primitive"), "{text}");
         assert!(text.contains("smoke run"));
         for title in ["chair_assembly", "table_tennis", "real_letter_words"] {
@@ -1281,7 +1311,7 @@ mod tests {
                 row("EM-GMM", 20.0, Some(0.4)),
             ],
         )];
-        assert!(goals(&equal, true, None, None).contains("| 20.0 | 20.0 | **not met** |"));
+        assert!(goals(&equal, true, None, &[]).contains("| 20.0 | 20.0 | **not met** |"));
     }
 
     #[test]
