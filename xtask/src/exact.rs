@@ -28,6 +28,28 @@ pub(crate) struct ExactDraw {
     pub(crate) answer: f64,
     /// With the oracle: the objective of the true segmentation (no EM) and of EM from it.
     pub(crate) truth: Option<(f64, f64)>,
+    /// With the oracle: whether the answer's most probable labelled segmentations are those
+    /// of EM from the truth (labels up to renaming).
+    pub(crate) same_as_truth: Option<bool>,
+}
+
+/// Whether two fits' most probable labelled segmentations are the same: the same cuts in
+/// every trajectory, and labels that one renaming maps onto each other.
+pub(crate) fn same_labelled(
+    a: &[probs::TrajectorySegmentation],
+    b: &[probs::TrajectorySegmentation],
+) -> bool {
+    let mut renaming = std::collections::BTreeMap::new();
+    let mut used = std::collections::BTreeMap::new();
+    a.len() == b.len()
+        && a.iter().zip(b).all(|(x, y)| {
+            x.cuts == y.cuts
+                && x.segments.len() == y.segments.len()
+                && x.segments.iter().zip(&y.segments).all(|(s, t)| {
+                    *renaming.entry(s.primitive).or_insert(t.primitive) == t.primitive
+                        && *used.entry(t.primitive).or_insert(s.primitive) == s.primitive
+                })
+        })
 }
 
 impl ExactDraw {
@@ -53,7 +75,7 @@ impl ExactDraw {
             .zip(scores.hamming)
             .map_or_else(|| label_scores(&task, &fit), Ok)?;
         let true_cuts = crate::tasks::mean_true_cuts(&task);
-        let truth = if oracle {
+        let (truth, same_as_truth) = if oracle {
             let before = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;
             let after = fit_from_truth(
                 &task,
@@ -62,9 +84,15 @@ impl ExactDraw {
                 params,
                 params.em.max_iterations,
             )?;
-            Some((before.objective, after.objective))
+            (
+                Some((before.objective, after.objective)),
+                Some(same_labelled(
+                    &fit.probs.segmentations,
+                    &after.probs.segmentations,
+                )),
+            )
         } else {
-            None
+            (None, None)
         };
         Ok(Self {
             f1: scores.f1,
@@ -78,6 +106,7 @@ impl ExactDraw {
             seconds: scores.seconds,
             answer: fit.objective,
             truth,
+            same_as_truth,
         })
     }
 
@@ -88,11 +117,13 @@ impl ExactDraw {
             .map(|(_, em)| crate::objectives::at_least(self.answer, em))
     }
 
-    /// Whether neither answer scores above what the truth reaches (the true segmentation or EM
-    /// from it), to rounding (`None` without the oracle).
+    /// Whether the answer scores no higher than what the truth reaches (the true segmentation
+    /// or EM from it), to rounding, or is EM from the truth's labelled segmentation (then it is
+    /// the truth, with a library EM from the truth did not reach) (`None` without the oracle).
     pub(crate) fn truth_highest(&self) -> Option<bool> {
+        let same = self.same_as_truth == Some(true);
         self.truth
-            .map(|(truth, em)| crate::objectives::at_least(truth.max(em), self.answer))
+            .map(|(truth, em)| same || crate::objectives::at_least(truth.max(em), self.answer))
     }
 
     /// Whether the draw meets issue 18's goal: boundary F1 ≥ 0.99, the true number of
@@ -136,7 +167,7 @@ pub(crate) fn section(
     };
     let mut text = match option {
         None => format!(
-            "## Generators with exact answers\n\nSynthetic tasks whose true segmentation and labels are known exactly, each with its own candidate cuts (the true cuts plus 1–2 random false cuts inside every true segment, so boundary F1 1 is reachable), drawn with {drawn} and fitted with the run's settings. Goal (issue 18): boundary F1 ≥ 0.99, the true number of primitives and consistent labels (label NMI ≥ {CONSISTENT_NMI}) on every draw, and under the objective the truth (EM started from it) scores at least as high as the answer, which reaches it.\n\n"
+            "## Generators with exact answers\n\nSynthetic tasks whose true segmentation and labels are known exactly, each with its own candidate cuts (the true cuts plus 1–2 random false cuts inside every true segment, so boundary F1 1 is reachable), drawn with {drawn} and fitted with the run's settings. Goal (issue 18): boundary F1 ≥ 0.99, the true number of primitives and consistent labels (label NMI ≥ {CONSISTENT_NMI}) on every draw, and under the objective the truth (EM started from it) scores at least as high as the answer, which reaches it. An answer whose labelled segmentation is that of EM from the truth counts as the truth whatever their libraries score: it is the same segmentation with a library EM from the truth did not reach.\n\n"
         ),
         Some(option) => format!(
             "## Generators with exact answers, with `{option}`\n\nThe same draws fitted with the run's settings and `{option}` (an option, not the defaults), under that option's objective; the same goal.\n\n"
@@ -182,6 +213,50 @@ pub(crate) fn section(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A segmentation of one trajectory from its segments `(start, end, primitive)`.
+    fn labelled(segments: &[(usize, usize, usize)]) -> probs::TrajectorySegmentation {
+        probs::TrajectorySegmentation {
+            cuts: segments[1..].iter().map(|s| s.0).collect(),
+            segments: segments
+                .iter()
+                .map(|&(start, end, primitive)| probs::AssignedSegment {
+                    start,
+                    end,
+                    primitive,
+                })
+                .collect(),
+            log_likelihood: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_same_labelled_segmentation_is_the_same_up_to_renaming_only() {
+        let a = [
+            labelled(&[(0, 5, 0), (5, 9, 1)]),
+            labelled(&[(0, 3, 1), (3, 9, 2)]),
+        ];
+        // The labels renamed 0 → 2, 1 → 0, 2 → 1.
+        let renamed = [
+            labelled(&[(0, 5, 2), (5, 9, 0)]),
+            labelled(&[(0, 3, 0), (3, 9, 1)]),
+        ];
+        assert!(same_labelled(&a, &renamed));
+        // Two labels of `a` made one: no renaming maps one onto the other, either way.
+        let merged = [
+            labelled(&[(0, 5, 0), (5, 9, 1)]),
+            labelled(&[(0, 3, 1), (3, 9, 1)]),
+        ];
+        assert!(!same_labelled(&a, &merged));
+        assert!(!same_labelled(&merged, &a));
+        // Another cut.
+        let moved = [
+            labelled(&[(0, 5, 0), (5, 9, 1)]),
+            labelled(&[(0, 4, 1), (4, 9, 2)]),
+        ];
+        assert!(!same_labelled(&a, &moved));
+        assert!(!same_labelled(&a, &a[..1]));
+    }
 
     #[test]
     fn true_primitives_count_distinct_labels() {
