@@ -388,15 +388,11 @@ fn score_with<'a>(
     shape += coarse;
     let mut parameters = 0.0;
     if model == Model::Evidence {
-        let fits: Vec<_> = classes
+        let (fits, spectra): (Vec<f64>, Vec<Vec<Vec<Direction>>>) = classes
             .iter()
             .map(|members| fit_fine_spectrum(members, &sigma2))
-            .collect();
-        shape += fits.iter().map(|f| f.0).sum::<f64>();
-        for d in 0..dims {
-            let spectra: Vec<&[Direction]> = fits.iter().map(|f| f.1[d].as_slice()).collect();
-            shape -= promp::fine::eta_occam(&spectra).0;
-        }
+            .unzip();
+        shape += fits.iter().sum::<f64>() - promp::fine::library_occam(&spectra);
         // β and a² per primitive and dimension; τ² per dimension.
         parameters += 2.0 * dims as f64 * classes.len() as f64 + dims as f64;
     } else if with_fine {

@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 mod evidence;
-pub use evidence::{Direction, eta_occam, occam};
+pub use evidence::{Direction, eta_occam, library_occam, occam};
 
 /// Functions of the finer basis `F` by default.
 pub const DEFAULT_FINE_COUNT: usize = 24;

@@ -439,12 +439,7 @@ impl Em<'_> {
                     })
             })
             .collect::<Result<_>>()?;
-        let occam: f64 = (0..self.context.dims())
-            .map(|d| {
-                let of_d: Vec<&[Direction]> = spectra.iter().map(|s| s[d].as_slice()).collect();
-                promp::fine::eta_occam(&of_d).0
-            })
-            .sum();
+        let occam = promp::fine::library_occam(&spectra);
         classes.retain(|c| !c.is_empty());
         let (_, evidence) = self.pooled_prior(&classes, &fine.noise)?;
         let dims = self.context.dims() as f64;

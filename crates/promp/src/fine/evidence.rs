@@ -162,6 +162,19 @@ pub fn eta_occam(spectra: &[&[Direction]]) -> (f64, f64) {
     }
 }
 
+/// The fine means' total cost of a library: [`eta_occam`] of every dimension, each with its
+/// own prior variance shared by the primitives. `spectra` holds per primitive its
+/// [`FinePart::information_spectra`] (one spectrum per dimension).
+pub fn library_occam(spectra: &[Vec<Vec<Direction>>]) -> f64 {
+    let dims = spectra.first().map_or(0, Vec::len);
+    (0..dims)
+        .map(|d| {
+            let of_d: Vec<&[Direction]> = spectra.iter().map(|s| s[d].as_slice()).collect();
+            eta_occam(&of_d).0
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{Geometry, SegmentStats, basis_columns, dot};
@@ -417,5 +430,51 @@ mod tests {
             Err(Error::NonFinite { .. }) => {}
             other => panic!("expected a non-finite error, got {other:?}"),
         }
+    }
+
+    #[test]
+    fn the_library_cost_gives_each_dimension_its_own_prior_variance() {
+        // Two primitives, two dimensions on very different scales: one τ² per dimension
+        // costs less than any shared by both, and the total is the dimensions' own searches.
+        let direction = |curvature, position| Direction {
+            curvature,
+            position,
+        };
+        let spectra = vec![
+            vec![
+                vec![direction(50.0, 0.3), direction(2.0, -0.1)],
+                vec![direction(40.0, 30.0)],
+            ],
+            vec![
+                vec![direction(80.0, -0.2)],
+                vec![direction(10.0, 25.0), direction(0.0, 4.0)],
+            ],
+        ];
+        let per_dimension: Vec<(f64, f64)> = (0..2)
+            .map(|d| {
+                let of_d: Vec<&[Direction]> = spectra
+                    .iter()
+                    .map(|s: &Vec<Vec<Direction>>| s[d].as_slice())
+                    .collect();
+                eta_occam(&of_d)
+            })
+            .collect();
+        let total = library_occam(&spectra);
+        assert_eq!(total, per_dimension[0].0 + per_dimension[1].0);
+        let shared = |tau2: f64| -> f64 {
+            spectra
+                .iter()
+                .flat_map(|s| s.iter())
+                .map(|spectrum| occam(spectrum, tau2))
+                .sum()
+        };
+        for tau2 in [per_dimension[0].1, per_dimension[1].1, 1.0] {
+            assert!(
+                total < shared(tau2),
+                "τ² {tau2}: {total} ≥ {}",
+                shared(tau2)
+            );
+        }
+        assert_eq!(library_occam(&[]), 0.0);
     }
 }
