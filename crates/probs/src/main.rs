@@ -622,8 +622,13 @@ fn segment(args: &SegmentArgs) -> Result<(), String> {
                 .sum::<f64>()
                 / n
         };
+        let objective = if baseline_only {
+            String::new()
+        } else {
+            format!(", objective {:.6e}", fit.objective)
+        };
         eprintln!(
-            "probs: {} trajectories, {} primitives, {:.1} of {:.1} cuts kept per trajectory, {:.1} bits per trajectory (EM-GMM {:.1}), {:.2} s -> {}",
+            "probs: {} trajectories, {} primitives, {:.1} of {:.1} cuts kept per trajectory, {:.1} bits per trajectory (EM-GMM {:.1}){objective}, {:.2} s -> {}",
             trajectories.len(),
             model.library.len(),
             kept as f64 / n,

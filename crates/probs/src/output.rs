@@ -88,6 +88,12 @@ pub struct Report {
     pub active_cuts: BTreeMap<String, usize>,
     /// `Σ_τ log p(τ | Θ)` of the result.
     pub log_likelihood: f64,
+    /// The objective the run maximised ([`Fit::objective`]: for the semi-Markov model the
+    /// integrated completed likelihood minus the library's cost), the number to compare
+    /// libraries and segmentations by (with `--max-iter 0`, that of the library learned from the
+    /// segmentation given);
+    /// `None` for the EM-GMM baseline, which no objective of ProbS ranks.
+    pub objective: Option<f64>,
     /// Which start ProbS kept.
     pub start: String,
     /// The restart round whose run was kept, if any.
@@ -160,6 +166,7 @@ impl Report {
             candidate_cuts: as_count(per_file(&|i| fit.candidates[i].len() as f64)),
             active_cuts: as_count(per_file(&|i| model.segmentations[i].cuts.len() as f64)),
             log_likelihood: model.log_likelihood(),
+            objective: (!baseline_only).then_some(fit.objective),
             start: serde_json::to_value(fit.start)
                 .ok()
                 .and_then(|v| v.as_str().map(str::to_string))

@@ -174,6 +174,8 @@ fn baseline_keeps_every_cut_and_directories_are_read_sorted() {
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["iterations"].as_array().unwrap().len(), 1);
     assert_eq!(report["ending"].as_str(), Some("no-iterations"));
+    // No objective of ProbS ranks the baseline.
+    assert!(report["objective"].is_null(), "{}", report["objective"]);
     for (i, c) in task.candidates.iter().enumerate() {
         let name = data.join(format!("demo{i:02}.csv")).display().to_string();
         assert_eq!(
@@ -731,12 +733,28 @@ fn an_initial_segmentation_starts_em_from_its_labels() {
     assert!(classes.len() > 1);
     assert_eq!(pairs.len(), classes.len(), "{pairs:?}");
     assert_eq!(primitives.len(), classes.len(), "{pairs:?}");
-    // A result's own segmentation.csv starts it again.
+    // The report gives the segmentation's objective: below `log p` (the most probable
+    // labelling's score is part of the sum over all of them, and the library is paid for),
+    // and the same when a result's own segmentation.csv (here the truth's) starts it again.
+    let objective = report["objective"].as_f64().expect("an objective");
+    let log_p = report["log_likelihood"].as_f64().unwrap();
+    assert!(
+        objective.is_finite() && objective < log_p,
+        "{objective} {log_p}"
+    );
+    let again = dir.path().join("again");
     run_ok(
-        segment_command(&files, dir.path().join("again"))
+        segment_command(&files, &again)
             .arg("--initial-segmentation")
             .arg(out.join("segmentation.csv"))
             .args(["--max-iter", "0"]),
+    );
+    let report_again: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(again.join("report.json")).unwrap()).unwrap();
+    let objective_again = report_again["objective"].as_f64().unwrap();
+    assert!(
+        (objective_again - objective).abs() <= 1e-9 * objective.abs(),
+        "{objective_again} {objective}"
     );
     // What is wrong is named: the option, the file or line, the trajectory.
     let first = files[0].display().to_string();
