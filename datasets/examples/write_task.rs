@@ -4,9 +4,10 @@
 //! `truth/segmentation.csv` (for `--initial-segmentation`). Files are named as `probs segment
 //! OUT_DIR/*.csv` names them.
 //!
-//! `cargo run -p probseg-datasets --example write_task -- OUT_DIR [writing|chair|tennis|letters DATA_DIR]`
+//! `cargo run -p probseg-datasets --example write_task -- OUT_DIR [writing|chair|tennis [SEED]|letters DATA_DIR]`
 //!
-//! `writing`, `chair` and `tennis` are the seeded built-in tasks (seed 1, no data needed);
+//! `writing`, `chair` and `tennis` are the seeded built-in tasks (generator seed `SEED`, 1 by
+//! default, as `cargo xtask score --seeds N` draws them; no data needed);
 //! `letters` composes the 27 words of real letters from UCI Character Trajectories found under
 //! `DATA_DIR` (e.g. `../shared/datasets`).
 
@@ -17,12 +18,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let out = PathBuf::from(
         args.next()
-            .ok_or("usage: write_task OUT_DIR [TASK [DATA_DIR]]")?,
+            .ok_or("usage: write_task OUT_DIR [TASK [SEED | DATA_DIR]]")?,
     );
-    let task = match args.next().as_deref().unwrap_or("writing") {
-        "writing" => probseg_datasets::writing(1),
-        "chair" => probseg_datasets::chair_assembly(1),
-        "tennis" => probseg_datasets::table_tennis(1),
+    let name = args.next().unwrap_or_else(|| "writing".into());
+    let seed = |args: &mut std::iter::Skip<std::env::Args>| -> Result<u64, String> {
+        args.next()
+            .map_or(Ok(1), |s| s.parse().map_err(|_| format!("SEED `{s}` is not a whole number")))
+    };
+    let task = match name.as_str() {
+        "writing" => probseg_datasets::writing(seed(&mut args)?),
+        "chair" => probseg_datasets::chair_assembly(seed(&mut args)?),
+        "tennis" => probseg_datasets::table_tennis(seed(&mut args)?),
         "letters" => {
             let dir = PathBuf::from(args.next().ok_or("letters needs DATA_DIR")?);
             probseg_datasets::real_letter_words(&dir.join("character_trajectories"), 1)?
