@@ -22,8 +22,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let name = args.next().unwrap_or_else(|| "writing".into());
     let seed = |args: &mut std::iter::Skip<std::env::Args>| -> Result<u64, String> {
-        args.next()
-            .map_or(Ok(1), |s| s.parse().map_err(|_| format!("SEED `{s}` is not a whole number")))
+        args.next().map_or(Ok(1), |s| {
+            s.parse()
+                .map_err(|_| format!("SEED `{s}` is not a whole number"))
+        })
     };
     let task = match name.as_str() {
         "writing" => probseg_datasets::writing(seed(&mut args)?),
