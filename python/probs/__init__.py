@@ -131,6 +131,11 @@ class ProbS:
     segmentations_ : list of ndarray
         The most probable labelled segmentation of each training demonstration,
         ``(m_i, 3)`` arrays ``start, end (inclusive), primitive``.
+    objective_ : float
+        The objective the fit maximised, which ranks libraries and segmentations (for the
+        semi-Markov model the integrated completed likelihood minus the library's cost;
+        with ``initial`` and ``max_iterations=0``, that of the library learned from it), as
+        ``report.json``'s ``objective``.
     """
 
     def __init__(self, heuristic=None, verbose=False, **params):
@@ -181,7 +186,7 @@ class ProbS:
         if heuristics is None:
             dims = arrays[0].shape[1] if arrays else 2
             heuristics = [] if cuts is not None else _default_heuristics(dims)
-        library, segmentations = _fit(
+        library, segmentations, objective = _fit(
             arrays,
             _cut_lists(cuts),
             self._settings,
@@ -192,6 +197,7 @@ class ProbS:
         )
         self.library_ = library
         self.segmentations_ = segmentations
+        self.objective_ = objective
         return self
 
     def predict(self, demos, cuts=None):

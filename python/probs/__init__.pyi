@@ -83,6 +83,7 @@ class ProbS:
     params: dict[str, Any]
     library_: Library
     segmentations_: list[IntArray]
+    objective_: float
     def __init__(
         self, heuristic: Union[None, str, Sequence[str]] = None, verbose: bool = False, **params: Any
     ) -> None: ...

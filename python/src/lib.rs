@@ -121,11 +121,16 @@ fn initial_segments(
         .map_err(|e| value_error(format!("initial: {e}")))
 }
 
+/// What [`fit`] returns: the library, each demonstration's most probable segmentation as an
+/// `(m, 3)` array, and the objective.
+type Fitted<'py> = (Library, Vec<Bound<'py, PyArray2<i64>>>, f64);
+
 /// Fits ProbS (Algorithm 1) on `demos`; the candidate cuts are the union of the heuristics'
 /// (`NAME[:key=value,...]`), the given `cuts` and those of `initial`. With `initial` (a
 /// labelled segmentation per demonstration) the semi-Markov EM starts from it
 /// ([`Params::fit_from_labelled`]). Returns the library and the most probable segmentations
-/// as `(m, 3)` arrays. Releases the GIL while fitting.
+/// as `(m, 3)` arrays, and the objective the fit maximised ([`probs_core::Fit::objective`]).
+/// Releases the GIL while fitting.
 #[pyfunction]
 #[pyo3(signature = (demos, cuts, params_json, heuristics, dt, verbose, initial=None))]
 #[allow(clippy::too_many_arguments)]
@@ -138,7 +143,7 @@ fn fit<'py>(
     dt: f64,
     verbose: bool,
     initial: Option<Vec<PyReadonlyArray2<'py, i64>>>,
-) -> PyResult<(Library, Vec<Bound<'py, PyArray2<i64>>>)> {
+) -> PyResult<Fitted<'py>> {
     let params = Params::from_json(params_json, "ProbS(...)").map_err(value_error)?;
     params.validate().map_err(value_error)?;
     let trajectories = demos
@@ -230,6 +235,7 @@ fn fit<'py>(
             inner: fit.probs.library,
         },
         segmentations,
+        fit.objective,
     ))
 }
 

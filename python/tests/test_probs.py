@@ -2,6 +2,7 @@
 files, sampling, online recognition, errors, the GIL, and agreement with the CLI."""
 
 import csv
+import json
 import os
 import shutil
 import subprocess
@@ -198,6 +199,9 @@ def test_fit_and_predict_match_the_cli_on_the_same_csv_files(tmp_path):
     model = probs.ProbS(heuristic="curvature", seed=0).fit(demos)
     for name, seg in zip(files, model.segmentations_):
         assert seg.tolist() == expected[name], name
+    # The same objective as the CLI's report.
+    report = json.loads((out / "report.json").read_text())
+    assert model.objective_ == pytest.approx(report["objective"], rel=1e-9)
     # predict with the CLI's library, and through the CLI, agree too.
     lib = probs.Library.load(out / "library.json")
     assert lib.heuristics == ["curvature"]
@@ -230,10 +234,13 @@ def test_fit_starts_from_a_labelled_segmentation(task):
         pairs.update(zip(labs, seg[:, 2]))
     classes = {k for labs in labels for k in labs}
     assert len(pairs) == len(classes) == len({p for _, p in pairs})
-    # A result's own segmentations start it again; what is wrong is named.
-    probs.ProbS(seed=0, max_iterations=0).fit(
+    # A result's own segmentations start it again, at the same objective; what is wrong is
+    # named.
+    again = probs.ProbS(seed=0, max_iterations=0).fit(
         demos, cuts=candidates, initial=scored.segmentations_
     )
+    assert np.isfinite(scored.objective_)
+    assert again.objective_ == pytest.approx(scored.objective_, rel=1e-9)
     broken = [s.copy() for s in initial]
     broken[1][0, 0] = 1
     with pytest.raises(ValueError, match="starts at row 1"):
