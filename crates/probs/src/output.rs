@@ -90,9 +90,9 @@ pub struct Report {
     pub log_likelihood: f64,
     /// The objective the run maximised ([`Fit::objective`]: for the semi-Markov model the
     /// integrated completed likelihood minus the library's cost), the number to compare
-    /// libraries and segmentations by (with `--max-iter 0`, that of the library learned from the
-    /// segmentation given);
-    /// `None` for the EM-GMM baseline, which no objective of ProbS ranks.
+    /// libraries and segmentations by (with `--max-iter 0`, that of the library learned from
+    /// the segmentation given); `None` for the EM-GMM baseline, which no objective of ProbS
+    /// ranks.
     pub objective: Option<f64>,
     /// Which start ProbS kept.
     pub start: String,
