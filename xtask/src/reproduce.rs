@@ -42,6 +42,11 @@ struct TruthScores {
     recall: f64,
     f1: f64,
     hamming: f64,
+    /// The lowest Hamming distance any labelling with as many distinct labels as this one
+    /// could reach ([`metrics::hamming_floor`]).
+    hamming_floor: f64,
+    /// The number of distinct labels of the estimate.
+    labels: usize,
     nmi: f64,
     ari: f64,
 }
@@ -77,11 +82,19 @@ fn truth_scores(task: &Task, cuts: &[Vec<usize>], labels: &[Vec<usize>]) -> Opti
         estimated_labels.extend(labels.iter().copied());
     }
     let boundary = boundary_scores(task, cuts);
+    let labels = {
+        let mut distinct = estimated_labels.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        distinct.len()
+    };
     Some(TruthScores {
         precision: boundary.precision,
         recall: boundary.recall,
         f1: boundary.f1,
         hamming: metrics::hamming_distance(&true_labels, &estimated_labels).ok()?,
+        hamming_floor: metrics::hamming_floor(&true_labels, labels).ok()?,
+        labels,
         nmi: metrics::normalized_mutual_information(&true_labels, &estimated_labels).ok()?,
         ari: metrics::adjusted_rand_index(&true_labels, &estimated_labels).ok()?,
     })
@@ -522,14 +535,21 @@ fn goals(
     let scores = |s: &Section, method: &str| {
         s.row(method)
             .and_then(|r| r.truth.as_ref())
-            .map(|t| (t.f1, t.hamming))
+            .map(|t| (t.f1, t.hamming, t.hamming_floor, t.labels))
     };
     let goal = "Hamming distance ≤ BP-AR-HMM's";
     match by_title("mocap6").and_then(|s| Some((scores(s, "ProbS")?, scores(s, "BP-AR-HMM")?))) {
-        Some(((f1, hamming), (bp_f1, bp_hamming))) => {
+        Some(((f1, hamming, floor, labels), (bp_f1, bp_hamming, _, _))) => {
+            // Whether the library's size alone rules the goal out: no labelling with that
+            // many labels goes below the floor.
+            let size = if floor > bp_hamming {
+                format!("; no labelling with {labels} labels goes below {floor:.2}")
+            } else {
+                String::new()
+            };
             let _ = writeln!(
                 text,
-                "| {goal} | mocap6 | Hamming {hamming:.2} (F1 {f1:.2}) | Hamming {bp_hamming:.2} (F1 {bp_f1:.2}) | {} |",
+                "| {goal} | mocap6 | Hamming {hamming:.2} (F1 {f1:.2}, {labels} labels{size}) | Hamming {bp_hamming:.2} (F1 {bp_f1:.2}) | {} |",
                 mark(hamming <= bp_hamming)
             );
         }
@@ -1143,6 +1163,8 @@ mod tests {
                 recall: f1,
                 f1,
                 hamming: 0.5,
+                hamming_floor: 0.25,
+                labels: 2,
                 nmi: 0.0,
                 ari: 0.0,
             }),
@@ -1312,6 +1334,35 @@ mod tests {
             ],
         )];
         assert!(goals(&equal, true, None, &[]).contains("| 20.0 | 20.0 | **not met** |"));
+    }
+
+    #[test]
+    fn the_mocap_goal_says_when_the_library_size_rules_it_out() {
+        let mocap = |hamming: f64, floor: f64, labels: usize| {
+            let mut probs = row("ProbS", 10.0, Some(0.2));
+            let truth = probs.truth.as_mut().expect("scores");
+            (truth.hamming, truth.hamming_floor, truth.labels) = (hamming, floor, labels);
+            let mut bp = row("BP-AR-HMM", 10.0, Some(0.3));
+            bp.truth.as_mut().expect("scores").hamming = 0.33;
+            [section("mocap6", vec![probs, bp])]
+        };
+        let line = |text: String| {
+            text.lines()
+                .find(|l| l.starts_with("| Hamming distance ≤ BP-AR-HMM's | mocap6"))
+                .unwrap_or_else(|| panic!("no mocap6 line: {text}"))
+                .to_string()
+        };
+        let ruled_out = line(goals(&mocap(0.74, 0.62, 2), true, None, &[]));
+        assert!(
+            ruled_out.contains("Hamming 0.74 (F1 0.20, 2 labels; no labelling with 2 labels goes below 0.62) | Hamming 0.33"),
+            "{ruled_out}"
+        );
+        assert!(ruled_out.ends_with("| **not met** |"), "{ruled_out}");
+        // A size that could reach the reference is not said to rule it out.
+        let reachable = line(goals(&mocap(0.5, 0.25, 5), true, None, &[]));
+        assert!(reachable.contains("(F1 0.20, 5 labels) |"), "{reachable}");
+        let met = line(goals(&mocap(0.3, 0.25, 5), true, None, &[]));
+        assert!(met.ends_with("| met |"), "{met}");
     }
 
     #[test]

@@ -329,6 +329,33 @@ pub fn hamming_distance(truth: &[usize], estimate: &[usize]) -> Result<f64> {
     Ok(1.0 - matched as f64 / truth.len() as f64)
 }
 
+/// The lowest [`hamming_distance`] any estimate with at most `labels` distinct labels can
+/// reach against `truth`: `1 − (n₁ + … + n_labels) / n`, with `n₁ ≥ n₂ ≥ …` the sizes of the
+/// true classes. A one-to-one matching pairs at most `labels` true classes with estimated
+/// labels, so at most their samples agree; labelling those classes exactly and the rest with
+/// any of their labels reaches it. It says whether a library of that size could meet a goal
+/// on Hamming distance at all, whatever its segmentation.
+///
+/// Errors: [`MetricsError::Empty`] when `truth` is empty.
+pub fn hamming_floor(truth: &[usize], labels: usize) -> Result<f64> {
+    if truth.is_empty() {
+        return Err(MetricsError::Empty {
+            what: "label sequences",
+        });
+    }
+    let mut sizes: Vec<usize> = truth
+        .iter()
+        .fold(BTreeMap::<usize, usize>::new(), |mut counts, &label| {
+            *counts.entry(label).or_default() += 1;
+            counts
+        })
+        .into_values()
+        .collect();
+    sizes.sort_unstable_by(|a, b| b.cmp(a));
+    let covered: usize = sizes.iter().take(labels).sum();
+    Ok(1.0 - covered as f64 / truth.len() as f64)
+}
+
 /// The optimal one-to-one matching of estimated labels to true labels used by
 /// [`hamming_distance`]: pairs `(estimated label, true label)`, sorted by estimated label.
 /// Estimated labels without a partner are absent.
@@ -783,6 +810,10 @@ mod tests {
             Err(MetricsError::Empty { .. })
         ));
         assert!(matches!(
+            hamming_floor(&[], 3),
+            Err(MetricsError::Empty { .. })
+        ));
+        assert!(matches!(
             adjusted_rand_index(&[1], &[1, 2]),
             Err(MetricsError::LengthMismatch { .. })
         ));
@@ -977,6 +1008,29 @@ mod tests {
                 .sum();
             let best = brute_force_min(&cost);
             prop_assert!((total - best).abs() <= 1e-9 * (1.0 + best.abs()), "{} vs {}", total, best);
+        }
+
+        #[test]
+        fn hamming_floor_is_the_least_distance_of_any_estimate(
+            truth in proptest::collection::vec(0_usize..4, 1..7),
+            labels in 0_usize..5,
+        ) {
+            // Every estimate of `truth.len()` samples with labels in `0..labels`.
+            let n = truth.len();
+            let mut least = 1.0_f64;
+            if labels > 0 {
+                let mut estimate = vec![0_usize; n];
+                loop {
+                    least = least.min(hamming_distance(&truth, &estimate).unwrap());
+                    let Some(i) = estimate.iter().position(|&x| x + 1 < labels) else {
+                        break;
+                    };
+                    estimate[i] += 1;
+                    estimate[..i].iter_mut().for_each(|x| *x = 0);
+                }
+            }
+            let floor = hamming_floor(&truth, labels).unwrap();
+            prop_assert!((floor - least).abs() < 1e-12, "floor {} against {}", floor, least);
         }
 
         #[test]
