@@ -177,10 +177,12 @@ fn oracle_line(
     params: &Params,
 ) -> Result<Vec<String>, String> {
     let describe = |what: &str, iterations: usize, fit: &probs::Fit| {
+        let scores = crate::tasks::cell(task, fit, 0.0);
         format!(
-            "from {what}, {iterations:>2} iterations: F1 {:.3}  K {}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
-            crate::tasks::cell(task, fit, 0.0).f1,
+            "from {what}, {iterations:>2} iterations: F1 {:.3}  K {}{}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
+            scores.f1,
             fit.probs.library.len(),
+            scores.nmi.map_or(String::new(), |v| format!("  NMI {v:.3}")),
             fit.probs.mean_cuts(),
             fit.probs.log_likelihood(),
             fit.objective
