@@ -52,8 +52,9 @@ pub use loaders::{
     mocap6_120hz, real_letter_words, real_letter_words_with,
 };
 pub use synthetic::{
-    CHAIR_DT, EXACT_DT, TENNIS_DT, WRITING_DT, chair_assembly, ordered_phases, swings_with_waits,
-    table_tennis, table_tennis_swings, unordered_primitives, writing,
+    CHAIR_DT, EXACT_DT, TENNIS_DT, WRITING_DT, WRITING_TAILS, chair_assembly, ordered_phases,
+    swings_with_waits, table_tennis, table_tennis_swings, unordered_primitives, writing,
+    writing_tail_variants,
 };
 
 /// One recorded (or generated) demonstration: the trajectory ProbS segments, with the ground

@@ -19,7 +19,7 @@ pub(crate) fn at_least(value: f64, other: f64) -> bool {
 
 /// How an objective `value` compares with `other`, in words: equal within [`SAME_OBJECTIVE`]
 /// (rounding, not another answer) is "the same as".
-fn relative_word(value: f64, other: f64) -> &'static str {
+pub(crate) fn relative_word(value: f64, other: f64) -> &'static str {
     if same(value, other) || value == other {
         "the same as"
     } else if value > other {

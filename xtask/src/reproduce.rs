@@ -434,6 +434,13 @@ fn evaluate(
                 ""
             }
         );
+        if task.name == "writing" {
+            let _ = write!(
+                text,
+                "{}",
+                tail_variants_sentence(task, &trajectories, &cuts, params, true_one)?
+            );
+        }
         Some(draw)
     } else {
         None
@@ -462,6 +469,40 @@ impl Section {
 /// How a goal is marked in the REPORT.
 fn mark(ok: bool) -> &'static str {
     if ok { "met" } else { "**not met**" }
+}
+
+/// Why writing's NMI goal is out of the objective's reach: the true cuts labelled by letter and
+/// tail ([`datasets::writing_tail_variants`], the nine shapes the generator draws) scored beside
+/// the letters' `letters_objective`, and the NMI of that labelling against the letters, which
+/// caps every library that keeps the tails apart.
+fn tail_variants_sentence(
+    task: &Task,
+    trajectories: &[Trajectory],
+    cuts: &[Cuts],
+    params: &Params,
+    letters_objective: f64,
+) -> Result<String, String> {
+    let variants = datasets::writing_tail_variants(task);
+    let fit = crate::tasks::fit_from_truth(&variants, trajectories, cuts, params, 0)?;
+    let per_sample = |task: &Task| -> Option<Vec<usize>> {
+        let mut all = Vec::new();
+        for demo in &task.demonstrations {
+            all.extend(demo.sample_labels()?);
+        }
+        Some(all)
+    };
+    let (Some(letters), Some(tails)) = (per_sample(task), per_sample(&variants)) else {
+        return Ok(String::new());
+    };
+    let nmi =
+        metrics::normalized_mutual_information(&letters, &tails).map_err(|e| e.to_string())?;
+    Ok(format!(
+        " Labelled by letter *and* tail instead (each letter is drawn with one of three tails: {}; `datasets::writing_tail_variants`), the true cuts score {:.4e} with {} primitives, {} the letters' {letters_objective:.4e}. Such a labelling, or any finer one, agrees with the letters at NMI {nmi:.2} at most, so where the objective keeps the tails apart, the goal's NMI 0.8 is out of its reach (`docs/experiments.md`, \"Writing: the generator's context variants\").",
+        datasets::WRITING_TAILS.join(", "),
+        fit.objective,
+        fit.probs.library.len(),
+        objectives::relative_word(fit.objective, letters_objective),
+    ))
 }
 
 /// The issues' goals, one row each. Issue 18's quality goals on the built-in tasks, judged on
@@ -1334,6 +1375,34 @@ mod tests {
             ],
         )];
         assert!(goals(&equal, true, None, &[]).contains("| 20.0 | 20.0 | **not met** |"));
+    }
+
+    #[test]
+    fn writing_names_the_objective_of_its_tail_variants_and_their_nmi() {
+        let task = datasets::writing(1);
+        let (trajectories, cuts) = crate::tasks::prepare(&task, "curvature", false).unwrap();
+        let sentence =
+            tail_variants_sentence(&task, &trajectories, &cuts, &Params::default(), 0.0).unwrap();
+        assert!(sentence.contains("with 9 primitives, "), "{sentence}");
+        // A refinement of the letters shares all their information: NMI = 2 H(L) / (H(L) +
+        // H(V)), from the samples' counts per letter and per variant.
+        let variants = datasets::writing_tail_variants(&task);
+        let entropy = |task: &Task| {
+            let mut counts = std::collections::BTreeMap::<usize, f64>::new();
+            for demo in &task.demonstrations {
+                for label in demo.sample_labels().unwrap() {
+                    *counts.entry(label).or_default() += 1.0;
+                }
+            }
+            let n: f64 = counts.values().sum();
+            -counts.values().map(|c| c / n * (c / n).ln()).sum::<f64>()
+        };
+        let (letters, tails) = (entropy(&task), entropy(&variants));
+        let nmi = 2.0 * letters / (letters + tails);
+        assert!(
+            sentence.contains(&format!("at NMI {nmi:.2} at most")),
+            "{nmi}: {sentence}"
+        );
     }
 
     #[test]

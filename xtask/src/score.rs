@@ -182,7 +182,9 @@ fn oracle_line(
             "from {what}, {iterations:>2} iterations: F1 {:.3}  K {}{}  MAP cuts {:.1}  log p {:.4e}  objective {:.4e}",
             scores.f1,
             fit.probs.library.len(),
-            scores.nmi.map_or(String::new(), |v| format!("  NMI {v:.3}")),
+            scores
+                .nmi
+                .map_or(String::new(), |v| format!("  NMI {v:.3}")),
             fit.probs.mean_cuts(),
             fit.probs.log_likelihood(),
             fit.objective

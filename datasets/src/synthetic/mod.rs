@@ -13,7 +13,7 @@ mod writing;
 pub use chair::{CHAIR_DT, chair_assembly};
 pub use exact::{EXACT_DT, ordered_phases, swings_with_waits, unordered_primitives};
 pub use tennis::{TENNIS_DT, table_tennis, table_tennis_swings};
-pub use writing::{WRITING_DT, writing};
+pub use writing::{WRITING_DT, WRITING_TAILS, writing, writing_tail_variants};
 
 use faer::Mat;
 use rand::Rng;

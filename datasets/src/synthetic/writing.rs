@@ -103,6 +103,42 @@ pub fn writing(seed: u64) -> Task {
     }
 }
 
+/// The kinds of tail [`writing`] gives a letter, by what follows it (see `word_via_points`):
+/// before `u` or `y`, before `a` (longer, since an `a` starts at the top right of its bowl), and
+/// after the word's last letter.
+pub const WRITING_TAILS: [&str; 3] = ["before u or y", "before a", "last"];
+
+/// `task` (made by [`writing`]) with every letter segment labelled by its letter *and* its
+/// tail instead of its letter alone: label `3 · letter + tail`, `tail` the index in
+/// [`WRITING_TAILS`] (a `y` before an `a` also closes its loop differently). These are the
+/// shapes the generator actually draws, nine in all; labelled so, the true cuts show what a
+/// library that keeps the tails apart scores. Demonstrations without segment labels are left
+/// as they are.
+pub fn writing_tail_variants(task: &Task) -> Task {
+    let mut variants = task.clone();
+    for demo in &mut variants.demonstrations {
+        if let Some(letters) = demo.segment_labels.as_mut() {
+            let next: Vec<Option<usize>> = (0..letters.len())
+                .map(|i| letters.get(i + 1).copied())
+                .collect();
+            for (letter, next) in letters.iter_mut().zip(next) {
+                let tail = match next {
+                    None => 2,
+                    Some(A) => 1,
+                    Some(_) => 0,
+                };
+                *letter = 3 * *letter + tail;
+            }
+        }
+    }
+    variants.label_names = task
+        .label_names
+        .iter()
+        .flat_map(|letter| WRITING_TAILS.map(|tail| format!("{letter} {tail}")))
+        .collect();
+    variants
+}
+
 /// The pen's via points for a word (word frame, x-height units) and, for each letter join, the
 /// index of the via point where the next letter's corpus starts.
 fn word_via_points(word: &[usize]) -> (Vec<[f64; 2]>, Vec<usize>) {
@@ -218,5 +254,34 @@ mod tests {
         assert_ne!(corpus(Y, Some(A)), corpus(Y, Some(U)));
         assert_eq!(corpus(Y, Some(U)), corpus(Y, None));
         assert_eq!(joins_a.len(), 2);
+    }
+
+    #[test]
+    fn tail_variants_refine_the_letters_by_what_follows() {
+        let task = writing(1);
+        let variants = writing_tail_variants(&task);
+        let mut seen = std::collections::BTreeSet::new();
+        for (demo, relabelled) in task.demonstrations.iter().zip(&variants.demonstrations) {
+            let letters = demo.segment_labels.as_ref().expect("letters");
+            let tails = relabelled.segment_labels.as_ref().expect("variants");
+            assert_eq!(letters.len(), tails.len());
+            for (i, (&letter, &variant)) in letters.iter().zip(tails).enumerate() {
+                assert_eq!(variant / 3, letter, "{}", demo.trajectory.name);
+                let expected = match letters.get(i + 1) {
+                    None => "last",
+                    Some(&A) => "before a",
+                    Some(_) => "before u or y",
+                };
+                assert_eq!(WRITING_TAILS[variant % 3], expected);
+                assert_eq!(
+                    variants.label_names[variant],
+                    format!("{} {expected}", task.label_names[letter])
+                );
+                seen.insert(variant);
+            }
+            assert_eq!(demo.true_cuts, relabelled.true_cuts);
+        }
+        // The 27 words hold every letter with every tail.
+        assert_eq!(seen.len(), 9);
     }
 }
