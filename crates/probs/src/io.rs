@@ -105,9 +105,31 @@ fn parent_of(path: &Path) -> &Path {
         .unwrap_or(Path::new("."))
 }
 
+/// A builder of temporary files and folders whose permissions are those of a plain
+/// `File::create` or `create_dir` (`0o666` and `0o777` less the umask): `tempfile` creates them
+/// private to their owner, and a result is moved into place as it is, so without this every
+/// output would be unreadable to other users whatever their umask.
+fn public_builder<'a>(prefix: &'a str, folder: bool) -> tempfile::Builder<'a, 'static> {
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(prefix).suffix(".tmp");
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(if folder {
+            0o777
+        } else {
+            0o666
+        }));
+    }
+    #[cfg(not(unix))]
+    let _ = folder;
+    builder
+}
+
 /// Writes `bytes` to `path` through a temporary file in the same directory and a rename, so a
 /// reader never sees a half-written file. The temporary file has a random name, is created
-/// exclusively (`O_EXCL`), and is removed on failure.
+/// exclusively (`O_EXCL`), and is removed on failure; the file gets the permissions of a plain
+/// `File::create` (the umask applies).
 ///
 /// # Errors
 /// [`Error::Io`] naming the file.
@@ -117,10 +139,8 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let result = (|| {
-        let mut file = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".tmp")
-            .tempfile_in(parent_of(path))?;
+        let prefix = format!(".{name}.");
+        let mut file = public_builder(&prefix, false).tempfile_in(parent_of(path))?;
         file.write_all(bytes)?;
         file.as_file().sync_all()?;
         file.persist(path).map_err(|e| e.error)?;
@@ -161,9 +181,8 @@ impl ResultFolder {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "out".into());
-        let temporary = tempfile::Builder::new()
-            .prefix(&format!(".{name}."))
-            .suffix(".tmp")
+        let prefix = format!(".{name}.");
+        let temporary = public_builder(&prefix, true)
             .tempdir_in(parent)
             .map_err(|e| Error::io(parent, e))?;
         Ok(Self {
@@ -320,6 +339,29 @@ fn resolve(path: &Path) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Files and folders of a result get the permissions a plain `File::create` and
+    /// `create_dir` give under the same umask, not `tempfile`'s private ones.
+    #[cfg(unix)]
+    #[test]
+    fn outputs_have_the_permissions_of_plain_files() {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o7777;
+        let dir = tempfile::tempdir().unwrap();
+        let plain_file = dir.path().join("plain.txt");
+        std::fs::File::create(&plain_file).unwrap();
+        let plain_folder = dir.path().join("plain");
+        std::fs::create_dir(&plain_folder).unwrap();
+        let written = dir.path().join("written.txt");
+        write_atomic(&written, b"x").unwrap();
+        assert_eq!(mode(&written), mode(&plain_file));
+        let destination = dir.path().join("result");
+        let folder = ResultFolder::new(&destination, &["report.json"]).unwrap();
+        write_atomic(&folder.path().join("report.json"), b"{}").unwrap();
+        folder.commit().unwrap();
+        assert_eq!(mode(&destination), mode(&plain_folder));
+        assert_eq!(mode(&destination.join("report.json")), mode(&plain_file));
+    }
 
     #[test]
     fn writes_and_replaces() {

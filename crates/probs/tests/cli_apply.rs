@@ -94,6 +94,87 @@ fn predict_on_the_training_files_reproduces_segment() {
 }
 
 #[test]
+fn predict_never_replaces_a_segment_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _) = write_task(dir.path(), 6);
+    let trained = dir.path().join("trained");
+    segment_with_curvature(&files, &[], &trained);
+    let library = trained.join("library.json");
+    let before = std::fs::read(&library).unwrap();
+    // Into the folder the library is in, and into a copy of it.
+    let copy = dir.path().join("copy");
+    std::fs::create_dir(&copy).unwrap();
+    for entry in ["library.json", "report.json", "segmentation.csv"] {
+        std::fs::copy(trained.join(entry), copy.join(entry)).unwrap();
+    }
+    for out in [&trained, &copy] {
+        let error = one_line_error(
+            probs()
+                .arg("predict")
+                .arg("--library")
+                .arg(&library)
+                .args(&files)
+                .arg("--out")
+                .arg(out),
+        );
+        assert!(error.contains("library.json"), "{error}");
+        assert!(error.contains("`probs segment` result"), "{error}");
+        assert_eq!(std::fs::read(out.join("library.json")).unwrap(), before);
+    }
+    // An earlier predict result is replaced.
+    let predicted = dir.path().join("predicted");
+    predict_with(&library, &files, &predicted);
+    predict_with(&library, &files[..2], &predicted);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(predicted.join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["demonstrations"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn output_to_a_closed_pipe_ends_quietly() {
+    let dir = tempfile::tempdir().unwrap();
+    let (files, _) = write_task(dir.path(), 6);
+    let trained = dir.path().join("trained");
+    segment_with_curvature(&files, &[], &trained);
+    // A long demonstration (its CSV on stdout far beyond a pipe's buffer): the first one's
+    // motion repeated, on an even time column.
+    let text = std::fs::read_to_string(&files[0]).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    let dt: f64 = rows[1][0].parse::<f64>().unwrap() - rows[0][0].parse::<f64>().unwrap();
+    let mut long = format!("{header}\n");
+    for (i, row) in rows.iter().cycle().take(rows.len() * 12).enumerate() {
+        long.push_str(&format!("{},{}\n", i as f64 * dt, row[1..].join(",")));
+    }
+    let long_file = dir.path().join("long.csv");
+    std::fs::write(&long_file, long).unwrap();
+    for command in [
+        vec!["recognize", "--library", "LIBRARY", "FILE"],
+        vec!["inspect", "LIBRARY"],
+    ] {
+        let mut child = probs()
+            .args(command.iter().map(|&a| match a {
+                "LIBRARY" => trained.join("library.json").into_os_string(),
+                "FILE" => long_file.clone().into_os_string(),
+                other => other.into(),
+            }))
+            .env("RUST_BACKTRACE", "1")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader goes away before reading anything.
+        drop(child.stdout.take());
+        let output = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert!(output.status.success(), "{command:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{command:?}: {stderr}");
+    }
+}
+
+#[test]
 fn recognize_writes_one_row_per_sample_and_a_figure() {
     let dir = tempfile::tempdir().unwrap();
     let (files, cuts) = write_task(dir.path(), 6);

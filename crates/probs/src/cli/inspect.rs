@@ -2,17 +2,21 @@
 //! each starts and ends).
 
 use probseg::Library;
+use std::fmt::Write as _;
 use std::path::Path;
 
 /// Prints the library at `path`: its size, basis and columns, and one line per primitive.
 pub fn inspect(path: &Path) -> Result<(), String> {
     let library = Library::load(path).map_err(|e| e.to_string())?;
-    println!(
+    let mut text = String::new();
+    let _ = writeln!(
+        text,
         "library {} (format version {})",
         path.display(),
         library.format_version
     );
-    println!(
+    let _ = writeln!(
+        text,
         "  {} primitives over {} dimensions [{}], {} basis functions per dimension (width {}), dt = {}",
         library.len(),
         library.dims(),
@@ -22,9 +26,10 @@ pub fn inspect(path: &Path) -> Result<(), String> {
         library.dt
     );
     if library.scorer.translation_invariant {
-        println!("  segments are relative to their first sample (translation invariant)");
+        text.push_str("  segments are relative to their first sample (translation invariant)\n");
     }
-    println!(
+    let _ = writeln!(
+        text,
         "  {:>3}  {:>7}  {:>8}  {:>22}  mean start -> end",
         "k", "weight", "segments", "duration rows (±sd)"
     );
@@ -40,7 +45,8 @@ pub fn inspect(path: &Path) -> Result<(), String> {
                 .collect::<Vec<_>>()
                 .join(",")
         };
-        println!(
+        let _ = writeln!(
+            text,
             "  {k:>3}  {:>7.4}  {:>8}  {:>12.1} ± {:<7.1}  ({}) -> ({})",
             primitive.weight,
             d.count,
@@ -50,5 +56,5 @@ pub fn inspect(path: &Path) -> Result<(), String> {
             point(1)
         );
     }
-    Ok(())
+    super::print_stdout(&text)
 }

@@ -233,6 +233,25 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<(), String> {
     probseg::io::write_atomic(path, bytes).map_err(|e| e.to_string())
 }
 
+/// Prints `text` to standard output. A reader that closed the pipe early (`probs recognize …
+/// | head`) wanted no more: that ends the output quietly instead of a panic.
+///
+/// # Errors
+/// Any other write error, named.
+pub fn print_stdout(text: &str) -> Result<(), String> {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(format!("standard output: {e}"))
+        }
+        _ => Ok(()),
+    }
+}
+
 /// What `probs segment` stores in its library for applying it later: the heuristics that cut
 /// the training data (`curvature` and `low-velocity`, or `low-velocity` alone for 1-D data,
 /// when neither heuristics nor cuts were given, as `segment` does), and the quaternion groups

@@ -17,7 +17,8 @@ pub struct PredictArgs {
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// Output directory, replaced whole when the run succeeds: it must be new, empty, or an
-    /// earlier result folder (holding `report.json`).
+    /// earlier `predict` result (holding `report.json`); never a `segment` result, whose
+    /// library it would delete.
     #[arg(long)]
     pub out: PathBuf,
     /// Where the candidate cuts come from.
@@ -33,6 +34,15 @@ const MARKERS: &[&str] = &["report.json"];
 
 /// Runs `probs predict`: writes `segmentation.csv`, `report.json` and `plots/` to `--out`.
 pub fn run(args: &PredictArgs) -> Result<(), String> {
+    // A `segment` result holds `report.json` too, and its library: replacing it whole would
+    // delete the library (perhaps the one given as `--library`).
+    let library_file = args.out.join("library.json");
+    if library_file.exists() {
+        return Err(format!(
+            "--out {}: it holds library.json, a `probs segment` result, which predict would replace whole; choose another folder",
+            args.out.display()
+        ));
+    }
     // Written whole or not at all, and never over a folder of other files (refused before any
     // work).
     crate::cli_values::check_out(

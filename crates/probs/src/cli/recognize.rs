@@ -64,7 +64,7 @@ pub fn run(args: &RecognizeArgs) -> Result<(), String> {
         let _ = writeln!(csv, ",{label}");
     }
     match &args.out {
-        None => print!("{csv}"),
+        None => super::print_stdout(&csv)?,
         Some(out) => {
             let folder = probseg::io::ResultFolder::new(out, MARKERS).map_err(|e| e.to_string())?;
             let staging = folder.path();
