@@ -303,6 +303,28 @@ fn parse_csv_columns(
         ));
     }
     let time_column = time_columns.first().copied();
+    // A selected name the file lacks, named with the file's own columns (not only those
+    // found of the selection).
+    let data_columns = || {
+        header
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| Some(i) != time_column)
+            .map(|(_, h)| h.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    if let Some(missing) = keep.and_then(|names| {
+        names
+            .iter()
+            .find(|n| !header.contains(n) && names.iter().any(|m| header.contains(m)))
+    }) {
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!("no column named `{missing}` (columns: {})", data_columns()),
+        ));
+    }
     let kept = |i: usize| keep.is_none_or(|names| names.contains(&header[i]));
     let columns: Vec<String> = header
         .iter()
@@ -387,7 +409,9 @@ fn parse_csv_columns(
         return Err(Error::parse(
             path,
             None,
-            format!("{rows} data rows: a demonstration needs at least 2"),
+            format!(
+                "{rows} data rows: a demonstration needs at least 2 (3 for a heuristic to find candidate cuts in it)"
+            ),
         ));
     }
     let dt = match (time_column, dt) {
@@ -785,6 +809,17 @@ mod tests {
             message.contains("none of the columns selected (z)") && message.contains("label"),
             "{message}"
         );
+        // One of two names missing: named, with all of the file's data columns.
+        for selection in [["x", "z"], ["z", "y"]] {
+            let names = selection.map(String::from);
+            let message = read_trajectory_columns(&path, None, Some(&names))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                message.contains("no column named `z` (columns: label, x, y)"),
+                "{message}"
+            );
+        }
     }
 
     #[test]

@@ -78,7 +78,8 @@ struct SegmentArgs {
     /// (low-velocity alone for 1-D data) when neither --heuristic nor --cuts is given.
     #[arg(long = "heuristic")]
     heuristics: Vec<String>,
-    /// Extra candidate cuts as CSV `file,index` (0-based row), added to the heuristic's. `file`
+    /// Candidate cuts as CSV `file,index` (0-based row), added to those of --heuristic; without
+    /// --heuristic they are the only candidates (the default heuristics are not used). `file`
     /// is the trajectory's name in the outputs: the path as given on the command line, or for a
     /// directory input the directory joined with the file name (e.g. `demos/a.csv`).
     #[arg(long)]

@@ -38,6 +38,12 @@ pub enum Start {
     /// over many segmentations before it commits to one, so it can escape fixed points that
     /// the other starts share. Beyond the paper; part of `Best` with the fine-shape likelihood
     /// only; with `max_iterations = 0`, all-cuts.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "Deterministic annealing (Ueda & Nakano 1998) from the all-cuts start: EM with the posterior over segmentations tempered by a schedule of exponents β < 1, then untempered, so that it can escape fixed points the other starts share (beyond the paper; part of `best` with the fine-shape likelihood only)"
+        )
+    )]
     Annealed,
     /// Run all-cuts, all-segments and random-segmentation (and, with the fine-shape
     /// likelihood, annealed, each start's library searched over sizes before they are

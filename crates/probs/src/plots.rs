@@ -399,7 +399,7 @@ fn draw_history(
         .max()
         .unwrap_or(0)
         .max(1) as i32;
-    let objective: Vec<(i32, f64)> = history
+    let log_p: Vec<(i32, f64)> = history
         .iter()
         .filter(|it| it.log_likelihood.is_finite())
         .map(|it| (it.iteration as i32, it.log_likelihood))
@@ -421,7 +421,11 @@ fn draw_history(
         .iter()
         .any(|(_, _, matches)| history.iter().any(|it| it.events.iter().any(matches)));
     let panels = [
-        (objective, "objective log p (Eq. 6)", "log p"),
+        (
+            log_p,
+            "log p = Σ log Z (Eq. 6), before the library's cost",
+            "log p",
+        ),
         (cuts, "active cuts per trajectory", "cuts"),
         (sizes, "primitives", "primitives"),
     ];
@@ -772,7 +776,7 @@ mod tests {
             it.log_likelihood = -31_000.0 + 400.0 * i as f64;
         }
         let svg = history_svg(&history);
-        assert!(svg.contains("objective log p"), "{svg}");
+        assert!(svg.contains("log p = Σ log Z (Eq. 6"), "{svg}");
         // Tick labels (plotters writes each text on a line of its own): the objective's axis,
         // whole iterations only on the x axes, no "-0".
         let texts: Vec<&str> = svg.lines().map(str::trim).collect();

@@ -30,6 +30,12 @@ pub enum Likelihood {
     /// projection (Eq. 1) and `r_t = s_t − φ_tᵀ ŵ`, `log p(s|θ) = Σ_t log N(φ_tᵀ ŵ | φ_tᵀ μ,
     /// φ_tᵀ Σ φ_t + Σ_y) + Σ_t log N(r_t | 0, σ_r²)` ([`SegmentScorer::residual_noise`]). A
     /// broad primitive then cannot excuse what the basis misses.
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The per-step likelihood of what the basis represents of a segment, and its residual under one noise for every primitive (beyond the paper): a broad primitive cannot excuse what the basis misses"
+        )
+    )]
     Split,
     /// The whole segment as one Gaussian (beyond the paper; `promp::fine`): the weights `ŵ`
     /// of its projection under the primitive's `N(μ_k, Σ_k)`, what a finer basis adds beyond
@@ -37,6 +43,12 @@ pub enum Likelihood {
     /// white noise `σ²` shared by every primitive ([`SegmentScorer::fine`],
     /// [`FineShapeModel::log_densities`]). Learned with the semi-Markov model only (the paper
     /// model's starts before it score per step).
+    #[cfg_attr(
+        feature = "cli",
+        value(
+            help = "The whole segment as one Gaussian (beyond the paper): its coarse weights under the primitive's distribution, what a finer basis adds under the primitive's mean fine shape, misfit and amplitude, and the rest as white noise; semi-Markov model only"
+        )
+    )]
     FineShape,
 }
 

@@ -464,6 +464,26 @@ fn help_states_the_library_defaults() {
     }
 }
 
+/// The help a user reads names no Rust items as intra-doc links (`[`Type::item`]`), which
+/// mean nothing on a command line.
+#[test]
+fn help_has_no_rust_doc_links() {
+    for command in [
+        vec!["--help"],
+        vec!["segment", "--help"],
+        vec!["sample", "--help"],
+        vec!["inspect", "--help"],
+        vec!["predict", "--help"],
+        vec!["recognize", "--help"],
+    ] {
+        let output = probs().args(&command).output().unwrap();
+        assert!(output.status.success(), "{command:?}");
+        let help = String::from_utf8_lossy(&output.stdout);
+        assert!(!help.is_empty(), "{command:?}");
+        assert!(!help.contains("[`"), "{command:?}: {help}");
+    }
+}
+
 #[test]
 fn settings_file_is_read_and_flags_override_it() {
     let dir = tempfile::tempdir().unwrap();

@@ -117,8 +117,14 @@ fn predict_never_replaces_a_segment_result() {
                 .arg("--out")
                 .arg(out),
         );
+        // The library's own folder holds an input; the copy is a `segment` result.
+        let reason = if out == &trained {
+            "contains the input"
+        } else {
+            "`probs segment` result"
+        };
         assert!(error.contains("library.json"), "{error}");
-        assert!(error.contains("`probs segment` result"), "{error}");
+        assert!(error.contains(reason), "{error}");
         assert_eq!(std::fs::read(out.join("library.json")).unwrap(), before);
     }
     // An earlier predict result is replaced.

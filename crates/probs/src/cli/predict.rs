@@ -34,6 +34,13 @@ const MARKERS: &[&str] = &["report.json"];
 
 /// Runs `probs predict`: writes `segmentation.csv`, `report.json` and `plots/` to `--out`.
 pub fn run(args: &PredictArgs) -> Result<(), String> {
+    // Written whole or not at all, and never over a folder of other files (refused before any
+    // work).
+    crate::cli_values::check_out(
+        &args.out,
+        &args.cuts.read_with(&args.library, &args.inputs),
+        MARKERS,
+    )?;
     // A `segment` result holds `report.json` too, and its library: replacing it whole would
     // delete the library (perhaps the one given as `--library`).
     let library_file = args.out.join("library.json");
@@ -43,13 +50,6 @@ pub fn run(args: &PredictArgs) -> Result<(), String> {
             args.out.display()
         ));
     }
-    // Written whole or not at all, and never over a folder of other files (refused before any
-    // work).
-    crate::cli_values::check_out(
-        &args.out,
-        &args.cuts.read_with(&args.library, &args.inputs),
-        MARKERS,
-    )?;
     let library = Library::load(&args.library).map_err(|e| e.to_string())?;
     let trajectories = super::load(&library, &args.inputs)?;
     let cuts = super::candidates(&library, &args.cuts, &trajectories, true)?;
