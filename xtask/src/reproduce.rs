@@ -1294,6 +1294,7 @@ mod tests {
             seconds: 0.0,
             nmi: Some(nmi),
             hamming: None,
+            hamming_floor: None,
             shifted: None,
         };
         let mut drawn = crate::seeds::SeedSummary::new();

@@ -75,10 +75,14 @@ pub fn run(
             seconds,
             nmi,
             hamming,
+            hamming_floor,
             shifted,
         } = score(&task, &trajectories, &cuts, params)?;
         let nmi_text = nmi.map_or(String::new(), |v| format!("  NMI {v:.3}"))
-            + &hamming.map_or(String::new(), |v| format!("  Hamming {v:.3}"));
+            + &hamming.map_or(String::new(), |v| format!("  Hamming {v:.3}"))
+            + &hamming_floor.map_or(String::new(), |v| {
+                format!(" (at least {v:.3} with that many labels)")
+            });
         let shifted_text = match shifted {
             Some((f1, shift)) if shift != 0 => format!(" (shifted by {shift:+}: {f1:.3})"),
             _ => String::new(),

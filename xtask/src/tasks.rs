@@ -312,6 +312,9 @@ pub(crate) struct Cell {
     /// Per-sample Hungarian Hamming distance against the truth, where the task labels every
     /// sample.
     pub hamming: Option<f64>,
+    /// The lowest Hamming distance a labelling with as many labels as the answer's could
+    /// reach ([`metrics::hamming_floor`]), where the task labels every sample.
+    pub hamming_floor: Option<f64>,
     /// Boundary F1 after the best constant shift along the candidates and that shift
     /// ([`shifted_boundary_scores`]), where the task has true boundaries.
     pub shifted: Option<(f64, isize)>,
@@ -372,6 +375,7 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         seconds,
         nmi: labels.map(|(nmi, _)| nmi),
         hamming: labels.map(|(_, hamming)| hamming),
+        hamming_floor: hamming_floor_of(task, fit),
         shifted: shifted_scores_of(task, fit).map(|s| (s.scores.f1, s.shift)),
     }
 }
@@ -396,6 +400,22 @@ pub(crate) fn sample_primitives(
         }
     }
     labels
+}
+
+/// [`metrics::hamming_floor`] of the task's per-sample truth at the number of primitives the
+/// fit's segmentations use, where every demonstration labels its samples.
+fn hamming_floor_of(task: &Task, fit: &probs::Fit) -> Option<f64> {
+    let mut truth = Vec::new();
+    for demo in &task.demonstrations {
+        truth.extend(demo.sample_labels()?);
+    }
+    let used: std::collections::BTreeSet<usize> = fit
+        .probs
+        .segmentations
+        .iter()
+        .flat_map(|s| s.segments.iter().map(|a| a.primitive))
+        .collect();
+    metrics::hamming_floor(&truth, used.len()).ok()
 }
 
 /// Per-sample label agreement of a fit with the task's truth, the demonstrations pooled:
