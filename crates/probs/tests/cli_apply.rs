@@ -37,6 +37,15 @@ fn segment_with_curvature(files: &[PathBuf], extra: &[&str], out: &Path) {
         .arg(out));
 }
 
+/// The synthetic task of 6 demonstrations in `dir` and `probs segment`'s result on it with
+/// `curvature` candidates in `dir/trained`: the files and that folder.
+fn trained_on_curvature(dir: &Path) -> (Vec<PathBuf>, PathBuf) {
+    let (files, _) = write_task(dir, 6);
+    let trained = dir.join("trained");
+    segment_with_curvature(&files, &[], &trained);
+    (files, trained)
+}
+
 /// `probs predict --library LIBRARY FILES --quiet --out OUT`, which must succeed.
 fn predict_with(library: &Path, files: &[PathBuf], out: &Path) {
     run(probs()
@@ -60,9 +69,7 @@ fn one_line_error(command: &mut Command) -> String {
 #[test]
 fn predict_on_the_training_files_reproduces_segment() {
     let dir = tempfile::tempdir().unwrap();
-    let (files, _) = write_task(dir.path(), 6);
-    let trained = dir.path().join("trained");
-    segment_with_curvature(&files, &[], &trained);
+    let (files, trained) = trained_on_curvature(dir.path());
     let library = trained.join("library.json");
     let stored = probseg::Library::load(&library).unwrap();
     assert_eq!(stored.application.heuristics, vec!["curvature".to_string()]);
@@ -96,9 +103,7 @@ fn predict_on_the_training_files_reproduces_segment() {
 #[test]
 fn predict_never_replaces_a_segment_result() {
     let dir = tempfile::tempdir().unwrap();
-    let (files, _) = write_task(dir.path(), 6);
-    let trained = dir.path().join("trained");
-    segment_with_curvature(&files, &[], &trained);
+    let (files, trained) = trained_on_curvature(dir.path());
     let library = trained.join("library.json");
     let before = std::fs::read(&library).unwrap();
     // Into the folder the library is in, and into a copy of it.
@@ -140,9 +145,7 @@ fn predict_never_replaces_a_segment_result() {
 #[test]
 fn output_to_a_closed_pipe_ends_quietly() {
     let dir = tempfile::tempdir().unwrap();
-    let (files, _) = write_task(dir.path(), 6);
-    let trained = dir.path().join("trained");
-    segment_with_curvature(&files, &[], &trained);
+    let (files, trained) = trained_on_curvature(dir.path());
     // A long demonstration (its CSV on stdout far beyond a pipe's buffer): the first one's
     // motion repeated, on an even time column.
     let text = std::fs::read_to_string(&files[0]).unwrap();
