@@ -70,10 +70,10 @@ impl ExactDraw {
             .map_err(|e| format!("{name} seed {seed}: {e}"))?;
         let scores = cell(&task, &fit, started.elapsed().as_secs_f64());
         // `cell` scored the labels already; only a failure is scored again, for its message.
-        let (nmi, hamming) = scores
-            .nmi
-            .zip(scores.hamming)
-            .map_or_else(|| label_scores(&task, &fit), Ok)?;
+        let (nmi, hamming) = scores.nmi.zip(scores.hamming).map_or_else(
+            || label_scores(&task, &fit).map(|(nmi, hamming, _)| (nmi, hamming)),
+            Ok,
+        )?;
         let true_cuts = crate::tasks::mean_true_cuts(&task);
         let (truth, same_as_truth) = if oracle {
             let before = fit_from_truth(&task, &trajectories, &cuts, params, 0)?;

@@ -471,10 +471,10 @@ fn mark(ok: bool) -> &'static str {
     if ok { "met" } else { "**not met**" }
 }
 
-/// Why writing's NMI goal is out of the objective's reach: the true cuts labelled by letter and
-/// tail ([`datasets::writing_tail_variants`], the nine shapes the generator draws) scored beside
-/// the letters' `letters_objective`, and the NMI of that labelling against the letters, which
-/// caps every library that keeps the tails apart.
+/// Why writing's NMI goal is hard for the objective: the true cuts labelled by letter and tail
+/// ([`datasets::writing_tail_variants`]) scored beside the letters' `letters_objective`, and the
+/// NMI of that labelling against the letters, which caps every library of whole letters that
+/// keeps the tails apart.
 fn tail_variants_sentence(
     task: &Task,
     trajectories: &[Trajectory],
@@ -497,7 +497,7 @@ fn tail_variants_sentence(
     let nmi =
         metrics::normalized_mutual_information(&letters, &tails).map_err(|e| e.to_string())?;
     Ok(format!(
-        " Labelled by letter *and* tail instead (each letter is drawn with one of three tails: {}; `datasets::writing_tail_variants`), the true cuts score {:.4e} with {} primitives, {} the letters' {letters_objective:.4e}. Such a labelling, or any finer one, agrees with the letters at NMI {nmi:.2} at most, so where the objective keeps the tails apart, the goal's NMI 0.8 is out of its reach (`docs/experiments.md`, \"Writing: the generator's context variants\").",
+        " Labelled by letter *and* tail instead (each letter is drawn with one of three tails: {}; `datasets::writing_tail_variants`), the true cuts score {:.4e} with {} primitives, {} the letters' {letters_objective:.4e}. This labelling of whole letters, or any finer one, agrees with the letters at NMI {nmi:.2} at most, so a library of whole letters that keeps the tails apart cannot reach the goal's NMI 0.8 (`docs/experiments.md`, \"Writing: the generator's context variants\").",
         datasets::WRITING_TAILS.join(", "),
         fit.objective,
         fit.probs.library.len(),

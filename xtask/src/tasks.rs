@@ -373,9 +373,9 @@ pub(crate) fn cell(task: &Task, fit: &probs::Fit, seconds: f64) -> Cell {
         log_likelihood: fit.probs.log_likelihood(),
         objective: fit.objective,
         seconds,
-        nmi: labels.map(|(nmi, _)| nmi),
-        hamming: labels.map(|(_, hamming)| hamming),
-        hamming_floor: hamming_floor_of(task, fit),
+        nmi: labels.map(|(nmi, _, _)| nmi),
+        hamming: labels.map(|(_, hamming, _)| hamming),
+        hamming_floor: labels.map(|(_, _, floor)| floor),
         shifted: shifted_scores_of(task, fit).map(|s| (s.scores.f1, s.shift)),
     }
 }
@@ -402,25 +402,10 @@ pub(crate) fn sample_primitives(
     labels
 }
 
-/// [`metrics::hamming_floor`] of the task's per-sample truth at the number of primitives the
-/// fit's segmentations use, where every demonstration labels its samples.
-fn hamming_floor_of(task: &Task, fit: &probs::Fit) -> Option<f64> {
-    let mut truth = Vec::new();
-    for demo in &task.demonstrations {
-        truth.extend(demo.sample_labels()?);
-    }
-    let used: std::collections::BTreeSet<usize> = fit
-        .probs
-        .segmentations
-        .iter()
-        .flat_map(|s| s.segments.iter().map(|a| a.primitive))
-        .collect();
-    metrics::hamming_floor(&truth, used.len()).ok()
-}
-
 /// Per-sample label agreement of a fit with the task's truth, the demonstrations pooled:
-/// (normalised mutual information, Hungarian-matched Hamming distance).
-pub(crate) fn label_scores(task: &Task, fit: &probs::Fit) -> Result<(f64, f64), String> {
+/// (normalised mutual information, Hungarian-matched Hamming distance, and the least Hamming
+/// distance any labelling with as many distinct labels could reach, [`metrics::hamming_floor`]).
+pub(crate) fn label_scores(task: &Task, fit: &probs::Fit) -> Result<(f64, f64, f64), String> {
     let (mut truth, mut estimate) = (Vec::new(), Vec::new());
     for (demo, segmentation) in task.demonstrations.iter().zip(&fit.probs.segmentations) {
         let labels = demo
@@ -432,7 +417,12 @@ pub(crate) fn label_scores(task: &Task, fit: &probs::Fit) -> Result<(f64, f64), 
     let nmi =
         metrics::normalized_mutual_information(&truth, &estimate).map_err(|e| e.to_string())?;
     let hamming = metrics::hamming_distance(&truth, &estimate).map_err(|e| e.to_string())?;
-    Ok((nmi, hamming))
+    let distinct = estimate
+        .iter()
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
+    let floor = metrics::hamming_floor(&truth, distinct).map_err(|e| e.to_string())?;
+    Ok((nmi, hamming, floor))
 }
 
 #[cfg(test)]

@@ -128,8 +128,8 @@ fn public_builder<'a>(prefix: &'a str, folder: bool) -> tempfile::Builder<'a, 's
 
 /// Writes `bytes` to `path` through a temporary file in the same directory and a rename, so a
 /// reader never sees a half-written file. The temporary file has a random name, is created
-/// exclusively (`O_EXCL`), and is removed on failure; the file gets the permissions of a plain
-/// `File::create` (the umask applies).
+/// exclusively (`O_EXCL`), and is removed on failure. A file it replaces keeps its permissions;
+/// a new one gets those of a plain `File::create` (the umask applies).
 ///
 /// # Errors
 /// [`Error::Io`] naming the file.
@@ -141,6 +141,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let result = (|| {
         let prefix = format!(".{name}.");
         let mut file = public_builder(&prefix, false).tempfile_in(parent_of(path))?;
+        if let Ok(existing) = std::fs::metadata(path) {
+            file.as_file().set_permissions(existing.permissions())?;
+        }
         file.write_all(bytes)?;
         file.as_file().sync_all()?;
         file.persist(path).map_err(|e| e.error)?;
@@ -185,6 +188,7 @@ impl ResultFolder {
         let temporary = public_builder(&prefix, true)
             .tempdir_in(parent)
             .map_err(|e| Error::io(parent, e))?;
+
         Ok(Self {
             destination: destination.to_path_buf(),
             temporary: Some(temporary),
@@ -246,6 +250,12 @@ impl ResultFolder {
             .expect("a result folder is committed only once");
         sync_folder(temporary.path());
         let destination = self.destination.clone();
+        // A folder it replaces keeps its permissions (set now, once the folder is filled, as
+        // they may forbid writing into it).
+        if let Ok(existing) = std::fs::metadata(&destination) {
+            std::fs::set_permissions(temporary.path(), existing.permissions())
+                .map_err(|e| Error::io(&destination, e))?;
+        }
         let fail = |e| Error::io(&destination, e);
         if std::fs::symlink_metadata(&destination).is_err() {
             // No old folder: a plain rename (it fails, leaving nothing, if one appeared).
@@ -361,6 +371,19 @@ mod tests {
         folder.commit().unwrap();
         assert_eq!(mode(&destination), mode(&plain_folder));
         assert_eq!(mode(&destination.join("report.json")), mode(&plain_file));
+        // What they replace keeps its permissions, whatever the umask (tempfile's own would
+        // be 0600 and 0700).
+        let set = |p: &Path, m: u32| {
+            std::fs::set_permissions(p, std::fs::Permissions::from_mode(m)).unwrap()
+        };
+        set(&written, 0o604);
+        write_atomic(&written, b"y").unwrap();
+        assert_eq!(mode(&written), 0o604);
+        set(&destination, 0o705);
+        let folder = ResultFolder::new(&destination, &["report.json"]).unwrap();
+        write_atomic(&folder.path().join("report.json"), b"{}").unwrap();
+        folder.commit().unwrap();
+        assert_eq!(mode(&destination), 0o705);
     }
 
     #[test]

@@ -110,9 +110,10 @@ pub const WRITING_TAILS: [&str; 3] = ["before u or y", "before a", "last"];
 
 /// `task` (made by [`writing`]) with every letter segment labelled by its letter *and* its
 /// tail instead of its letter alone: label `3 · letter + tail`, `tail` the index in
-/// [`WRITING_TAILS`] (a `y` before an `a` also closes its loop differently). These are the
-/// shapes the generator actually draws, nine in all; labelled so, the true cuts show what a
-/// library that keeps the tails apart scores. Demonstrations without segment labels are left
+/// [`WRITING_TAILS`] (a `y` before an `a` also closes its loop differently; a word's first
+/// letter also starts from rest). These are the nine combinations of letter and tail the
+/// generator draws; labelled so, the true cuts show what a library of whole letters that keeps
+/// the tails apart scores. Demonstrations without segment labels are left
 /// as they are.
 pub fn writing_tail_variants(task: &Task) -> Task {
     let mut variants = task.clone();
