@@ -303,28 +303,6 @@ fn parse_csv_columns(
         ));
     }
     let time_column = time_columns.first().copied();
-    // A selected name the file lacks, named with the file's own columns (not only those
-    // found of the selection).
-    let data_columns = || {
-        header
-            .iter()
-            .enumerate()
-            .filter(|&(i, _)| Some(i) != time_column)
-            .map(|(_, h)| h.as_str())
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    if let Some(missing) = keep.and_then(|names| {
-        names
-            .iter()
-            .find(|n| !header.contains(n) && names.iter().any(|m| header.contains(m)))
-    }) {
-        return Err(Error::parse(
-            path,
-            Some(1),
-            format!("no column named `{missing}` (columns: {})", data_columns()),
-        ));
-    }
     let kept = |i: usize| keep.is_none_or(|names| names.contains(&header[i]));
     let columns: Vec<String> = header
         .iter()
@@ -342,6 +320,24 @@ fn parse_csv_columns(
             None => "no data column besides the time column".to_string(),
         };
         return Err(Error::parse(path, Some(1), message));
+    }
+    // Some of the selection is in the file: a name it lacks is named with the file's own data
+    // columns (not only those found of the selection).
+    if let Some(missing) = keep.and_then(|names| names.iter().find(|n| !header.contains(n))) {
+        let data_columns: Vec<&str> = header
+            .iter()
+            .enumerate()
+            .filter(|&(i, _)| Some(i) != time_column)
+            .map(|(_, h)| h.as_str())
+            .collect();
+        return Err(Error::parse(
+            path,
+            Some(1),
+            format!(
+                "no column named `{missing}` (columns: {})",
+                data_columns.join(", ")
+            ),
+        ));
     }
     let mut values = Vec::new();
     let mut times = Vec::new();

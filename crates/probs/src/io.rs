@@ -188,7 +188,6 @@ impl ResultFolder {
         let temporary = public_builder(&prefix, true)
             .tempdir_in(parent)
             .map_err(|e| Error::io(parent, e))?;
-
         Ok(Self {
             destination: destination.to_path_buf(),
             temporary: Some(temporary),
